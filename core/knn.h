@@ -1,0 +1,47 @@
+// The field's standard baseline: weighted kNN fingerprinting (Torres-Sospedra et al., ESWA 2015).
+//
+// Scans use the "powed" representation: an RSSI r (not heard = min_rssi - 1) becomes
+// ((r - min_rssi + 1) / (-min_rssi + 1))^beta with beta = e, 0 when not heard; distances are
+// Sorensen (Bray-Curtis). The building is the weighted vote of the k nearest, then the floor among
+// the neighbours in that building, then the position is the weighted mean of the neighbours on that
+// floor. Weights are 1 / (distance + 1e-6).
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "core/features.h"
+#include "core/scan.h"
+#include "core/status.h"
+
+namespace fabloc {
+
+struct KnnOptions {
+  int k = 11;
+  double min_rssi_dbm = -104.0;  // weakest RSSI in the representation; weaker readings clamp to it
+  double beta = 2.718281828459045;
+};
+
+struct KnnAnswer {
+  Location location;
+  int32_t unknown_bssids = 0;
+};
+
+// A fingerprint database. Thread-safe after construction (queries are const).
+class KnnLocalizer {
+ public:
+  // Builds the database from every training scan (vocabulary: every BSSID heard in them).
+  static StatusOr<std::unique_ptr<KnnLocalizer>> Build(const std::vector<LabelledScan>& scans,
+                                                       const KnnOptions& options);
+  ~KnnLocalizer();
+
+  // Rejects NaN/Inf RSSI and duplicate BSSIDs; a scan with no known BSSID is an error.
+  StatusOr<KnnAnswer> Localize(const std::vector<Reading>& readings) const;
+
+ private:
+  struct Impl;
+  explicit KnnLocalizer(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace fabloc

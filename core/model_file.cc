@@ -1,0 +1,320 @@
+// The versioned, checksummed binary model format (docs/model-format.md) and atomic file writes.
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <iterator>
+#include <set>
+
+#include "core/site_model_impl.h"
+
+namespace fabloc {
+namespace {
+
+constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
+constexpr uint32_t kFormatVersion = 1;
+constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
+constexpr size_t kTrailerBytes = 4;             // CRC-32 of header and payload
+
+class Writer {
+ public:
+  template <typename T>
+  void Put(const T& value) {
+    const char* p = reinterpret_cast<const char*>(&value);
+    out_.append(p, sizeof(T));
+  }
+  template <typename T>
+  void PutArray(const std::vector<T>& values) {
+    Put<uint64_t>(values.size());
+    out_.append(reinterpret_cast<const char*>(values.data()), values.size() * sizeof(T));
+  }
+  void PutString(const std::string& s) {
+    Put<uint32_t>(static_cast<uint32_t>(s.size()));
+    out_.append(s);
+  }
+  std::string& bytes() { return out_; }
+
+ private:
+  std::string out_;
+};
+
+class Reader {
+ public:
+  Reader(std::string_view bytes, std::string_view source) : bytes_(bytes), source_(source) {}
+  template <typename T>
+  bool Get(T* value) {
+    if (bytes_.size() - pos_ < sizeof(T)) return Fail("truncated");
+    std::memcpy(value, bytes_.data() + pos_, sizeof(T));
+    pos_ += sizeof(T);
+    return true;
+  }
+  template <typename T>
+  bool GetArray(std::vector<T>* values, uint64_t max_count) {
+    uint64_t n = 0;
+    if (!Get(&n)) return false;
+    if (n > max_count || n > (bytes_.size() - pos_) / sizeof(T)) return Fail("array length out of range");
+    values->resize(n);
+    std::memcpy(values->data(), bytes_.data() + pos_, n * sizeof(T));
+    pos_ += n * sizeof(T);
+    return true;
+  }
+  bool GetString(std::string* s) {
+    uint32_t n = 0;
+    if (!Get(&n)) return false;
+    if (n > bytes_.size() - pos_ || n > 4096) return Fail("string length out of range");
+    s->assign(bytes_.data() + pos_, n);
+    pos_ += n;
+    return true;
+  }
+  bool Fail(const std::string& what) {
+    if (error_.empty()) error_ = what + " at byte " + std::to_string(pos_);
+    return false;
+  }
+  bool done() const { return pos_ == bytes_.size(); }
+  Status error() const { return Status::DataLoss(std::string(source_) + ": corrupt model file: " + error_); }
+
+ private:
+  std::string_view bytes_;
+  std::string_view source_;
+  size_t pos_ = 0;
+  std::string error_;
+};
+
+bool ValidProbabilities(const std::vector<double>& p) {
+  for (double x : p) {
+    if (!(x > 0.0 && x < 1.0)) return false;
+  }
+  return true;
+}
+
+// Every parent chain ends at a root: no feature is its own ancestor.
+bool IsForest(const std::vector<int32_t>& parent) {
+  std::vector<uint8_t> state(parent.size(), 0);  // 0 unseen, 1 on the current path, 2 known good
+  std::vector<size_t> path;
+  for (size_t i = 0; i < parent.size(); ++i) {
+    size_t f = i;
+    path.clear();
+    while (state[f] == 0) {
+      state[f] = 1;
+      path.push_back(f);
+      if (parent[f] < 0) break;
+      f = static_cast<size_t>(parent[f]);
+    }
+    if (state[f] == 1 && parent[f] >= 0) return false;
+    for (size_t g : path) state[g] = 2;
+  }
+  return true;
+}
+
+}  // namespace
+
+std::string SiteModel::Serialize() const {
+  const Impl& m = *impl_;
+  Writer w;
+  w.bytes().append(kMagic, sizeof(kMagic));
+  w.Put<uint32_t>(kFormatVersion);
+  w.Put<uint32_t>(0);
+  w.Put<uint64_t>(0);  // payload length, patched below
+  const ModelInfo& info = m.info;
+  w.Put(info.bins.lower_dbm);
+  w.Put(info.bins.width_dbm);
+  w.Put<int32_t>(info.bins.count);
+  w.Put(m.detector.pzge);
+  w.Put(m.detector.pzgne);
+  w.Put(m.answer.temperature);
+  w.Put<int32_t>(m.answer.position_places);
+  w.Put(m.answer.new_place_prior);
+  w.Put<uint8_t>(info.tuned ? 1 : 0);
+  w.Put<uint64_t>(info.seed);
+  w.Put<int64_t>(info.trained_at_unix_ms);
+  w.Put<uint32_t>(info.training_scans);
+  const auto& bssids = m.encoder.vocabulary().bssids();
+  w.Put<uint32_t>(static_cast<uint32_t>(bssids.size()));
+  for (const std::string& b : bssids) w.PutString(b);
+  w.Put<uint32_t>(m.tree.num_samples);
+  w.PutArray(m.tree.parent);
+  w.PutArray(m.tree.marginal);
+  w.PutArray(m.tree.given_parent_off);
+  w.PutArray(m.tree.given_parent_on);
+  w.Put<uint32_t>(m.places.num_places());
+  w.PutArray(m.places.offsets());
+  std::vector<uint32_t> level_aps;
+  std::vector<uint8_t> level_values;
+  for (const ApLevel& l : m.places.levels()) {
+    level_aps.push_back(l.ap);
+    level_values.push_back(l.level);
+  }
+  w.PutArray(level_aps);
+  w.PutArray(level_values);
+  w.PutArray(m.places.locations());
+  std::string& bytes = w.bytes();
+  const uint64_t payload = bytes.size() - kHeaderBytes;
+  std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
+  const uint32_t crc = static_cast<uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size())));
+  w.Put(crc);
+  return std::move(bytes);
+}
+
+StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_view bytes,
+                                                                  std::string_view source) {
+  const std::string name(source);
+  if (bytes.size() < kHeaderBytes + kTrailerBytes || std::memcmp(bytes.data(), kMagic, sizeof(kMagic)) != 0) {
+    return Status::DataLoss(name + ": not a fabloc model file (bad magic or too short)");
+  }
+  uint32_t version = 0;
+  uint64_t payload = 0;
+  std::memcpy(&version, bytes.data() + 8, sizeof(version));
+  std::memcpy(&payload, bytes.data() + 16, sizeof(payload));
+  if (version != kFormatVersion) {
+    return Status::DataLoss(name + ": model format version " + std::to_string(version) + " is not supported (this build reads " +
+                            std::to_string(kFormatVersion) + ")");
+  }
+  if (payload != bytes.size() - kHeaderBytes - kTrailerBytes) {
+    return Status::DataLoss(name + ": truncated model file (" + std::to_string(bytes.size()) + " bytes, header says " +
+                            std::to_string(payload + kHeaderBytes + kTrailerBytes) + ")");
+  }
+  uint32_t stored_crc = 0;
+  std::memcpy(&stored_crc, bytes.data() + bytes.size() - kTrailerBytes, sizeof(stored_crc));
+  const uint32_t crc = static_cast<uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size() - kTrailerBytes)));
+  if (crc != stored_crc) return Status::DataLoss(name + ": model file checksum mismatch (corrupted)");
+
+  Reader r(bytes.substr(kHeaderBytes, payload), source);
+  auto impl = std::make_shared<Impl>();
+  ModelInfo& info = impl->info;
+  uint8_t tuned = 0;
+  uint32_t vocab_size = 0, num_places = 0;
+  bool ok = r.Get(&info.bins.lower_dbm) && r.Get(&info.bins.width_dbm) && r.Get(&info.bins.count) &&
+            r.Get(&impl->detector.pzge) && r.Get(&impl->detector.pzgne) && r.Get(&impl->answer.temperature) &&
+            r.Get(&impl->answer.position_places) && r.Get(&impl->answer.new_place_prior) && r.Get(&tuned) &&
+            r.Get(&info.seed) && r.Get(&info.trained_at_unix_ms) &&
+            r.Get(&info.training_scans) && r.Get(&vocab_size);
+  if (!ok) return r.error();
+  if (!info.bins.Validate().ok() || !impl->detector.Validate().ok() || !(impl->answer.temperature > 0.0) ||
+      impl->answer.position_places < 1 || vocab_size > (1u << 24)) {
+    return Status::DataLoss(name + ": corrupt model file: options out of range");
+  }
+  std::vector<std::string> bssids(vocab_size);
+  for (auto& b : bssids) {
+    if (!r.GetString(&b)) return r.error();
+  }
+  if (std::set<std::string>(bssids.begin(), bssids.end()).size() != bssids.size()) {
+    return Status::DataLoss(name + ": corrupt model file: duplicate BSSID in vocabulary");
+  }
+  impl->encoder = FeatureEncoder(Vocabulary(std::move(bssids)), info.bins);
+  const uint64_t m = impl->encoder.num_features();
+  ChowLiuTree& tree = impl->tree;
+  std::vector<uint32_t> offsets;
+  std::vector<uint32_t> level_aps;
+  std::vector<uint8_t> level_values;
+  std::vector<Location> locations;
+  ok = r.Get(&tree.num_samples) && r.GetArray(&tree.parent, m) && r.GetArray(&tree.marginal, m) &&
+       r.GetArray(&tree.given_parent_off, m) && r.GetArray(&tree.given_parent_on, m) && r.Get(&num_places) &&
+       r.GetArray(&offsets, bytes.size()) && r.GetArray(&level_aps, bytes.size()) &&
+       r.GetArray(&level_values, bytes.size()) && r.GetArray(&locations, bytes.size());
+  if (!ok) return r.error();
+  if (level_aps.size() != level_values.size()) {
+    return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");
+  }
+  std::vector<ApLevel> levels(level_aps.size());
+  for (size_t j = 0; j < levels.size(); ++j) levels[j] = ApLevel{level_aps[j], level_values[j]};
+  if (!r.done()) return Status::DataLoss(name + ": corrupt model file: trailing bytes after the places");
+  if (tree.parent.size() != m || tree.marginal.size() != m || tree.given_parent_off.size() != m ||
+      tree.given_parent_on.size() != m) {
+    return Status::DataLoss(name + ": corrupt model file: tree size does not match vocabulary x bins");
+  }
+  for (int32_t p : tree.parent) {
+    if (p < -1 || p >= static_cast<int64_t>(m)) return Status::DataLoss(name + ": corrupt model file: tree parent out of range");
+    tree.num_edges += p >= 0;
+  }
+  if (!IsForest(tree.parent)) return Status::DataLoss(name + ": corrupt model file: tree has a cycle");
+  if (!ValidProbabilities(tree.marginal) || !ValidProbabilities(tree.given_parent_off) ||
+      !ValidProbabilities(tree.given_parent_on)) {
+    return Status::DataLoss(name + ": corrupt model file: a tree probability is outside (0, 1)");
+  }
+  if (offsets.empty() || offsets.front() != 0 || offsets.back() != levels.size() || num_places == 0 ||
+      num_places > offsets.size() - 1 || locations.size() != num_places) {
+    return Status::DataLoss(name + ": corrupt model file: place table sizes disagree");
+  }
+  const int k = impl->encoder.bins_per_ap();
+  for (size_t e = 0; e + 1 < offsets.size(); ++e) {
+    if (offsets[e] > offsets[e + 1]) return Status::DataLoss(name + ": corrupt model file: place offsets decrease");
+    for (uint32_t j = offsets[e]; j < offsets[e + 1]; ++j) {
+      const ApLevel& l = levels[j];
+      if (l.ap >= vocab_size || l.level < 1 || l.level > k || (j > offsets[e] && levels[j - 1].ap >= l.ap)) {
+        return Status::DataLoss(name + ": corrupt model file: place " + std::to_string(e) + " has an invalid level");
+      }
+    }
+  }
+  for (const Location& loc : locations) {
+    if (!std::isfinite(loc.x) || !std::isfinite(loc.y)) {
+      return Status::DataLoss(name + ": corrupt model file: a place position is not finite");
+    }
+  }
+  impl->BuildChildren();
+  impl->places = PlaceDatabase::FromArrays(std::move(offsets), std::move(levels), std::move(locations), num_places,
+                                           vocab_size);
+  impl->BuildTables();
+  info.places = num_places;
+  info.access_points = vocab_size;
+  info.features = static_cast<uint32_t>(m);
+  info.tree_edges = tree.num_edges;
+  info.detector = impl->detector;
+  info.tuned = tuned != 0;
+  return std::shared_ptr<const SiteModel>(std::make_shared<SiteModel>(std::move(impl)));
+}
+
+Status WriteFileAtomically(const std::string& path, std::string_view bytes) {
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return Status::Unavailable("cannot create " + tmp + ": " + std::strerror(errno));
+  size_t written = 0;
+  while (written < bytes.size()) {
+    ssize_t n = ::write(fd, bytes.data() + written, bytes.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      Status s = Status::Unavailable("cannot write " + tmp + ": " + std::strerror(errno));
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      return s;
+    }
+    written += static_cast<size_t>(n);
+  }
+  if (::fsync(fd) != 0 || ::close(fd) != 0) {
+    ::unlink(tmp.c_str());
+    return Status::Unavailable("cannot flush " + tmp + ": " + std::strerror(errno));
+  }
+  if (::rename(tmp.c_str(), path.c_str()) != 0) {
+    Status s = Status::Unavailable("cannot rename " + tmp + " to " + path + ": " + std::strerror(errno));
+    ::unlink(tmp.c_str());
+    return s;
+  }
+  const size_t slash = path.find_last_of('/');
+  const std::string dir = slash == std::string::npos ? "." : (slash == 0 ? "/" : path.substr(0, slash));
+  int dfd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dfd >= 0) {
+    ::fsync(dfd);
+    ::close(dfd);
+  }
+  return Status::Ok();
+}
+
+Status SaveModelFile(const SiteModel& model, const std::string& path) {
+  return WriteFileAtomically(path, model.Serialize());
+}
+
+StatusOr<std::shared_ptr<const SiteModel>> LoadModelFile(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return Status::NotFound("cannot open model file " + path + ": " + std::strerror(errno));
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) return Status::Unavailable("cannot read model file " + path);
+  return SiteModel::Deserialize(bytes, path);
+}
+
+}  // namespace fabloc

@@ -1,0 +1,55 @@
+// Building the place database and its per-access-point inverted index; see place_database.h.
+#include "core/place_database.h"
+
+namespace fabloc {
+
+PlaceDatabase PlaceDatabase::Build(const std::vector<EncodedScan>& places, std::vector<Location> locations,
+                                   const std::vector<EncodedScan>& samples, uint32_t num_aps) {
+  std::vector<uint32_t> offsets{0};
+  std::vector<ApLevel> levels;
+  for (const auto* group : {&places, &samples}) {
+    for (const EncodedScan& scan : *group) {
+      levels.insert(levels.end(), scan.levels.begin(), scan.levels.end());
+      offsets.push_back(static_cast<uint32_t>(levels.size()));
+    }
+  }
+  return FromArrays(std::move(offsets), std::move(levels), std::move(locations),
+                    static_cast<uint32_t>(places.size()), num_aps);
+}
+
+PlaceDatabase PlaceDatabase::FromArrays(std::vector<uint32_t> offsets, std::vector<ApLevel> levels,
+                                        std::vector<Location> locations, uint32_t num_places,
+                                        uint32_t num_aps) {
+  PlaceDatabase db;
+  db.offsets_ = std::move(offsets);
+  db.levels_ = std::move(levels);
+  db.locations_ = std::move(locations);
+  db.num_places_ = num_places;
+  db.num_aps_ = num_aps;
+  db.BuildIndex();
+  return db;
+}
+
+void PlaceDatabase::BuildIndex() {
+  ap_offsets_.assign(num_aps_ + 1, 0);
+  for (const ApLevel& l : levels_) ++ap_offsets_[l.ap + 1];
+  for (uint32_t a = 0; a < num_aps_; ++a) ap_offsets_[a + 1] += ap_offsets_[a];
+  posting_entry_.resize(levels_.size());
+  posting_level_.resize(levels_.size());
+  std::vector<uint32_t> cursor(ap_offsets_.begin(), ap_offsets_.end() - 1);
+  for (uint32_t e = 0; e + 1 < offsets_.size(); ++e) {
+    for (uint32_t k = offsets_[e]; k < offsets_[e + 1]; ++k) {
+      uint32_t slot = cursor[levels_[k].ap]++;
+      posting_entry_[slot] = e;
+      posting_level_[slot] = levels_[k].level;
+    }
+  }
+}
+
+size_t PlaceDatabase::MemoryBytes() const {
+  return offsets_.capacity() * sizeof(uint32_t) + levels_.capacity() * sizeof(ApLevel) +
+         locations_.capacity() * sizeof(Location) + ap_offsets_.capacity() * sizeof(uint32_t) +
+         posting_entry_.capacity() * sizeof(uint32_t) + posting_level_.capacity();
+}
+
+}  // namespace fabloc

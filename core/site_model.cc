@@ -1,0 +1,185 @@
+// Training and querying a SiteModel; see site_model.h. Tuning lives in tuning.cc and the file
+// format in model_file.cc.
+#include "core/site_model.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "core/site_model_impl.h"
+#include "core/tuning.h"
+
+namespace fabloc {
+
+Status DetectorParams::Validate() const {
+  if (!(pzge > 0.0 && pzge < 1.0)) return Status::InvalidArgument("pzge must be in (0, 1), got " + std::to_string(pzge));
+  if (!(pzgne > 0.0 && pzgne < 1.0)) return Status::InvalidArgument("pzgne must be in (0, 1), got " + std::to_string(pzgne));
+  if (!(pzgne < pzge)) {
+    return Status::InvalidArgument("pzgne (" + std::to_string(pzgne) + ") must be below pzge (" +
+                                   std::to_string(pzge) + ")");
+  }
+  return Status::Ok();
+}
+
+void SiteModel::Impl::BuildChildren() {
+  const size_t m = tree.num_features();
+  child_offsets.assign(m + 1, 0);
+  for (size_t i = 0; i < m; ++i) {
+    if (tree.parent[i] >= 0) ++child_offsets[tree.parent[i] + 1];
+  }
+  for (size_t i = 0; i < m; ++i) child_offsets[i + 1] += child_offsets[i];
+  children.resize(child_offsets[m]);
+  std::vector<uint32_t> cursor(child_offsets.begin(), child_offsets.end() - 1);
+  for (size_t i = 0; i < m; ++i) {
+    if (tree.parent[i] >= 0) children[cursor[tree.parent[i]]++] = static_cast<uint32_t>(i);
+  }
+}
+
+void SiteModel::Impl::BuildTables() {
+  tables = LikelihoodTables(tree, detector, places, encoder.bins_per_ap());
+}
+
+StatusOr<std::vector<EncodedScan>> EncodeScans(const FeatureEncoder& encoder,
+                                               const std::vector<LabelledScan>& scans) {
+  std::vector<EncodedScan> encoded;
+  encoded.reserve(scans.size());
+  for (size_t i = 0; i < scans.size(); ++i) {
+    auto scan = encoder.Encode(scans[i].readings);
+    if (!scan.ok()) return scan.status().WithContext("scans[" + std::to_string(i) + "]");
+    encoded.push_back(std::move(scan).value());
+  }
+  return encoded;
+}
+
+StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<LabelledScan>& scans,
+                                                          const TrainOptions& options,
+                                                          const DetectorParams& detector) {
+  FABLOC_RETURN_IF_ERROR(options.bins.Validate());
+  FABLOC_RETURN_IF_ERROR(detector.Validate());
+  if (options.split.places_per_cluster < 1) {
+    return Status::InvalidArgument("places_per_cluster must be at least 1");
+  }
+  auto start = std::chrono::steady_clock::now();
+  auto impl = std::make_shared<SiteModel::Impl>();
+  impl->encoder = FeatureEncoder(VocabularyFromScans(scans), options.bins);
+  if (impl->encoder.vocabulary().size() == 0) {
+    return Status::InvalidArgument("training scans hear no access point at all");
+  }
+  auto encoded = EncodeScans(impl->encoder, scans);
+  if (!encoded.ok()) return encoded.status();
+  size_t heard = 0;
+  for (const EncodedScan& e : *encoded) heard += !e.levels.empty();
+  if (heard < 2) return Status::InvalidArgument("training needs at least two scans that hear an access point");
+
+  if (options.progress) options.progress("clustering", 0, 1);
+  TrainingSplit split = SplitForTraining(scans, options.split);
+  std::vector<std::vector<uint32_t>> environment;
+  std::vector<EncodedScan> samples;
+  for (size_t i : split.environment) {
+    environment.push_back(impl->encoder.SetFeatures((*encoded)[i]));
+    samples.push_back((*encoded)[i]);
+  }
+  if (options.progress) options.progress("chow-liu", 0, 1);
+  ChowLiuOptions cl;
+  cl.threads = options.threads;
+  auto tree = LearnChowLiuTree(environment, static_cast<uint32_t>(impl->encoder.num_features()), cl);
+  if (!tree.ok()) return tree.status();
+  impl->tree = std::move(tree).value();
+  impl->BuildChildren();
+
+  std::vector<EncodedScan> place_scans;
+  std::vector<Location> locations;
+  for (size_t i : split.places) {
+    place_scans.push_back((*encoded)[i]);
+    locations.push_back(scans[i].location);
+  }
+  impl->places = PlaceDatabase::Build(place_scans, std::move(locations), samples,
+                                      static_cast<uint32_t>(impl->encoder.vocabulary().size()));
+  impl->detector = detector;
+  impl->answer.new_place_prior = options.new_place_prior;
+  impl->BuildTables();
+  if (options.progress) options.progress("chow-liu", 1, 1);
+
+  ModelInfo& info = impl->info;
+  info.places = impl->places.num_places();
+  info.access_points = static_cast<uint32_t>(impl->encoder.vocabulary().size());
+  info.features = static_cast<uint32_t>(impl->encoder.num_features());
+  info.tree_edges = impl->tree.num_edges;
+  info.training_scans = static_cast<uint32_t>(scans.size());
+  info.bins = options.bins;
+  info.detector = detector;
+  info.seed = options.split.seed;
+  info.trained_at_unix_ms = options.trained_at_unix_ms.value_or(
+      std::chrono::duration_cast<std::chrono::milliseconds>(std::chrono::system_clock::now().time_since_epoch())
+          .count());
+  info.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return impl;
+}
+
+StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<LabelledScan>& scans,
+                                                            const TrainOptions& options) {
+  auto start = std::chrono::steady_clock::now();
+  DetectorParams detector;
+  AnswerOptions answer;
+  answer.new_place_prior = options.new_place_prior;
+  bool tuned = false;
+  if (options.detector) {
+    detector = *options.detector;
+  } else {
+    auto tuning = TuneDetector(scans, options);
+    if (!tuning.ok()) return tuning.status();
+    detector = tuning->detector;
+    answer.temperature = tuning->answer.temperature;
+    answer.position_places = tuning->answer.position_places;
+    tuned = true;
+  }
+  auto impl = BuildModelImpl(scans, options, detector);
+  if (!impl.ok()) return impl.status();
+  (*impl)->answer = answer;
+  (*impl)->info.tuned = tuned;
+  (*impl)->info.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return std::shared_ptr<const SiteModel>(std::make_shared<SiteModel>(std::move(impl).value()));
+}
+
+SiteModel::SiteModel(std::shared_ptr<const Impl> impl) : impl_(std::move(impl)) {}
+SiteModel::~SiteModel() = default;
+
+const ModelInfo& SiteModel::info() const { return impl_->info; }
+const FeatureEncoder& SiteModel::encoder() const { return impl_->encoder; }
+
+StatusOr<LocalizeResult> SiteModel::Localize(const std::vector<Reading>& readings,
+                                             const LocalizeOptions& options) const {
+  if (options.top_k < 0) return Status::InvalidArgument("top_k must not be negative");
+  auto query = impl_->encoder.Encode(readings);
+  if (!query.ok()) return query.status();
+  thread_local std::vector<double> log_likelihoods;
+  if (options.engine == EngineKind::kReference) {
+    ReferenceLogLikelihoods(*impl_, *query, &log_likelihoods);
+  } else {
+    FastLogLikelihoods(*impl_, *query, &log_likelihoods);
+  }
+  LocalizeResult result = MakeAnswer(impl_->places, log_likelihoods, options.answer, impl_->answer, options.top_k);
+  result.unknown_bssids = query->unknown_bssids;
+  result.known_readings = query->known_readings;
+  return result;
+}
+
+std::shared_ptr<const SiteModel> SiteModel::WithDetector(const DetectorParams& detector) const {
+  auto impl = std::make_shared<Impl>(*impl_);
+  impl->detector = detector;
+  impl->info.detector = detector;
+  impl->BuildTables();
+  return std::make_shared<SiteModel>(std::move(impl));
+}
+
+size_t SiteModel::MemoryBytes() const {
+  const Impl& m = *impl_;
+  size_t bytes = sizeof(Impl) + m.places.MemoryBytes() + m.tables.MemoryBytes();
+  bytes += (m.tree.parent.capacity() * sizeof(int32_t)) +
+           (m.tree.marginal.capacity() + m.tree.given_parent_off.capacity() + m.tree.given_parent_on.capacity()) *
+               sizeof(double);
+  bytes += (m.child_offsets.capacity() + m.children.capacity()) * sizeof(uint32_t);
+  for (const std::string& b : m.encoder.vocabulary().bssids()) bytes += sizeof(std::string) + b.capacity() + 32;
+  return bytes;
+}
+
+}  // namespace fabloc

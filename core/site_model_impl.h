@@ -1,0 +1,51 @@
+// The inside of a SiteModel, shared by the files of core/ that build, save, load and query it.
+// Not a public header: users of core/ see only site_model.h.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/answer.h"
+#include "core/chow_liu.h"
+#include "core/features.h"
+#include "core/likelihood_tables.h"
+#include "core/place_database.h"
+#include "core/site_model.h"
+
+namespace fabloc {
+
+struct SiteModel::Impl {
+  FeatureEncoder encoder{Vocabulary(), BinOptions()};
+  ChowLiuTree tree;
+  std::vector<uint32_t> child_offsets;  // children of feature i: children[child_offsets[i] ..]
+  std::vector<uint32_t> children;
+  PlaceDatabase places;
+  DetectorParams detector;
+  AnswerOptions answer;
+  LikelihoodTables tables;
+  ModelInfo info;
+
+  // Fills child_offsets/children from tree.parent.
+  void BuildChildren();
+  // Recomputes `tables` for `detector`.
+  void BuildTables();
+};
+
+// log p(Z | entry) for every database entry (places then samples), into `out` (resized).
+void ReferenceLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out);
+void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out);
+
+}  // namespace fabloc
+
+namespace fabloc {
+
+// Builds a model from scans with the paper's protocol and fixed detector parameters (no tuning).
+StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<LabelledScan>& scans,
+                                                          const TrainOptions& options,
+                                                          const DetectorParams& detector);
+
+// Encodes a whole training set, naming the first bad scan on error.
+StatusOr<std::vector<EncodedScan>> EncodeScans(const FeatureEncoder& encoder,
+                                               const std::vector<LabelledScan>& scans);
+
+}  // namespace fabloc

@@ -1,0 +1,38 @@
+// The paper's training protocol: which scans train the Chow-Liu tree and which become places.
+//
+// Scans are clustered by position (DBSCAN); from each cluster one scan, drawn at random, joins the
+// "environment" set that trains the Chow-Liu tree, and up to `places_per_cluster` others become the
+// place database. A cluster of a single scan gives that scan to both sets, so no location is lost.
+// Draws come from a seeded generator with a portable algorithm: a seed reproduces the split bit
+// for bit on every platform.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/dbscan.h"
+#include "core/scan.h"
+
+namespace fabloc {
+
+struct SplitOptions {
+  DbscanOptions clustering;
+  int places_per_cluster = 10;
+  uint64_t seed = 1;
+};
+
+struct TrainingSplit {
+  std::vector<size_t> environment;   // indices into the scans, one per cluster
+  std::vector<size_t> places;        // indices into the scans
+  std::vector<int> place_cluster;    // cluster id of each entry of `places`
+  int num_clusters = 0;
+};
+
+TrainingSplit SplitForTraining(const std::vector<LabelledScan>& scans, const SplitOptions& options);
+
+// A small portable PRNG step (SplitMix64) and an unbiased draw in [0, n), used wherever fabloc
+// needs reproducible randomness independent of the standard library's distributions.
+uint64_t SplitMix64(uint64_t& state);
+uint64_t UniformBelow(uint64_t& state, uint64_t n);
+
+}  // namespace fabloc

@@ -1,0 +1,200 @@
+// Grid and coarse-to-fine search over the detector parameters; see tuning.h.
+#include "core/tuning.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <mutex>
+#include <set>
+#include <thread>
+
+#include "core/site_model_impl.h"
+
+namespace fabloc {
+namespace {
+
+constexpr double kHeldOutFraction = 0.2;
+constexpr size_t kMaxValidationScans = 2000;
+constexpr double kLatticeStep = 0.05;
+// The paper's grid, in steps of the lattice: ln PzGe in [-4, -0.01], ln PzGne in [-8, -2].
+constexpr double kPzgeLogMax = -0.01, kPzgeLogMin = -4.0, kPzgneLogMax = -2.0, kPzgneLogMin = -8.0;
+
+struct Query {
+  EncodedScan scan;
+  Location truth;
+};
+
+struct GridPoint {
+  int ge = 0, gne = 0;  // lattice indices: ln = max - index * step
+  double LnPzge() const { return kPzgeLogMax - ge * kLatticeStep; }
+  double LnPzgne() const { return kPzgneLogMax - gne * kLatticeStep; }
+  bool operator<(const GridPoint& o) const { return ge != o.ge ? ge < o.ge : gne < o.gne; }
+};
+
+const int kGeSteps = static_cast<int>(std::lround((kPzgeLogMax - kPzgeLogMin) / kLatticeStep));
+const int kGneSteps = static_cast<int>(std::lround((kPzgneLogMax - kPzgneLogMin) / kLatticeStep));
+
+bool Better(const EvalMetrics& a, const EvalMetrics& b) {
+  if (a.score != b.score) return a.score > b.score;
+  return a.e_d_m < b.e_d_m;
+}
+
+EvalMetrics Evaluate(SiteModel::Impl& model, const std::vector<Query>& queries, AnswerMode mode,
+                     const AnswerOptions& answer) {
+  MetricsAccumulator acc;
+  std::vector<double> ll;
+  for (const Query& q : queries) {
+    FastLogLikelihoods(model, q.scan, &ll);
+    acc.Add(q.truth, MakeAnswer(model.places, ll, mode, answer, 0).location);
+  }
+  return acc.Finish();
+}
+
+// Scores the points on `threads` workers, each with its own copy of the model's tables.
+class GridEvaluator {
+ public:
+  GridEvaluator(const SiteModel::Impl& base, const std::vector<Query>& queries, AnswerMode mode,
+                const AnswerOptions& answer, int threads, const ProgressFn& progress)
+      : base_(base), queries_(queries), mode_(mode), answer_(answer), threads_(threads), progress_(progress) {}
+
+  void Score(const std::vector<GridPoint>& points) {
+    std::vector<GridPoint> todo;
+    for (const GridPoint& p : points) {
+      if (!scored_.count(p) && std::exp(p.LnPzgne()) < std::exp(p.LnPzge())) todo.push_back(p);
+    }
+    std::mutex mu;
+    size_t next = 0;
+    auto worker = [&] {
+      SiteModel::Impl model = base_;
+      for (;;) {
+        GridPoint p;
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          if (next >= todo.size()) return;
+          p = todo[next++];
+        }
+        model.detector = DetectorParams{std::exp(p.LnPzge()), std::exp(p.LnPzgne())};
+        model.BuildTables();
+        EvalMetrics m = Evaluate(model, queries_, mode_, answer_);
+        std::lock_guard<std::mutex> lock(mu);
+        scored_[p] = m;
+        if (!have_best_ || Better(m, best_metrics_) || (!Better(best_metrics_, m) && p < best_)) {
+          best_ = p;
+          best_metrics_ = m;
+          have_best_ = true;
+        }
+        if (progress_) progress_("tuning", scored_.size(), expected_total_);
+      }
+    };
+    std::vector<std::thread> pool;
+    for (int t = 1; t < threads_; ++t) pool.emplace_back(worker);
+    worker();
+    for (auto& th : pool) th.join();
+  }
+
+  void set_expected_total(size_t n) { expected_total_ = n; }
+  const GridPoint& best() const { return best_; }
+  const EvalMetrics& best_metrics() const { return best_metrics_; }
+  size_t points() const { return scored_.size(); }
+
+ private:
+  const SiteModel::Impl& base_;
+  const std::vector<Query>& queries_;
+  AnswerMode mode_;
+  AnswerOptions answer_;
+  int threads_;
+  const ProgressFn& progress_;
+  std::map<GridPoint, EvalMetrics> scored_;
+  GridPoint best_;
+  EvalMetrics best_metrics_;
+  bool have_best_ = false;
+  size_t expected_total_ = 0;
+};
+
+std::vector<GridPoint> Lattice(int ge_lo, int ge_hi, int gne_lo, int gne_hi, int stride) {
+  std::vector<GridPoint> points;
+  for (int ge = std::max(0, ge_lo); ge <= std::min(kGeSteps, ge_hi); ge += stride)
+    for (int gne = std::max(0, gne_lo); gne <= std::min(kGneSteps, gne_hi); gne += stride)
+      points.push_back({ge, gne});
+  return points;
+}
+
+// Chooses the posterior answer's temperature and averaging at a fixed detector setting.
+AnswerOptions TuneAnswer(const SiteModel::Impl& model, const std::vector<Query>& queries,
+                         const AnswerOptions& start, EvalMetrics* metrics) {
+  const double temperatures[] = {1.0, 0.5, 0.25, 0.1, 0.05, 0.025, 0.01};
+  const int averaged[] = {1, 2, 3, 5, 8, 12, 20};
+  std::vector<AnswerOptions> options;
+  for (double t : temperatures)
+    for (int n : averaged) options.push_back(AnswerOptions{t, n, start.new_place_prior});
+  std::vector<MetricsAccumulator> acc(options.size());
+  std::vector<double> ll;
+  for (const Query& q : queries) {
+    FastLogLikelihoods(model, q.scan, &ll);
+    for (size_t o = 0; o < options.size(); ++o) {
+      acc[o].Add(q.truth, MakeAnswer(model.places, ll, AnswerMode::kPosterior, options[o], 0).location);
+    }
+  }
+  size_t best = 0;
+  EvalMetrics best_m = acc[0].Finish();
+  for (size_t o = 1; o < options.size(); ++o) {
+    EvalMetrics m = acc[o].Finish();
+    if (Better(m, best_m)) best = o, best_m = m;
+  }
+  *metrics = best_m;
+  return options[best];
+}
+
+}  // namespace
+
+StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, const TrainOptions& options) {
+  TuningResult result;
+  HeldOutSplit split = SplitByUserOrPhone(scans, kHeldOutFraction, options.split.seed);
+  if (split.held_out.empty() || split.train.size() < 2) return result;
+  std::vector<LabelledScan> train;
+  train.reserve(split.train.size());
+  for (size_t i : split.train) train.push_back(scans[i]);
+  auto base = BuildModelImpl(train, options, DetectorParams());
+  if (!base.ok()) return base.status().WithContext("tuning model");
+  SiteModel::Impl& model = **base;
+
+  std::vector<size_t> picked = split.held_out;
+  uint64_t state = options.split.seed ^ 0x5eedULL;
+  for (size_t i = picked.size(); i > 1; --i) std::swap(picked[i - 1], picked[UniformBelow(state, i)]);
+  if (picked.size() > kMaxValidationScans) picked.resize(kMaxValidationScans);
+  std::sort(picked.begin(), picked.end());
+  std::vector<Query> queries;
+  for (size_t i : picked) {
+    auto q = model.encoder.Encode(scans[i].readings);
+    if (!q.ok()) return q.status().WithContext("scans[" + std::to_string(i) + "]");
+    queries.push_back({std::move(q).value(), scans[i].location});
+  }
+  result.held_out_scans = queries.size();
+
+  const int threads = options.threads > 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());
+  GridEvaluator grid(model, queries, options.tune_answer, model.answer, threads, options.progress);
+  if (options.tune == TuneMode::kGrid) {
+    auto all = Lattice(0, kGeSteps, 0, kGneSteps, 1);
+    grid.set_expected_total(all.size());
+    grid.Score(all);
+  } else {
+    grid.set_expected_total(117 + 3 * 25);
+    grid.Score(Lattice(0, kGeSteps, 0, kGneSteps, 10));
+    for (int stride : {5, 2, 1}) {
+      const GridPoint c = grid.best();
+      grid.Score(Lattice(c.ge - 2 * stride, c.ge + 2 * stride, c.gne - 2 * stride, c.gne + 2 * stride, stride));
+    }
+  }
+  result.detector = DetectorParams{std::exp(grid.best().LnPzge()), std::exp(grid.best().LnPzgne())};
+  result.points_evaluated = grid.points();
+  result.metrics = grid.best_metrics();
+  result.answer = model.answer;
+  model.detector = result.detector;
+  model.BuildTables();
+  if (options.tune_answer == AnswerMode::kPosterior) {
+    result.answer = TuneAnswer(model, queries, model.answer, &result.metrics);
+  }
+  return result;
+}
+
+}  // namespace fabloc

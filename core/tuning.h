@@ -1,0 +1,29 @@
+// Choosing PzGe and PzGne (and the posterior answer's temperature and averaging) on held-out data.
+//
+// Training users are held out whole (by USERID, else PHONEID; evaluation.h), a model is built from
+// the rest, and detector settings are scored on the held-out scans: building-and-floor accuracy
+// first, then the mean error of the right answers. The paper's full grid spans ln PzGe -0.01..-4 and
+// ln PzGne -2..-8 in steps of 0.05; the fast default searches that lattice coarse-to-fine.
+#pragma once
+
+#include <vector>
+
+#include "core/answer.h"
+#include "core/evaluation.h"
+#include "core/site_model.h"
+
+namespace fabloc {
+
+struct TuningResult {
+  DetectorParams detector;
+  AnswerOptions answer;
+  EvalMetrics metrics;         // on the held-out scans, at the chosen setting
+  size_t points_evaluated = 0;  // detector settings scored
+  size_t held_out_scans = 0;
+};
+
+// Tunes with options.tune (kFast or kGrid). When the scans cannot be split (a single user and phone
+// and too few scans), returns the default DetectorParams with points_evaluated == 0.
+StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, const TrainOptions& options);
+
+}  // namespace fabloc

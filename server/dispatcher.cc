@@ -1,0 +1,74 @@
+// Dispatcher: fixed thread pool, bounded queue, deadline check at dequeue.
+#include "server/dispatcher.h"
+
+#include <algorithm>
+#include <utility>
+
+namespace fabloc::server {
+
+Dispatcher::Dispatcher(Options options) : options_([&] {
+  Options o = std::move(options);
+  o.threads = std::max(1, o.threads);
+  return o;
+}()) {
+  threads_.reserve(options_.threads);
+  for (int i = 0; i < options_.threads; ++i) threads_.emplace_back([this] { WorkerLoop(); });
+}
+
+Dispatcher::~Dispatcher() { Shutdown(); }
+
+Status Dispatcher::Submit(Clock::time_point deadline, Task task) {
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (stopping_) return Status::Unavailable(options_.name + " dispatcher is shutting down");
+    // Queued tasks count against idle threads first, so `idle_ + capacity` bounds what waits.
+    if (queue_.size() >= options_.queue_capacity + static_cast<size_t>(idle_)) {
+      rejected_.fetch_add(1, std::memory_order_relaxed);
+      return Status::ResourceExhausted(
+          options_.name + " queue is full (" + std::to_string(options_.threads) + " threads busy, " +
+          std::to_string(options_.queue_capacity) + " waiting); retry later");
+    }
+    queue_.push_back(Item{deadline, std::move(task)});
+    queued_.store(queue_.size(), std::memory_order_relaxed);
+  }
+  cv_.notify_one();
+  return Status::Ok();
+}
+
+void Dispatcher::WorkerLoop() {
+  std::unique_lock<std::mutex> lock(mu_);
+  for (;;) {
+    ++idle_;
+    cv_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
+    --idle_;
+    if (queue_.empty()) return;  // stopping, and everything accepted has run
+    Item item = std::move(queue_.front());
+    queue_.pop_front();
+    queued_.store(queue_.size(), std::memory_order_relaxed);
+    lock.unlock();
+
+    busy_.fetch_add(1, std::memory_order_relaxed);
+    if (Clock::now() > item.deadline) {
+      item.task(Status::DeadlineExceeded("deadline passed while the request waited in the " +
+                                         options_.name + " queue"));
+    } else {
+      item.task(Status::Ok());
+    }
+    item.task = nullptr;  // release captures before counting the thread idle again
+    busy_.fetch_sub(1, std::memory_order_relaxed);
+    lock.lock();
+  }
+}
+
+void Dispatcher::Shutdown() {
+  std::call_once(shutdown_once_, [this] {
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      stopping_ = true;
+    }
+    cv_.notify_all();
+    for (std::thread& t : threads_) t.join();
+  });
+}
+
+}  // namespace fabloc::server

@@ -1,0 +1,85 @@
+// Dispatcher: a fixed pool of threads with a bounded queue, shared by the work of both protocols.
+//
+// The server runs two: one for localize requests (as many threads as cores, a queue of a few
+// hundred) and a small one for training (one or two threads and no waiting room), so a long
+// training job never takes more cores than its own threads. A full dispatcher refuses work at once
+// with RESOURCE_EXHAUSTED instead of queueing without bound. A task whose deadline passes while it
+// waits is not run: it is called with DEADLINE_EXCEEDED so it can only answer.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstddef>
+#include <cstdint>
+#include <deque>
+#include <functional>
+#include <mutex>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "core/status.h"
+
+namespace fabloc::server {
+
+// Thread-safe.
+class Dispatcher {
+ public:
+  using Clock = std::chrono::steady_clock;
+
+  struct Options {
+    std::string name = "work";  // names the dispatcher in errors ("localize queue is full")
+    int threads = 2;            // at least 1
+    // Tasks that may wait for a free thread. 0: a task is accepted only when a thread is idle.
+    size_t queue_capacity = 256;
+  };
+
+  // Called exactly once per accepted task, on a pool thread. `admission` is OK when the task may
+  // do its work, DEADLINE_EXCEEDED when its deadline passed while it waited (it must only answer).
+  using Task = std::function<void(const Status& admission)>;
+
+  explicit Dispatcher(Options options);
+  ~Dispatcher();  // Shutdown()
+
+  Dispatcher(const Dispatcher&) = delete;
+  Dispatcher& operator=(const Dispatcher&) = delete;
+
+  // Queues `task`. Errors (the task is then never called): RESOURCE_EXHAUSTED when every thread
+  // is busy and the queue is full; UNAVAILABLE after Shutdown began.
+  Status Submit(Clock::time_point deadline, Task task);
+  Status Submit(Task task) { return Submit(Clock::time_point::max(), std::move(task)); }
+
+  // Refuses new work, runs every task already accepted, then joins the threads. Idempotent.
+  void Shutdown();
+
+  size_t queue_depth() const { return queued_.load(std::memory_order_relaxed); }
+  size_t busy_threads() const { return busy_.load(std::memory_order_relaxed); }
+  size_t queue_capacity() const { return options_.queue_capacity; }
+  int threads() const { return options_.threads; }
+  uint64_t rejected() const { return rejected_.load(std::memory_order_relaxed); }
+
+ private:
+  struct Item {
+    Clock::time_point deadline;
+    Task task;
+  };
+  void WorkerLoop();
+
+  // Constant after construction.
+  const Options options_;
+
+  std::mutex mu_;
+  std::condition_variable cv_;
+  std::deque<Item> queue_;  // guarded by mu_
+  int idle_ = 0;            // guarded by mu_: threads waiting for work
+  bool stopping_ = false;   // guarded by mu_
+
+  std::atomic<size_t> queued_{0};
+  std::atomic<size_t> busy_{0};
+  std::atomic<uint64_t> rejected_{0};
+  std::vector<std::thread> threads_;  // touched only by the constructor and Shutdown
+  std::once_flag shutdown_once_;
+};
+
+}  // namespace fabloc::server

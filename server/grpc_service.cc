@@ -1,0 +1,116 @@
+// GrpcService: the gRPC edge of the Localizer service.
+#include "server/grpc_service.h"
+
+#include <chrono>
+
+#include "server/grpc_status.h"
+
+namespace fabloc::server {
+namespace {
+
+std::string_view Metadata(const grpc::CallbackServerContext* context, const char* key) {
+  const auto& metadata = context->client_metadata();
+  auto it = metadata.find(key);
+  if (it == metadata.end()) return {};
+  return std::string_view(it->second.data(), it->second.size());
+}
+
+// Reads a Train stream into a TrainingInput, then hands it to LocalizerService::Train.
+class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
+ public:
+  TrainReactor(LocalizerService* service, grpc::CallbackServerContext* context,
+               v1::TrainResponse* response)
+      : service_(service), ctx_(GrpcService::ContextOf(context)), response_(response) {
+    context->AddInitialMetadata("x-request-id", ctx_.request_id);
+    StartRead(&message_);
+  }
+
+  void OnReadDone(bool ok) override {
+    if (!ok) {  // the client finished its stream (or went away; then Finish is a no-op)
+      service_->Train(ctx_, std::move(input_), response_,
+                      [this](const Status& s) { Finish(ToGrpcStatus(s)); });
+      return;
+    }
+    const bool first = input_.messages() == 0;
+    Status s = input_.AddMessage(message_);
+    if (s.ok() && first) s = service_->AuthorizeTrain(ctx_, input_.site());
+    if (!s.ok()) {
+      Finish(ToGrpcStatus(s));
+      return;
+    }
+    message_.Clear();
+    StartRead(&message_);
+  }
+
+  void OnDone() override { delete this; }
+
+ private:
+  LocalizerService* const service_;
+  const RequestContext ctx_;
+  v1::TrainResponse* const response_;
+  v1::TrainRequest message_;
+  TrainingInput input_;
+};
+
+}  // namespace
+
+RequestContext GrpcService::ContextOf(grpc::CallbackServerContext* context) {
+  RequestContext ctx;
+  ctx.protocol = "grpc";
+  ctx.request_id = RequestIdOrNew(Metadata(context, "x-request-id"));
+  ctx.authorization = std::string(Metadata(context, "authorization"));
+  const auto deadline = context->deadline();
+  if (deadline != std::chrono::system_clock::time_point::max()) {
+    const auto left = deadline - std::chrono::system_clock::now();
+    ctx.deadline = ctx.start + std::chrono::duration_cast<Dispatcher::Clock::duration>(left);
+  }
+  return ctx;
+}
+
+grpc::ServerUnaryReactor* GrpcService::Localize(grpc::CallbackServerContext* context,
+                                                const v1::LocalizeRequest* request,
+                                                v1::LocalizeResponse* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  RequestContext ctx = ContextOf(context);
+  context->AddInitialMetadata("x-request-id", ctx.request_id);
+  service_->Localize(ctx, request, response,
+                     [reactor](const Status& s) { reactor->Finish(ToGrpcStatus(s)); });
+  return reactor;
+}
+
+grpc::ServerReadReactor<v1::TrainRequest>* GrpcService::Train(grpc::CallbackServerContext* context,
+                                                              v1::TrainResponse* response) {
+  return new TrainReactor(service_, context, response);
+}
+
+grpc::ServerUnaryReactor* GrpcService::ListSites(grpc::CallbackServerContext* context,
+                                                 const v1::ListSitesRequest* request,
+                                                 v1::ListSitesResponse* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  RequestContext ctx = ContextOf(context);
+  context->AddInitialMetadata("x-request-id", ctx.request_id);
+  reactor->Finish(ToGrpcStatus(service_->ListSites(ctx, *request, response)));
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* GrpcService::GetSite(grpc::CallbackServerContext* context,
+                                               const v1::GetSiteRequest* request,
+                                               v1::Site* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  RequestContext ctx = ContextOf(context);
+  context->AddInitialMetadata("x-request-id", ctx.request_id);
+  reactor->Finish(ToGrpcStatus(service_->GetSite(ctx, *request, response)));
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* GrpcService::DeleteSite(grpc::CallbackServerContext* context,
+                                                  const v1::DeleteSiteRequest* request,
+                                                  v1::DeleteSiteResponse* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  RequestContext ctx = ContextOf(context);
+  context->AddInitialMetadata("x-request-id", ctx.request_id);
+  reactor->Finish(ToGrpcStatus(service_->DeleteSite(ctx, *request, response)));
+  return reactor;
+}
+
+}  // namespace fabloc::server

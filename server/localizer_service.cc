@@ -1,0 +1,332 @@
+// LocalizerService: the RPC implementations shared by gRPC and HTTP.
+#include "server/localizer_service.h"
+
+#include <spdlog/spdlog.h>
+
+#include <atomic>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <random>
+#include <utility>
+
+#include "core/csv_dataset.h"
+#include "server/proto_convert.h"
+#include "server/request_validation.h"
+
+namespace fabloc::server {
+namespace {
+
+using Clock = Dispatcher::Clock;
+
+double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+// Logs training progress at most every few seconds per stage.
+ProgressFn ThrottledProgress(std::string request_id, std::string site) {
+  struct State {
+    std::string stage;
+    Clock::time_point last;
+  };
+  auto state = std::make_shared<State>();
+  return [state, request_id = std::move(request_id), site = std::move(site)](
+             const std::string& stage, size_t done, size_t total) {
+    const Clock::time_point now = Clock::now();
+    if (stage == state->stage && done != total && now - state->last < std::chrono::seconds(5)) {
+      return;
+    }
+    state->stage = stage;
+    state->last = now;
+    spdlog::info("[{}] site '{}': training: {} {}/{}", request_id, site, stage, done, total);
+  };
+}
+
+// The next in-memory version of `site` when there is no model directory.
+std::string NextMemoryVersion(const SiteRegistry& registry, const std::string& site) {
+  ModelHandle current = registry.Find(site);
+  uint64_t n = current ? std::strtoull(current->version.c_str(), nullptr, 10) : 0;
+  return ModelStore::FormatVersion(n + 1);
+}
+
+}  // namespace
+
+std::string NewRequestId() {
+  static const uint32_t prefix = std::random_device{}();
+  static std::atomic<uint64_t> counter{0};
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%08x-%06llx", prefix,
+                static_cast<unsigned long long>(counter.fetch_add(1, std::memory_order_relaxed)));
+  return buf;
+}
+
+std::string RequestIdOrNew(std::string_view candidate) {
+  if (candidate.empty() || candidate.size() > 64) return NewRequestId();
+  for (char c : candidate) {
+    bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+              c == '.' || c == '_' || c == '-';
+    if (!ok) return NewRequestId();
+  }
+  return std::string(candidate);
+}
+
+void LocalizerService::Finish(const RequestContext& ctx, const char* method,
+                              std::string_view site_label, const Status& status) const {
+  const double seconds = SecondsSince(ctx.start);
+  core_.metrics->Record(ctx.protocol, method, site_label, status.code(), seconds);
+  if (status.ok()) {
+    spdlog::debug("[{}] {} {} site={} OK {:.3f} ms", ctx.request_id, ctx.protocol, method,
+                  site_label, seconds * 1e3);
+  } else if (status.code() == StatusCode::kInternal || status.code() == StatusCode::kDataLoss) {
+    spdlog::error("[{}] {} {} site={} {} {:.3f} ms", ctx.request_id, ctx.protocol, method,
+                  site_label, status.ToString(), seconds * 1e3);
+  } else {
+    spdlog::info("[{}] {} {} site={} {} {:.3f} ms", ctx.request_id, ctx.protocol, method,
+                 site_label, status.ToString(), seconds * 1e3);
+  }
+}
+
+Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestContext& ctx,
+                                     const v1::LocalizeRequest& request,
+                                     v1::LocalizeResponse* response) {
+  const std::string& site = request.site();
+  FABLOC_RETURN_IF_ERROR(ValidateSiteName(site));
+  FABLOC_RETURN_IF_ERROR(core.auth->Authorize(ctx.authorization, Scope::kLocalize, site));
+  ModelHandle handle = core.registry->Find(site);
+  if (handle == nullptr) {
+    std::optional<SiteSnapshot> snap = core.registry->Get(site);
+    if (!snap) return Status::NotFound("site '" + site + "' does not exist");
+    if (snap->state == SiteState::kTraining) {
+      return Status::Unavailable("site '" + site + "' has no model yet: its first training is running");
+    }
+    return Status::Unavailable("site '" + site + "' has no servable model: " + snap->error);
+  }
+  response->set_site(site);  // from here on the site is a known one (a metrics label)
+  StatusOr<LocalizeOptions> options = LocalizeOptionsFromProto(request);
+  if (!options.ok()) return options.status();
+  StatusOr<std::vector<Reading>> readings = ReadingsFromProto(request.readings(), "", false);
+  if (!readings.ok()) return readings.status();
+  StatusOr<LocalizeResult> result = handle->model->Localize(*readings, *options);
+  if (!result.ok()) return result.status();
+  response->set_model_version(handle->version);
+  LocalizeResultToProto(*result, response);
+  return Status::Ok();
+}
+
+void LocalizerService::Localize(const RequestContext& ctx, const v1::LocalizeRequest* request,
+                                v1::LocalizeResponse* response, Done done) {
+  struct Call {
+    RequestContext ctx;
+    const v1::LocalizeRequest* request;
+    v1::LocalizeResponse* response;
+    Done done;
+  };
+  auto call = std::make_shared<Call>(Call{ctx, request, response, std::move(done)});
+  Status queued = core_.localize_pool->Submit(ctx.deadline, [this, call](const Status& admission) {
+    Status s = admission.ok() ? RunLocalize(core_, call->ctx, *call->request, call->response)
+                              : admission;
+    Finish(call->ctx, "Localize", call->response->site(), s);
+    call->done(s);
+  });
+  if (!queued.ok()) {
+    Finish(call->ctx, "Localize", "", queued);
+    call->done(queued);
+  }
+}
+
+Status LocalizerService::AuthorizeTrain(const RequestContext& ctx, std::string_view site) const {
+  FABLOC_RETURN_IF_ERROR(ValidateSiteName(site, "header.site"));
+  return core_.auth->Authorize(ctx.authorization, Scope::kAdmin, site);
+}
+
+void LocalizerService::Train(const RequestContext& ctx, TrainingInput input,
+                             v1::TrainResponse* response, Done done) {
+  struct Job {
+    RequestContext ctx;
+    TrainingInput input;
+    TrainOptions options;
+    v1::TrainResponse* response;
+    Done done;
+  };
+  auto job = std::make_shared<Job>(Job{ctx, std::move(input), {}, response, std::move(done)});
+  const std::string site = job->input.site();
+  const std::string label = core_.registry->Find(site) ? site : "";
+  Status checked = [&]() -> Status {
+    if (!job->input.has_header()) {
+      return Status::InvalidArgument("header: missing; a Train call needs header.site");
+    }
+    FABLOC_RETURN_IF_ERROR(AuthorizeTrain(ctx, site));
+    StatusOr<TrainOptions> options = TrainOptionsFromProto(job->input.options());
+    if (!options.ok()) return options.status();
+    job->options = std::move(*options);
+    if (job->input.scans().size() < 2) {
+      return Status::InvalidArgument("scans: " + std::to_string(job->input.scans().size()) +
+                                     " given; training needs at least 2 labelled scans");
+    }
+    return core_.registry->BeginTraining(site);
+  }();
+  if (!checked.ok()) {
+    Finish(ctx, "Train", label, checked);
+    job->done(checked);
+    return;
+  }
+  Status queued = core_.train_pool->Submit([this, job, site](const Status& admission) {
+    Status s = admission;
+    if (s.ok()) {
+      s = RunTraining(job->ctx, site, std::move(job->input.scans()), std::move(job->options),
+                      false, job->response);
+    } else {
+      core_.registry->EndTraining(site, Status::Ok(), false);
+    }
+    Finish(job->ctx, "Train", core_.registry->Find(site) ? site : "", s);
+    job->done(s);
+  });
+  if (!queued.ok()) {
+    core_.registry->EndTraining(site, Status::Ok(), false);
+    Status refused = queued.code() == StatusCode::kResourceExhausted
+                         ? Status::ResourceExhausted("every training slot is busy (" +
+                                                     std::to_string(core_.train_pool->threads()) +
+                                                     " at once); retry later")
+                         : queued;
+    Finish(ctx, "Train", label, refused);
+    job->done(refused);
+  }
+}
+
+Status LocalizerService::RunTraining(const RequestContext& ctx, const std::string& site,
+                                     std::vector<LabelledScan> scans, TrainOptions options,
+                                     bool keep_failed, v1::TrainResponse* response) {
+  const Clock::time_point start = Clock::now();
+  const size_t scan_count = scans.size();
+  options.threads = core_.train_threads;
+  options.progress = ThrottledProgress(ctx.request_id, site);
+  if (options.detector) {
+    spdlog::info("[{}] site '{}': training on {} scans (pzge {}, pzgne {})", ctx.request_id, site,
+                 scan_count, options.detector->pzge, options.detector->pzgne);
+  } else {
+    spdlog::info("[{}] site '{}': training on {} scans, tuning pzge/pzgne", ctx.request_id, site,
+                 scan_count);
+  }
+  StatusOr<std::shared_ptr<const SiteModel>> model = SiteModel::Train(scans, options);
+  std::vector<LabelledScan>().swap(scans);  // the scans are no longer needed; free them now
+  if (!model.ok()) {
+    Status s = model.status().WithContext("training site '" + site + "'");
+    core_.registry->EndTraining(site, s, keep_failed);
+    return s;
+  }
+  std::string version;
+  if (core_.store != nullptr) {
+    StatusOr<std::string> saved = core_.store->Save(site, **model);
+    if (!saved.ok()) {
+      core_.registry->EndTraining(site, saved.status(), keep_failed);
+      return saved.status();
+    }
+    version = *saved;
+  } else {
+    version = NextMemoryVersion(*core_.registry, site);
+  }
+  core_.registry->Install(site, *model, version);
+  core_.registry->EndTraining(site, Status::Ok(), keep_failed);
+  const double seconds = SecondsSince(start);
+  spdlog::info("[{}] site '{}': version {} serving ({} places, {} access points, {:.1f} s)",
+               ctx.request_id, site, version, (*model)->info().places,
+               (*model)->info().access_points, seconds);
+  if (response != nullptr) {
+    if (std::optional<SiteSnapshot> snap = core_.registry->Get(site)) {
+      SiteToProto(*snap, response->mutable_site());
+    }
+    response->set_scans(static_cast<uint32_t>(scan_count));
+    response->set_train_seconds(seconds);
+  }
+  return Status::Ok();
+}
+
+Status LocalizerService::ListSites(const RequestContext& ctx, const v1::ListSitesRequest&,
+                                   v1::ListSitesResponse* response) {
+  Status s = core_.auth->Authorize(ctx.authorization, Scope::kLocalize, "");
+  if (s.ok()) {
+    for (const SiteSnapshot& snap : core_.registry->List()) SiteToProto(snap, response->add_sites());
+  }
+  Finish(ctx, "ListSites", "", s);
+  return s;
+}
+
+Status LocalizerService::GetSite(const RequestContext& ctx, const v1::GetSiteRequest& request,
+                                 v1::Site* response) {
+  std::optional<SiteSnapshot> snap;
+  Status s = [&]() -> Status {
+    FABLOC_RETURN_IF_ERROR(ValidateSiteName(request.site()));
+    FABLOC_RETURN_IF_ERROR(core_.auth->Authorize(ctx.authorization, Scope::kLocalize, ""));
+    snap = core_.registry->Get(request.site());
+    if (!snap) return Status::NotFound("site '" + request.site() + "' does not exist");
+    SiteToProto(*snap, response);
+    return Status::Ok();
+  }();
+  Finish(ctx, "GetSite", snap ? request.site() : "", s);
+  return s;
+}
+
+Status LocalizerService::DeleteSite(const RequestContext& ctx, const v1::DeleteSiteRequest& request,
+                                    v1::DeleteSiteResponse*) {
+  const std::string& site = request.site();
+  bool known = false;
+  Status s = [&]() -> Status {
+    FABLOC_RETURN_IF_ERROR(ValidateSiteName(site));
+    FABLOC_RETURN_IF_ERROR(core_.auth->Authorize(ctx.authorization, Scope::kAdmin, site));
+    std::optional<SiteSnapshot> snap = core_.registry->Get(site);
+    const bool stored = core_.store != nullptr && core_.store->HasSite(site);
+    if (!snap && !stored) return Status::NotFound("site '" + site + "' does not exist");
+    known = true;
+    if (snap && (snap->retraining || snap->state == SiteState::kTraining)) {
+      return Status::FailedPrecondition("site '" + site +
+                                        "' is training; delete it when the training has finished");
+    }
+    if (stored) {
+      Status removed = core_.store->DeleteSite(site);
+      if (!removed.ok() && removed.code() != StatusCode::kNotFound) return removed;
+    }
+    Status unloaded = core_.registry->Remove(site);
+    if (!unloaded.ok() && unloaded.code() != StatusCode::kNotFound) return unloaded;
+    spdlog::info("[{}] site '{}': deleted", ctx.request_id, site);
+    return Status::Ok();
+  }();
+  Finish(ctx, "DeleteSite", known ? site : "", s);
+  return s;
+}
+
+Status LocalizerService::TrainDefaultSite(const std::string& site, const std::string& csv_path,
+                                          const v1::TrainOptions& proto_options) {
+  FABLOC_RETURN_IF_ERROR(ValidateSiteName(site, "--default-site"));
+  if (core_.registry->Find(site) != nullptr) {
+    spdlog::info("site '{}': serving its stored model; not training it from {}", site, csv_path);
+    return Status::Ok();
+  }
+  StatusOr<TrainOptions> options = TrainOptionsFromProto(proto_options);
+  if (!options.ok()) return options.status().WithContext("--default-site " + site);
+  FABLOC_RETURN_IF_ERROR(core_.registry->BeginTraining(site));
+  RequestContext ctx;
+  ctx.request_id = "startup-" + site;
+  ctx.protocol = "startup";
+  TrainOptions train_options = *options;
+  Status queued = core_.train_pool->Submit([this, ctx, site, csv_path, train_options](
+                                               const Status& admission) {
+    Status s = admission;
+    if (s.ok()) {
+      spdlog::info("[{}] site '{}': reading {}", ctx.request_id, site, csv_path);
+      StatusOr<std::vector<LabelledScan>> scans = LoadUjiCsvFile(csv_path);
+      if (scans.ok()) {
+        s = RunTraining(ctx, site, std::move(*scans), train_options, true, nullptr);
+      } else {
+        s = scans.status();
+        core_.registry->EndTraining(site, s, true);
+      }
+    } else {
+      core_.registry->EndTraining(site, s, true);
+    }
+    if (!s.ok()) spdlog::error("[{}] site '{}': {}", ctx.request_id, site, s.ToString());
+  });
+  if (!queued.ok()) core_.registry->EndTraining(site, queued, true);
+  return queued;
+}
+
+}  // namespace fabloc::server

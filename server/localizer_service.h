@@ -1,0 +1,108 @@
+// LocalizerService: the one implementation of every RPC, called by both the gRPC service and the
+// HTTP facade, which only translate.
+//
+// Localize and Train are asynchronous: Localize queues its work on the localize dispatcher and
+// Train on the training dispatcher, and each calls `done` exactly once (from a pool thread, or
+// from the caller's thread when it is refused at once). ListSites, GetSite and DeleteSite answer
+// on the calling thread. Every method authorizes through the Authenticator first:
+//   Localize: Scope::kLocalize on the site; ListSites, GetSite: Scope::kLocalize, no site;
+//   Train, DeleteSite: Scope::kAdmin on the site.
+// Every answer is counted in Metrics and, with its request id, logged (successful Localize calls
+// at debug level only, so the log keeps up with 10,000 requests per second).
+#pragma once
+
+#include <chrono>
+#include <functional>
+#include <string>
+#include <string_view>
+
+#include "core/status.h"
+#include "fabloc/v1/localizer.pb.h"
+#include "server/auth.h"
+#include "server/dispatcher.h"
+#include "server/metrics.h"
+#include "server/model_store.h"
+#include "server/site_registry.h"
+#include "server/training_input.h"
+
+namespace fabloc::server {
+
+// What a request carries besides its message. Cheap to copy.
+struct RequestContext {
+  std::string request_id;
+  std::string authorization;  // the full "Authorization" header / "authorization" metadata value
+  const char* protocol = "grpc";  // "grpc" or "http"; a metrics label
+  Dispatcher::Clock::time_point start = Dispatcher::Clock::now();
+  Dispatcher::Clock::time_point deadline = Dispatcher::Clock::time_point::max();
+};
+
+// The state the RPCs work on. Owned by Server; every pointer outlives the service.
+struct ServiceCore {
+  SiteRegistry* registry = nullptr;
+  const ModelStore* store = nullptr;  // null: models live in memory only
+  Dispatcher* localize_pool = nullptr;
+  Dispatcher* train_pool = nullptr;
+  const Authenticator* auth = nullptr;  // never null; Authenticator::Disabled() when auth is off
+  Metrics* metrics = nullptr;
+  int train_threads = 1;  // TrainOptions::threads of each training
+};
+
+// Thread-safe.
+class LocalizerService {
+ public:
+  using Done = std::function<void(const Status&)>;
+
+  explicit LocalizerService(ServiceCore core) : core_(core) {}
+
+  // Queues the request on the localize pool. `request` and `response` must stay valid until `done`
+  // runs. Errors: RESOURCE_EXHAUSTED (queue full), DEADLINE_EXCEEDED (expired while queued),
+  // NOT_FOUND (unknown site), UNAVAILABLE (site has no model yet), INVALID_ARGUMENT (bad field).
+  void Localize(const RequestContext& ctx, const v1::LocalizeRequest* request,
+                v1::LocalizeResponse* response, Done done);
+
+  // Localize's work on the calling thread (what a pool thread runs).
+  static Status RunLocalize(const ServiceCore& core, const RequestContext& ctx,
+                            const v1::LocalizeRequest& request, v1::LocalizeResponse* response);
+
+  // Trains a new model of input.site() on the training pool, stores it (with --model-dir), swaps
+  // it in, and then calls `done`; requests in flight finish on the old model. `response` must stay
+  // valid until `done`. Errors: INVALID_ARGUMENT, ABORTED (the site is already training),
+  // RESOURCE_EXHAUSTED (every training slot is taken), and the core's training errors.
+  void Train(const RequestContext& ctx, TrainingInput input, v1::TrainResponse* response, Done done);
+
+  // The Train check a stream makes as soon as its header arrives, before the upload.
+  Status AuthorizeTrain(const RequestContext& ctx, std::string_view site) const;
+
+  Status ListSites(const RequestContext& ctx, const v1::ListSitesRequest& request,
+                   v1::ListSitesResponse* response);
+  // Errors: NOT_FOUND for an unknown site.
+  Status GetSite(const RequestContext& ctx, const v1::GetSiteRequest& request, v1::Site* response);
+  // Unloads the site and removes its stored models. Errors: NOT_FOUND for an unknown site,
+  // FAILED_PRECONDITION while it trains.
+  Status DeleteSite(const RequestContext& ctx, const v1::DeleteSiteRequest& request,
+                    v1::DeleteSiteResponse* response);
+
+  // Trains `site` from the UJIIndoorLoc CSV at `csv_path` on the training pool unless it already
+  // has a model (--default-site). The site shows as TRAINING meanwhile, FAILED if it fails.
+  Status TrainDefaultSite(const std::string& site, const std::string& csv_path,
+                          const v1::TrainOptions& options);
+
+  const ServiceCore& core() const { return core_; }
+
+ private:
+  Status RunTraining(const RequestContext& ctx, const std::string& site,
+                     std::vector<LabelledScan> scans, TrainOptions options, bool keep_failed,
+                     v1::TrainResponse* response);
+  void Finish(const RequestContext& ctx, const char* method, std::string_view site_label,
+              const Status& status) const;
+
+  const ServiceCore core_;
+};
+
+// A fresh request id ("5f3a9c1e-000042"), unique within the process and unlikely across replicas.
+std::string NewRequestId();
+
+// `candidate` if it is a usable client-supplied request id (1-64 of [A-Za-z0-9._-]), else a new one.
+std::string RequestIdOrNew(std::string_view candidate);
+
+}  // namespace fabloc::server

@@ -1,0 +1,35 @@
+# GoogleTest suites, one executable per source folder they mirror. Integration tests start the real
+# binaries (paths passed in as compile definitions) on loopback with ephemeral ports.
+include(GoogleTest)
+
+set(FABLOC_TEST_DEFS
+  FABLOC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  FABLOC_BINARY_DIR="${CMAKE_BINARY_DIR}")
+
+file(GLOB FABLOC_CORE_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*_test.cc)
+if(FABLOC_CORE_TESTS)
+  add_executable(core_tests ${FABLOC_CORE_TESTS})
+  target_link_libraries(core_tests PRIVATE fabloc_core GTest::gtest_main GTest::gmock)
+  target_compile_definitions(core_tests PRIVATE ${FABLOC_TEST_DEFS})
+  gtest_discover_tests(core_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+endif()
+
+file(GLOB FABLOC_SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cc)
+if(FABLOC_SERVER_TESTS AND TARGET fabloc_server_lib)
+  add_executable(server_tests ${FABLOC_SERVER_TESTS})
+  target_link_libraries(server_tests PRIVATE fabloc_server_lib fabloc_client GTest::gtest_main GTest::gmock)
+  target_compile_definitions(server_tests PRIVATE ${FABLOC_TEST_DEFS}
+    FABLOC_SERVER_BIN="$<TARGET_FILE:fabloc-server>" FABLOC_CLI_BIN="$<TARGET_FILE:fabloc>")
+  add_dependencies(server_tests fabloc-server fabloc)
+  gtest_discover_tests(server_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+endif()
+
+file(GLOB FABLOC_CLIENT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/client/*_test.cc)
+if(FABLOC_CLIENT_TESTS AND TARGET fabloc_client)
+  add_executable(client_tests ${FABLOC_CLIENT_TESTS})
+  target_link_libraries(client_tests PRIVATE fabloc_client GTest::gtest_main GTest::gmock)
+  target_compile_definitions(client_tests PRIVATE ${FABLOC_TEST_DEFS}
+    FABLOC_SERVER_BIN="$<TARGET_FILE:fabloc-server>" FABLOC_CLI_BIN="$<TARGET_FILE:fabloc>")
+  add_dependencies(client_tests fabloc-server fabloc)
+  gtest_discover_tests(client_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+endif()

@@ -1,0 +1,285 @@
+// Tests for the weighted-kNN baseline on a synthetic site whose answers are known, against a dense
+// brute-force statement of the method, and for its error cases.
+#include "core/knn.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+namespace fabloc {
+namespace {
+
+using ::testing::HasSubstr;
+
+// Two buildings x two floors, each with its own four access points at the corners of a 40 m
+// square; scans on a 5 m grid hear them with RSSI falling 1 dB per metre.
+std::vector<LabelledScan> SyntheticSite() {
+  std::vector<LabelledScan> scans;
+  for (int b = 0; b < 2; ++b) {
+    for (int f = 0; f < 2; ++f) {
+      for (int gx = 0; gx <= 8; ++gx) {
+        for (int gy = 0; gy <= 8; ++gy) {
+          LabelledScan s;
+          s.location = Location{b, f, 1000.0 * b + 5.0 * gx, 4864000.0 + 5.0 * gy};
+          for (int ap = 0; ap < 4; ++ap) {
+            double ax = 1000.0 * b + 40.0 * (ap % 2), ay = 4864000.0 + 40.0 * (ap / 2);
+            double d = std::hypot(s.location.x - ax, s.location.y - ay);
+            s.readings.push_back(Reading{"b" + std::to_string(b) + "f" + std::to_string(f) + "ap" + std::to_string(ap),
+                                         -30.0 - d});
+          }
+          scans.push_back(s);
+        }
+      }
+    }
+  }
+  return scans;
+}
+
+// The method as knn.h states it, computed densely over every scan.
+Location Reference(const std::vector<LabelledScan>& db, const std::vector<Reading>& query, const KnnOptions& o) {
+  auto powed = [&](double r) {
+    r = std::clamp(r, o.min_rssi_dbm, 0.0);
+    return std::pow((r - o.min_rssi_dbm + 1.0) / (-o.min_rssi_dbm + 1.0), o.beta);
+  };
+  std::map<std::string, double> known;
+  for (const LabelledScan& s : db) for (const Reading& r : s.readings) known[r.bssid] = 0.0;
+  std::map<std::string, double> q = known;
+  for (const Reading& r : query) if (q.count(r.bssid)) q[r.bssid] = powed(r.rssi_dbm);
+  std::vector<std::pair<double, size_t>> dist;
+  for (size_t i = 0; i < db.size(); ++i) {
+    std::map<std::string, double> b = known;
+    for (const Reading& r : db[i].readings) b[r.bssid] = static_cast<float>(powed(r.rssi_dbm));
+    double num = 0.0, den = 0.0;
+    for (const auto& [bssid, qv] : q) {
+      num += std::abs(qv - b[bssid]);
+      den += qv + b[bssid];
+    }
+    dist.emplace_back(num / den, i);
+  }
+  std::sort(dist.begin(), dist.end());
+  dist.resize(std::min<size_t>(dist.size(), static_cast<size_t>(o.k)));
+  auto vote = [&](auto label_of) {
+    std::vector<std::pair<int, double>> totals;
+    for (const auto& [d, i] : dist) {
+      auto [ok, label] = label_of(i);
+      if (!ok) continue;
+      auto it = std::find_if(totals.begin(), totals.end(), [&](auto& t) { return t.first == label; });
+      if (it == totals.end()) totals.emplace_back(label, 1.0 / (d + 1e-6)); else it->second += 1.0 / (d + 1e-6);
+    }
+    return std::max_element(totals.begin(), totals.end(), [](auto& a, auto& b) { return a.second < b.second; })->first;
+  };
+  Location out;
+  out.building = vote([&](size_t i) { return std::make_pair(true, db[i].location.building); });
+  out.floor = vote([&](size_t i) { return std::make_pair(db[i].location.building == out.building, db[i].location.floor); });
+  double wx = 0, wy = 0, w = 0;
+  for (const auto& [d, i] : dist) {
+    if (db[i].location.building != out.building || db[i].location.floor != out.floor) continue;
+    wx += db[i].location.x / (d + 1e-6) * 1.0;
+    wy += db[i].location.y / (d + 1e-6) * 1.0;
+    w += 1.0 / (d + 1e-6);
+  }
+  out.x = wx / w;
+  out.y = wy / w;
+  return out;
+}
+
+std::unique_ptr<KnnLocalizer> MustBuild(const std::vector<LabelledScan>& scans, const KnnOptions& options) {
+  StatusOr<std::unique_ptr<KnnLocalizer>> knn = KnnLocalizer::Build(scans, options);
+  EXPECT_TRUE(knn.ok()) << knn.status().ToString();
+  return knn.ok() ? std::move(knn).value() : nullptr;
+}
+
+TEST(KnnTest, AnExactTrainingScanIsFoundWhereItWasTaken) {
+  std::vector<LabelledScan> site = SyntheticSite();
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(site, KnnOptions{});
+  ASSERT_NE(knn, nullptr);
+  for (size_t i : {size_t{0}, size_t{40}, size_t{100}, size_t{200}, site.size() - 1}) {
+    StatusOr<KnnAnswer> answer = knn->Localize(site[i].readings);
+    ASSERT_TRUE(answer.ok()) << answer.status().ToString();
+    EXPECT_EQ(answer->location.building, site[i].location.building);
+    EXPECT_EQ(answer->location.floor, site[i].location.floor);
+    // The exact match weighs 1e6; the rest together a few hundred at most.
+    EXPECT_NEAR(answer->location.x, site[i].location.x, 0.01);
+    EXPECT_NEAR(answer->location.y, site[i].location.y, 0.01);
+    EXPECT_EQ(answer->unknown_bssids, 0);
+  }
+}
+
+TEST(KnnTest, MatchesDenseReferenceOnNoisyQueries) {
+  std::vector<LabelledScan> site = SyntheticSite();
+  std::mt19937_64 rng(11);
+  for (int k : {1, 3, 11, 1000}) {
+    KnnOptions options;
+    options.k = k;
+    std::unique_ptr<KnnLocalizer> knn = MustBuild(site, options);
+    ASSERT_NE(knn, nullptr);
+    for (int trial = 0; trial < 20; ++trial) {
+      SCOPED_TRACE("k " + std::to_string(k) + " trial " + std::to_string(trial));
+      // A scan near a training scan, with noise, a dropped reading and a reading of another floor.
+      const LabelledScan& base = site[rng() % site.size()];
+      std::vector<Reading> query;
+      for (const Reading& r : base.readings) {
+        if (rng() % 4 == 0) continue;
+        query.push_back(Reading{r.bssid, r.rssi_dbm + std::normal_distribution<double>(0, 4)(rng)});
+      }
+      const LabelledScan& other = site[rng() % site.size()];
+      if (other.location.floor != base.location.floor || other.location.building != base.location.building) {
+        query.push_back(Reading{other.readings[0].bssid, -95.0});
+      }
+      if (query.empty()) query.push_back(base.readings[0]);
+      StatusOr<KnnAnswer> answer = knn->Localize(query);
+      ASSERT_TRUE(answer.ok()) << answer.status().ToString();
+      Location expected = Reference(site, query, options);
+      EXPECT_EQ(answer->location.building, expected.building);
+      EXPECT_EQ(answer->location.floor, expected.floor);
+      EXPECT_NEAR(answer->location.x, expected.x, 1e-3);
+      EXPECT_NEAR(answer->location.y, expected.y, 1e-3);
+    }
+  }
+}
+
+TEST(KnnTest, PositionIsTheInverseDistanceWeightedMean) {
+  // Two database scans; the query halves the powed value of A's access point, so with k = 2 the
+  // answer lies between them, nearer A. Distances are computed here from the header's formulas.
+  KnnOptions options;
+  options.k = 2;
+  std::vector<LabelledScan> db(2);
+  db[0].location = Location{0, 0, 0.0, 0.0};
+  db[0].readings = {{"A", -40.0}};
+  db[1].location = Location{0, 0, 10.0, 20.0};
+  db[1].readings = {{"A", -40.0}, {"B", -40.0}};
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(db, options);
+  ASSERT_NE(knn, nullptr);
+  auto powed = [&](double r) { return std::pow((r + 105.0) / 105.0, options.beta); };
+  double a = static_cast<float>(powed(-40.0));
+  double q = powed(-60.0);
+  double d0 = std::abs(q - a) / (q + a);
+  double d1 = (std::abs(q - a) + a) / (q + 2 * a);
+  double w0 = 1 / (d0 + 1e-6), w1 = 1 / (d1 + 1e-6);
+  StatusOr<KnnAnswer> answer = knn->Localize({{"A", -60.0}});
+  ASSERT_TRUE(answer.ok()) << answer.status().ToString();
+  EXPECT_NEAR(answer->location.x, 10.0 * w1 / (w0 + w1), 1e-6);
+  EXPECT_NEAR(answer->location.y, 20.0 * w1 / (w0 + w1), 1e-6);
+  EXPECT_LT(answer->location.x, 5.0);
+}
+
+TEST(KnnTest, BuildingVoteOutweighsTheSingleNearestScan) {
+  // The nearest scan is in building 0, but the next three (in building 1, each a little farther
+  // because of access point C) weigh more together.
+  std::vector<LabelledScan> db(4);
+  db[0].location = Location{0, 0, 0.0, 0.0};
+  db[0].readings = {{"A", -50.0}, {"B", -70.0}};
+  for (int i = 1; i < 4; ++i) {
+    db[i].location = Location{1, 2, 100.0 + i, 0.0};
+    db[i].readings = {{"A", -52.0}, {"B", -68.0}, {"C", -90.0}};
+  }
+  KnnOptions options;
+  options.k = 4;
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(db, options);
+  ASSERT_NE(knn, nullptr);
+  std::vector<Reading> query = {{"A", -51.0}, {"B", -69.0}};
+  StatusOr<KnnAnswer> answer = knn->Localize(query);
+  ASSERT_TRUE(answer.ok());
+  EXPECT_EQ(answer->location.building, 1);
+  EXPECT_EQ(answer->location.floor, 2);
+  EXPECT_NEAR(answer->location.x, 102.0, 1e-6);
+  options.k = 1;
+  knn = MustBuild(db, options);
+  answer = knn->Localize(query);
+  ASSERT_TRUE(answer.ok());
+  EXPECT_EQ(answer->location.building, 0);
+}
+
+TEST(KnnTest, UnknownBssidsAreCountedAndIgnored) {
+  std::vector<LabelledScan> site = SyntheticSite();
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(site, KnnOptions{});
+  ASSERT_NE(knn, nullptr);
+  std::vector<Reading> query = site[50].readings;
+  StatusOr<KnnAnswer> plain = knn->Localize(query);
+  query.push_back({"never-seen-1", -40.0});
+  query.insert(query.begin(), Reading{"never-seen-2", -80.0});
+  StatusOr<KnnAnswer> with_unknown = knn->Localize(query);
+  ASSERT_TRUE(plain.ok() && with_unknown.ok());
+  EXPECT_EQ(with_unknown->unknown_bssids, 2);
+  EXPECT_EQ(with_unknown->location.x, plain->location.x);
+  EXPECT_EQ(with_unknown->location.y, plain->location.y);
+}
+
+TEST(KnnTest, ReadingsWeakerThanTheFloorClampToIt) {
+  std::vector<LabelledScan> site = SyntheticSite();
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(site, KnnOptions{});
+  ASSERT_NE(knn, nullptr);
+  std::vector<Reading> a = {{"b1f0ap0", -60.0}, {"b1f0ap1", -104.0}};
+  std::vector<Reading> b = {{"b1f0ap0", -60.0}, {"b1f0ap1", -130.0}};
+  StatusOr<KnnAnswer> ra = knn->Localize(a), rb = knn->Localize(b);
+  ASSERT_TRUE(ra.ok() && rb.ok());
+  EXPECT_EQ(ra->location.x, rb->location.x);
+  EXPECT_EQ(ra->location.y, rb->location.y);
+}
+
+TEST(KnnTest, KLargerThanTheDatabaseUsesEveryScan) {
+  std::vector<LabelledScan> db(2);
+  db[0].location = Location{0, 0, 0.0, 0.0};
+  db[0].readings = {{"A", -40.0}};
+  db[1].location = Location{0, 0, 4.0, 0.0};
+  db[1].readings = {{"B", -40.0}};
+  KnnOptions options;
+  options.k = 50;
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(db, options);
+  ASSERT_NE(knn, nullptr);
+  StatusOr<KnnAnswer> answer = knn->Localize({{"A", -40.0}});
+  ASSERT_TRUE(answer.ok());
+  // Scan 1 shares nothing with the query (distance 1) but still counts with weight ~1.
+  EXPECT_GT(answer->location.x, 0.0);
+  EXPECT_LT(answer->location.x, 1e-4);
+}
+
+TEST(KnnTest, RejectsBadQueriesNamingTheBssid) {
+  std::vector<LabelledScan> site = SyntheticSite();
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(site, KnnOptions{});
+  ASSERT_NE(knn, nullptr);
+  StatusOr<KnnAnswer> nan = knn->Localize({{"b0f0ap0", -50.0}, {"b0f0ap1", std::nan("")}});
+  ASSERT_FALSE(nan.ok());
+  EXPECT_EQ(nan.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(nan.status().message(), HasSubstr("b0f0ap1"));
+  StatusOr<KnnAnswer> inf = knn->Localize({{"zz", std::numeric_limits<double>::infinity()}, {"b0f0ap1", -50.0}});
+  ASSERT_FALSE(inf.ok());
+  EXPECT_THAT(inf.status().message(), HasSubstr("zz"));
+  StatusOr<KnnAnswer> dup = knn->Localize({{"b0f0ap0", -50.0}, {"b0f0ap1", -60.0}, {"b0f0ap0", -55.0}});
+  ASSERT_FALSE(dup.ok());
+  EXPECT_EQ(dup.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(dup.status().message(), HasSubstr("b0f0ap0"));
+  StatusOr<KnnAnswer> unknown = knn->Localize({{"nope", -50.0}});
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(unknown.status().message(), HasSubstr("known"));
+  StatusOr<KnnAnswer> empty = knn->Localize({});
+  ASSERT_FALSE(empty.ok());
+  EXPECT_EQ(empty.status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(KnnTest, RejectsBadDatabasesAndOptions) {
+  EXPECT_EQ(KnnLocalizer::Build({}, KnnOptions{}).status().code(), StatusCode::kInvalidArgument);
+  std::vector<LabelledScan> site = SyntheticSite();
+  KnnOptions zero_k;
+  zero_k.k = 0;
+  EXPECT_EQ(KnnLocalizer::Build(site, zero_k).status().code(), StatusCode::kInvalidArgument);
+  KnnOptions bad_floor;
+  bad_floor.min_rssi_dbm = 5.0;
+  EXPECT_EQ(KnnLocalizer::Build(site, bad_floor).status().code(), StatusCode::kInvalidArgument);
+  site[7].readings.push_back(site[7].readings[0]);
+  StatusOr<std::unique_ptr<KnnLocalizer>> dup = KnnLocalizer::Build(site, KnnOptions{});
+  ASSERT_FALSE(dup.ok());
+  EXPECT_THAT(dup.status().message(), HasSubstr("training scan 7"));
+  EXPECT_THAT(dup.status().message(), HasSubstr(site[7].readings[0].bssid));
+}
+
+}  // namespace
+}  // namespace fabloc
