@@ -1,0 +1,22 @@
+# fabloc_server_lib: the server's pieces (service, facades, registry, dispatcher, persistence, auth,
+# metrics), linked by the fabloc-server binary and by the server tests.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FABLOC_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+
+file(GLOB FABLOC_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+list(FILTER FABLOC_SERVER_SOURCES EXCLUDE REGEX ".*/server_main\\.cc$")
+
+add_library(fabloc_server_lib STATIC ${FABLOC_SERVER_SOURCES})
+target_include_directories(fabloc_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(fabloc_server_lib
+  PUBLIC fabloc_core fabloc_proto gRPC::grpc++ gRPC::grpc++_reflection spdlog::spdlog
+         PkgConfig::FABLOC_HTTPLIB nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto
+         Threads::Threads)
+
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server_main.cc)
+  add_executable(fabloc-server server_main.cc)
+  target_link_libraries(fabloc-server PRIVATE fabloc_server_lib CLI11::CLI11)
+  target_compile_definitions(fabloc-server PRIVATE
+    FABLOC_BUNDLED_DATA="${PROJECT_SOURCE_DIR}/data/ujiindoorloc-training.csv.gz")
+  install(TARGETS fabloc-server RUNTIME DESTINATION bin)
+endif()

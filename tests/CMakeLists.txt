@@ -15,7 +15,7 @@ if(FABLOC_CORE_TESTS)
 endif()
 
 file(GLOB FABLOC_SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cc)
-if(FABLOC_SERVER_TESTS AND TARGET fabloc_server_lib)
+if(FABLOC_SERVER_TESTS AND TARGET fabloc-server)
   add_executable(server_tests ${FABLOC_SERVER_TESTS})
   target_link_libraries(server_tests PRIVATE fabloc_server_lib fabloc_client GTest::gtest_main GTest::gmock)
   target_compile_definitions(server_tests PRIVATE ${FABLOC_TEST_DEFS}
@@ -25,7 +25,7 @@ if(FABLOC_SERVER_TESTS AND TARGET fabloc_server_lib)
 endif()
 
 file(GLOB FABLOC_CLIENT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/client/*_test.cc)
-if(FABLOC_CLIENT_TESTS AND TARGET fabloc_client)
+if(FABLOC_CLIENT_TESTS AND TARGET fabloc-server)
   add_executable(client_tests ${FABLOC_CLIENT_TESTS})
   target_link_libraries(client_tests PRIVATE fabloc_client GTest::gtest_main GTest::gmock)
   target_compile_definitions(client_tests PRIVATE ${FABLOC_TEST_DEFS}

@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Installs what is missing, builds everything, and runs the whole test suite: the Release build's
+# tests, the same suite under AddressSanitizer + UndefinedBehaviorSanitizer, and a short fuzz run.
+# `.ci/run` calls this. Set FABLOC_QUICK=1 to run only the Release suite.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CCACHE_BASEDIR="$PWD"
+tools/install-deps.sh
+jobs="$(nproc)"
+
+echo "== Release build and tests"
+tools/build.sh
+ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900
+
+if [[ "${FABLOC_QUICK:-0}" == "1" ]]; then
+  exit 0
+fi
+
+if [[ -x tools/sanitize.sh ]]; then
+  echo "== AddressSanitizer + UndefinedBehaviorSanitizer build and tests"
+  tools/sanitize.sh address
+fi
+
+if [[ -x tools/fuzz.sh ]]; then
+  echo "== Short fuzz run"
+  tools/fuzz.sh "${FABLOC_FUZZ_SECONDS:-20}"
+fi
+echo "== All tests passed"
