@@ -17,6 +17,17 @@ option(FABLOC_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(FABLOC_BUILD_FUZZERS "Build libFuzzer targets (needs clang)" OFF)
 set(FABLOC_SANITIZE "" CACHE STRING "Sanitizers: 'address,undefined' or 'thread' (empty: none)")
 
+# Fuzzing instruments every library for libFuzzer's coverage feedback and runs it under ASan+UBSan;
+# tests/fuzz links the targets with libFuzzer itself.
+if(FABLOC_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "FABLOC_BUILD_FUZZERS needs clang (CC=clang CXX=clang++)")
+  endif()
+  if(NOT FABLOC_SANITIZE)
+    set(FABLOC_SANITIZE address,undefined)
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 if(FABLOC_SANITIZE)
   add_compile_options(-fsanitize=${FABLOC_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=${FABLOC_SANITIZE})

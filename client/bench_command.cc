@@ -99,7 +99,6 @@ int Run(const GlobalOptions& global, const BenchFlags& flags) {
     std::cerr << "fabloc: " << scans.status().ToString() << "\n";
     return kExitUsage;
   }
-  if (scans->empty()) return UsageError("scan file " + file + " holds no scans");
 
   LoadOptions load;
   load.protocol = endpoint->protocol;
@@ -109,6 +108,9 @@ int Run(const GlobalOptions& global, const BenchFlags& flags) {
   load.duration = std::chrono::milliseconds(static_cast<int64_t>(flags.duration_seconds * 1000));
   load.warmup = std::chrono::milliseconds(static_cast<int64_t>(flags.warmup_seconds * 1000));
   load.max_requests = flags.requests;
+  // A scan that heard nothing is a request the server must refuse: not load to measure.
+  std::erase_if(*scans, [](const LabelledScan& scan) { return scan.readings.empty(); });
+  if (scans->empty()) return UsageError("scan file " + file + " holds no scan with a reading");
   // Spread the chosen scans evenly over the file (it is ordered by building and floor).
   const size_t count = std::min(flags.scan_count, scans->size());
   for (size_t i = 0; i < count; ++i) {

@@ -1,7 +1,7 @@
 // What every `fabloc` subcommand that talks to a server shares: the connection options
 // (--server / --http / --grpc, --token, --tls-ca, --timeout), --json, exit codes and output helpers.
 //
-// Exit codes (documented in README.md; scripts may rely on them):
+// Exit codes (printed by `fabloc --help`, documented in docs/cli.md; scripts may rely on them):
 //   0  success
 //   1  any other failure (the server refused the request, a bench run had failed requests, ...)
 //   2  usage: unknown option, missing argument, malformed BSSID=RSSI, unreadable input file

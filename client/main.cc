@@ -13,6 +13,16 @@ int main(int argc, char** argv) {
   CLI::App app{"fabloc: WiFi indoor localization with FAB-MAP (offline eval and server client)",
                "fabloc"};
   app.require_subcommand(1);
+  app.footer(
+      "Exit codes:\n"
+      "  0  success\n"
+      "  1  the server refused the request, or a bench run had failed requests\n"
+      "  2  usage: bad option or argument, malformed BSSID=RSSI, unreadable input file\n"
+      "  3  not found: the site does not exist\n"
+      "  4  unavailable: the server could not be reached or did not answer in time\n"
+      "\n"
+      "Server address: --grpc HOST:PORT, --http HOST:PORT, or --server URL (http[s]:// for HTTP,\n"
+      "[grpc[s]://]HOST:PORT for gRPC); default $FABLOC_SERVER, else gRPC on 127.0.0.1:50051.");
   fabloc::cli::GlobalOptions global;
   fabloc::cli::AddGlobalOptions(app, &global);
 

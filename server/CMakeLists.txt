@@ -11,7 +11,8 @@ target_include_directories(fabloc_server_lib PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(fabloc_server_lib
   PUBLIC fabloc_core fabloc_proto gRPC::grpc++ gRPC::grpc++_reflection spdlog::spdlog
          PkgConfig::FABLOC_HTTPLIB nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto
-         Threads::Threads)
+         Threads::Threads
+  PRIVATE CLI11::CLI11)
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server_main.cc)
   add_executable(fabloc-server server_main.cc)

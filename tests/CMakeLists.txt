@@ -16,7 +16,7 @@ endif()
 
 file(GLOB FABLOC_SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cc)
 if(FABLOC_SERVER_TESTS AND TARGET fabloc-server)
-  add_executable(server_tests ${FABLOC_SERVER_TESTS})
+  add_executable(server_tests ${FABLOC_SERVER_TESTS} ${CMAKE_CURRENT_SOURCE_DIR}/testing/server_process.cc)
   target_link_libraries(server_tests PRIVATE fabloc_server_lib fabloc_client GTest::gtest_main GTest::gmock)
   target_compile_definitions(server_tests PRIVATE ${FABLOC_TEST_DEFS}
     FABLOC_SERVER_BIN="$<TARGET_FILE:fabloc-server>" FABLOC_CLI_BIN="$<TARGET_FILE:fabloc>")
@@ -26,10 +26,15 @@ endif()
 
 file(GLOB FABLOC_CLIENT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/client/*_test.cc)
 if(FABLOC_CLIENT_TESTS AND TARGET fabloc-server)
-  add_executable(client_tests ${FABLOC_CLIENT_TESTS})
+  add_executable(client_tests ${FABLOC_CLIENT_TESTS} ${CMAKE_CURRENT_SOURCE_DIR}/testing/server_process.cc)
   target_link_libraries(client_tests PRIVATE fabloc_client GTest::gtest_main GTest::gmock)
   target_compile_definitions(client_tests PRIVATE ${FABLOC_TEST_DEFS}
     FABLOC_SERVER_BIN="$<TARGET_FILE:fabloc-server>" FABLOC_CLI_BIN="$<TARGET_FILE:fabloc>")
   add_dependencies(client_tests fabloc-server fabloc)
   gtest_discover_tests(client_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+endif()
+
+# Ordinary builds replay the fuzz corpora and regression inputs (tests/fuzz/CMakeLists.txt).
+if(NOT FABLOC_BUILD_FUZZERS)
+  add_subdirectory(fuzz)
 endif()

@@ -16,7 +16,7 @@ When `curl -s 127.0.0.1:8080/readyz` says ready, try:
 
   curl -s -X POST 127.0.0.1:8080/v1/sites/ujiindoorloc:localize \
     -H 'Content-Type: application/json' \
-    -d '{"readings":[{"bssid":"WAP027","rssiDbm":-73},{"bssid":"WAP028","rssiDbm":-77},{"bssid":"WAP090","rssiDbm":-84},{"bssid":"WAP103","rssiDbm":-73},{"bssid":"WAP111","rssiDbm":-67},{"bssid":"WAP150","rssiDbm":-82}],"topK":3}'
+    -d '{"readings":[{"bssid":"WAP063","rssiDbm":-83},{"bssid":"WAP082","rssiDbm":-68},{"bssid":"WAP083","rssiDbm":-69},{"bssid":"WAP084","rssiDbm":-43},{"bssid":"WAP085","rssiDbm":-35},{"bssid":"WAP286","rssiDbm":-67},{"bssid":"WAP398","rssiDbm":-67}],"topK":3}'
 
 USAGE
 exec build/bin/fabloc-server --model-dir "$model_dir" --allow-unauthenticated "$@"

@@ -1,6 +1,7 @@
 // The fast engine against the reference engine, and the per-feature model against its definition.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <random>
@@ -9,6 +10,7 @@
 #include "core/csv_dataset.h"
 #include "core/likelihood_tables.h"
 #include "core/site_model.h"
+#include "core/training_split.h"
 #include "tests/testing/synthetic_site.h"
 
 namespace fabloc {
@@ -106,16 +108,21 @@ TEST(InferenceTest, MatchingPlaceWinsAndPosteriorSumsToOne) {
   options.detector = DetectorParams{0.9, 0.001};
   auto model = SiteModel::Train(scans, options);
   ASSERT_TRUE(model.ok());
+  // The query must be one of the place scans: an environment scan is itself a sample of the
+  // new-place hypothesis, which then rightly wins.
+  const TrainingSplit split = SplitForTraining(scans, options.split);
+  const LabelledScan& query = scans[split.places[5]];
+  ASSERT_EQ(std::count(split.environment.begin(), split.environment.end(), split.places[5]), 0);
   LocalizeOptions lo;
   lo.top_k = static_cast<int>((*model)->info().places);
-  auto result = (*model)->Localize(scans[5].readings, lo);
+  auto result = (*model)->Localize(query.readings, lo);
   ASSERT_TRUE(result.ok());
   double sum = 0.0;
   for (const auto& m : result->matches) sum += m.probability;
   EXPECT_NEAR(sum, 1.0, 1e-9);
-  EXPECT_EQ(result->location.building, scans[5].location.building);
-  EXPECT_EQ(result->location.floor, scans[5].location.floor);
-  EXPECT_LT(std::hypot(result->location.x - scans[5].location.x, result->location.y - scans[5].location.y), 15.0);
+  EXPECT_EQ(result->location.building, query.location.building);
+  EXPECT_EQ(result->location.floor, query.location.floor);
+  EXPECT_LT(std::hypot(result->location.x - query.location.x, result->location.y - query.location.y), 15.0);
   EXPECT_GT(result->confidence, 0.5);
   EXPECT_LT(result->new_place_probability, 0.5);
 }

@@ -1,7 +1,6 @@
 // Tests of Authenticator and SighupReloader against real key files in a temporary directory.
 #include "server/auth.h"
 
-#include <openssl/evp.h>
 #include <stdlib.h>
 
 #include <chrono>
@@ -14,30 +13,16 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "tests/testing/api_keys.h"
+
 namespace fabloc::server {
 namespace {
 
 using ::testing::HasSubstr;
 using ::testing::Not;
 
-std::string Sha256Hex(const std::string& token) {
-  unsigned char digest[32];
-  unsigned int length = 0;
-  EVP_Digest(token.data(), token.size(), digest, &length, EVP_sha256(), nullptr);
-  static const char kHex[] = "0123456789abcdef";
-  std::string hex;
-  for (unsigned char b : digest) {
-    hex += kHex[b >> 4];
-    hex += kHex[b & 15];
-  }
-  return hex;
-}
-
-std::string KeyJson(const std::string& name, const std::string& token, const std::string& scope,
-                    const std::string& sites) {
-  return R"({"name": ")" + name + R"(", "sha256": ")" + Sha256Hex(token) + R"(", "scope": ")" +
-         scope + R"(", "sites": )" + sites + "}";
-}
+using ::fabloc::testing::KeyJson;
+using ::fabloc::testing::Sha256Hex;
 
 class AuthenticatorTest : public ::testing::Test {
  protected:
@@ -49,16 +34,8 @@ class AuthenticatorTest : public ::testing::Test {
   }
   void TearDown() override { std::filesystem::remove_all(dir_); }
 
-  void Write(const std::string& text) {
-    const std::string tmp = path_ + ".tmp";
-    std::ofstream(tmp, std::ios::binary) << text;
-    std::filesystem::rename(tmp, path_);
-  }
-  void WriteKeys(const std::vector<std::string>& keys) {
-    std::string text = R"({"keys": [)";
-    for (size_t i = 0; i < keys.size(); ++i) text += (i ? ", " : "") + keys[i];
-    Write(text + "]}");
-  }
+  void Write(const std::string& text) { testing::WriteFileAtomically(path_, text); }
+  void WriteKeys(const std::vector<std::string>& keys) { testing::WriteKeyFile(path_, keys); }
   std::unique_ptr<Authenticator> Load() {
     auto auth = Authenticator::FromFile(path_);
     EXPECT_TRUE(auth.ok()) << auth.status().ToString();

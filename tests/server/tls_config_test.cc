@@ -23,6 +23,8 @@
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 
+#include "tests/testing/throwaway_tls.h"
+
 namespace fabloc::server {
 namespace {
 
@@ -46,10 +48,7 @@ class TlsConfigTest : public ::testing::Test {
     // other.* : a second, unrelated pair (mismatched key, untrusted CA).
     // client.* : the client's self-signed certificate, trusted by the server in mutual TLS.
     for (const std::string name : {"server", "other", "client"}) {
-      const std::string cmd = "openssl req -x509 -newkey rsa:2048 -nodes -subj /CN=127.0.0.1 "
-                              "-addext subjectAltName=IP:127.0.0.1 -days 1 -keyout " +
-                              d + "/" + name + ".key -out " + d + "/" + name + ".crt 2>/dev/null";
-      ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+      ASSERT_TRUE(testing::MakeSelfSignedCertificate(d, name)) << name;
     }
     const std::string enc = "openssl genpkey -algorithm RSA -pkeyopt rsa_keygen_bits:2048 -aes256 "
                             "-pass pass:secret -out " + d + "/encrypted.key 2>/dev/null";

@@ -1,0 +1,73 @@
+// The benchmark data set and the peak-memory meter; see bench_support.h.
+#include "bench/bench_support.h"
+
+#include <malloc.h>
+#include <sys/resource.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <string>
+
+#include "core/csv_dataset.h"
+
+namespace fabloc::bench {
+namespace {
+
+// A field of /proc/self/status ("VmRSS", "VmHWM") in bytes, or 0 when it cannot be read.
+size_t ProcStatusBytes(const std::string& field) {
+  std::ifstream in("/proc/self/status");
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.rfind(field + ":", 0) == 0) return std::strtoull(line.c_str() + field.size() + 1, nullptr, 10) * 1024;
+  }
+  return 0;
+}
+
+size_t LifetimePeakBytes() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return static_cast<size_t>(usage.ru_maxrss) * 1024;
+}
+
+}  // namespace
+
+const std::vector<LabelledScan>& UjiScans() {
+  static const std::vector<LabelledScan> scans = [] {
+    const char* env = std::getenv("FABLOC_BENCH_DATA");
+    const std::string path = env && *env ? env : FABLOC_BUNDLED_DATA;
+    auto loaded = LoadUjiCsvFile(path);
+    if (!loaded.ok()) {
+      std::fprintf(stderr, "benchmark data: %s\n", loaded.status().ToString().c_str());
+      std::exit(1);
+    }
+    return std::move(loaded).value();
+  }();
+  return scans;
+}
+
+void PeakMemoryMeter::Start() {
+  malloc_trim(0);
+  std::ofstream clear("/proc/self/clear_refs");
+  clear << "5";
+  clear.flush();
+  reset_ok_ = static_cast<bool>(clear) && ProcStatusBytes("VmHWM") > 0;
+  baseline_bytes_ = reset_ok_ ? ProcStatusBytes("VmRSS") : LifetimePeakBytes();
+}
+
+size_t PeakMemoryMeter::StopBytes() const {
+  const size_t peak = reset_ok_ ? ProcStatusBytes("VmHWM") : LifetimePeakBytes();
+  return peak > baseline_bytes_ ? peak - baseline_bytes_ : 0;
+}
+
+double Quantile(std::vector<double>& values, double q) {
+  if (values.empty()) return 0.0;
+  const size_t n = values.size();
+  const size_t rank = q <= 0.0 ? 0 : std::min(n - 1, static_cast<size_t>(std::ceil(q * static_cast<double>(n))) - 1);
+  std::nth_element(values.begin(), values.begin() + rank, values.end());
+  return values[rank];
+}
+
+}  // namespace fabloc::bench

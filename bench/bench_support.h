@@ -1,0 +1,38 @@
+// Shared pieces of the benchmark programs: the bundled UJIIndoorLoc data, loaded once, and a meter
+// of the peak resident memory a step adds.
+//
+// Benchmarks are standalone programs (Google Benchmark) and never run in the test suite: speed is
+// measured here, not asserted in tests. The data path defaults to the bundled training file and can
+// be overridden with the FABLOC_BENCH_DATA environment variable.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "core/scan.h"
+
+namespace fabloc::bench {
+
+// Every scan of the benchmark data set, loaded on first use. Aborts with a message when the file
+// cannot be read: a benchmark without its data has nothing to measure.
+const std::vector<LabelledScan>& UjiScans();
+
+// Peak resident memory added by a step: Start() returns freed heap to the system and resets the
+// kernel's high-water mark (/proc/self/clear_refs), Stop() reads it back. When the reset is not
+// permitted, falls back to getrusage's lifetime peak, which under-reports a step that does not set
+// a new process-wide record. Not thread-safe; measures the whole process.
+class PeakMemoryMeter {
+ public:
+  void Start();
+  // Bytes by which the peak exceeded the resident size at Start().
+  size_t StopBytes() const;
+
+ private:
+  size_t baseline_bytes_ = 0;
+  bool reset_ok_ = false;
+};
+
+// The q-quantile (0..1, nearest rank) of `values`; 0 when empty. Reorders `values`.
+double Quantile(std::vector<double>& values, double q);
+
+}  // namespace fabloc::bench

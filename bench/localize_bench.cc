@@ -1,0 +1,168 @@
+// Query benchmarks on one model of the full UJIIndoorLoc training set (all 19,937 scans, 5 dBm
+// bins): per-query latency of the fast engine (p50/p99 counters), the reference engine on the same
+// queries with the speed ratio and a check that both give the same log-likelihoods and answers, and
+// the model's resident and file size.
+#include <benchmark/benchmark.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "bench/bench_support.h"
+#include "core/site_model.h"
+
+namespace fabloc::bench {
+namespace {
+
+constexpr double kMB = 1024.0 * 1024.0;
+
+const SiteModel& FullModel() {
+  static const std::shared_ptr<const SiteModel> model = [] {
+    TrainOptions options;
+    options.detector = DetectorParams{0.3135, 0.0004};
+    options.bins.width_dbm = 5.0;
+    auto trained = SiteModel::Train(UjiScans(), options);
+    if (!trained.ok()) {
+      std::fprintf(stderr, "training the benchmark model: %s\n", trained.status().ToString().c_str());
+      std::exit(1);
+    }
+    return *trained;
+  }();
+  return *model;
+}
+
+// Every 19th training scan with each RSSI moved by a deterministic -3..+3 dB, so queries are like
+// the training data but no query is an exact copy of a place.
+const std::vector<std::vector<Reading>>& Queries() {
+  static const std::vector<std::vector<Reading>> queries = [] {
+    std::vector<std::vector<Reading>> out;
+    uint64_t state = 7;
+    const auto& scans = UjiScans();
+    for (size_t i = 0; i < scans.size(); i += 19) {
+      std::vector<Reading> readings = scans[i].readings;
+      for (Reading& r : readings) {
+        state = state * 6364136223846793005ull + 1442695040888963407ull;
+        r.rssi_dbm += static_cast<double>((state >> 33) % 7) - 3.0;
+      }
+      out.push_back(std::move(readings));
+    }
+    return out;
+  }();
+  return queries;
+}
+
+void Prepare(const benchmark::State&) {
+  FullModel();
+  Queries();
+}
+
+double Microseconds(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - since).count();
+}
+
+// One query per iteration, cycling through the queries; range(0): 0 = posterior answer (the
+// default), 1 = top-1; range(1): 0 = fast engine, 1 = reference engine.
+void BM_Localize(benchmark::State& state) {
+  const SiteModel& model = FullModel();
+  const auto& queries = Queries();
+  LocalizeOptions options;
+  options.answer = state.range(0) == 0 ? AnswerMode::kPosterior : AnswerMode::kTop1;
+  options.engine = state.range(1) == 0 ? EngineKind::kFast : EngineKind::kReference;
+  std::vector<double> latencies;
+  latencies.reserve(static_cast<size_t>(state.max_iterations));
+  size_t next = 0;
+  for (auto _ : state) {
+    const auto start = std::chrono::steady_clock::now();
+    auto result = model.Localize(queries[next], options);
+    latencies.push_back(Microseconds(start));
+    if (!result.ok()) {
+      state.SkipWithError(result.status().ToString().c_str());
+      return;
+    }
+    benchmark::DoNotOptimize(result->location);
+    next = (next + 1) % queries.size();
+  }
+  state.counters["places"] = model.info().places;
+  state.counters["features"] = model.info().features;
+  state.counters["p50_us"] = Quantile(latencies, 0.50);
+  state.counters["p99_us"] = Quantile(latencies, 0.99);
+}
+
+// Fast against reference on the same queries in the same run: mean per-query time of each, the
+// ratio, the largest relative log-likelihood difference over every place, and how many answers
+// (building, floor, position) differ.
+void BM_FastVersusReference(benchmark::State& state) {
+  const SiteModel& model = FullModel();
+  const auto& queries = Queries();
+  const size_t count = static_cast<size_t>(state.range(0));
+  LocalizeOptions fast, reference;
+  reference.engine = EngineKind::kReference;
+  double fast_us = 0.0, reference_us = 0.0, max_relative = 0.0;
+  size_t fast_runs = 0, reference_runs = 0, differing = 0;
+  constexpr int kFastRepeats = 20;
+  for (auto _ : state) {
+    for (size_t q = 0; q < count; ++q) {
+      const auto& readings = queries[q * (queries.size() / count)];
+      auto start = std::chrono::steady_clock::now();
+      auto slow = model.Localize(readings, reference);
+      reference_us += Microseconds(start);
+      ++reference_runs;
+      StatusOr<LocalizeResult> quick = Status::Internal("not run");
+      start = std::chrono::steady_clock::now();
+      for (int r = 0; r < kFastRepeats; ++r) quick = model.Localize(readings, fast);
+      fast_us += Microseconds(start);
+      fast_runs += kFastRepeats;
+      if (!slow.ok() || !quick.ok()) {
+        state.SkipWithError("localize failed");
+        return;
+      }
+      differing += slow->location.building != quick->location.building || slow->location.floor != quick->location.floor ||
+                   std::abs(slow->location.x - quick->location.x) > 1e-6 ||
+                   std::abs(slow->location.y - quick->location.y) > 1e-6;
+      // Every place's log-likelihood, outside the timings.
+      LocalizeOptions all_fast = fast, all_reference = reference;
+      all_fast.top_k = all_reference.top_k = static_cast<int>(model.info().places);
+      auto a = model.Localize(readings, all_fast);
+      auto b = model.Localize(readings, all_reference);
+      std::vector<double> by_place(model.info().places);
+      for (const PlaceMatch& m : b->matches) by_place[m.place_id] = m.log_likelihood;
+      for (const PlaceMatch& m : a->matches) {
+        const double ref = by_place[m.place_id];
+        max_relative = std::max(max_relative, std::abs(m.log_likelihood - ref) / std::max(1e-300, std::abs(ref)));
+      }
+    }
+  }
+  const double fast_mean = fast_us / static_cast<double>(fast_runs);
+  const double reference_mean = reference_us / static_cast<double>(reference_runs);
+  state.counters["fast_us"] = fast_mean;
+  state.counters["reference_us"] = reference_mean;
+  state.counters["speedup"] = reference_mean / fast_mean;
+  state.counters["max_rel_diff"] = max_relative;
+  state.counters["answers_differ"] = static_cast<double>(differing);
+  state.counters["queries"] = static_cast<double>(reference_runs);
+}
+
+// Resident bytes of the model (SiteModel::MemoryBytes) and the size of its model file.
+void BM_ModelMemory(benchmark::State& state) {
+  const SiteModel& model = FullModel();
+  size_t file_bytes = 0;
+  for (auto _ : state) file_bytes = model.Serialize().size();
+  state.counters["model_MB"] = static_cast<double>(model.MemoryBytes()) / kMB;
+  state.counters["file_MB"] = static_cast<double>(file_bytes) / kMB;
+  state.counters["places"] = model.info().places;
+}
+
+BENCHMARK(BM_Localize)->Setup(Prepare)->ArgNames({"top1", "reference"})
+    ->Args({0, 0})->Args({1, 0})->Iterations(3000)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_Localize)->Setup(Prepare)->ArgNames({"top1", "reference"})
+    ->Args({0, 1})->Iterations(10)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_FastVersusReference)->Setup(Prepare)->Arg(12)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_ModelMemory)->Setup(Prepare)->Iterations(3)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace fabloc::bench
+
+BENCHMARK_MAIN();

@@ -1,0 +1,376 @@
+// HttpFacade: routes, JSON <-> proto translation and the wait for asynchronous answers.
+#include "server/http_facade.h"
+
+// Debian's libcpp-httplib.so is built with OpenSSL; every includer must agree on the class layouts.
+#ifndef CPPHTTPLIB_OPENSSL_SUPPORT
+#define CPPHTTPLIB_OPENSSL_SUPPORT
+#endif
+#include <google/protobuf/util/json_util.h>
+#include <httplib.h>
+#include <spdlog/spdlog.h>
+
+#include <condition_variable>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <utility>
+
+#include "core/csv_dataset.h"
+#include "server/http_status.h"
+
+namespace fabloc::server {
+namespace {
+
+constexpr const char* kJson = "application/json";
+constexpr const char* kSitePattern = "([^/:]+)";
+
+// An answer that arrives on another thread; the httplib thread waits for it.
+class PendingStatus {
+ public:
+  LocalizerService::Done Callback(std::shared_ptr<PendingStatus> self) {
+    return [self](const Status& s) {
+      std::lock_guard<std::mutex> lock(self->mu_);
+      self->status_ = s;
+      self->done_ = true;
+      self->cv_.notify_all();
+    };
+  }
+  Status Wait() {
+    std::unique_lock<std::mutex> lock(mu_);
+    cv_.wait(lock, [this] { return done_; });
+    return status_;
+  }
+
+ private:
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool done_ = false;
+  Status status_;
+};
+
+Status WaitFor(const std::function<void(LocalizerService::Done)>& start) {
+  auto pending = std::make_shared<PendingStatus>();
+  start(pending->Callback(pending));
+  return pending->Wait();
+}
+
+std::string ToJson(const google::protobuf::Message& message) {
+  google::protobuf::util::JsonPrintOptions options;
+  options.always_print_primitive_fields = true;
+  std::string out;
+  // Printing a valid message cannot fail; an empty object is the safe answer if it ever did.
+  if (!google::protobuf::util::MessageToJsonString(message, &out, options).ok()) out = "{}";
+  return out;
+}
+
+Status FromJson(const std::string& body, const char* what, google::protobuf::Message* message) {
+  google::protobuf::util::JsonParseOptions options;
+  options.ignore_unknown_fields = false;
+  auto s = google::protobuf::util::JsonStringToMessage(body.empty() ? "{}" : body, message, options);
+  if (!s.ok()) {
+    return Status::InvalidArgument(std::string("request body: not a valid ") + what +
+                                   " JSON object: " + std::string(s.message()));
+  }
+  return Status::Ok();
+}
+
+void Reply(httplib::Response& res, const Status& status, const google::protobuf::Message* message) {
+  if (status.ok()) {
+    res.status = 200;
+    res.set_content(message != nullptr ? ToJson(*message) : "{}", kJson);
+    return;
+  }
+  res.status = HttpStatusCode(status.code());
+  if (int retry = RetryAfterSeconds(status.code()); retry > 0) {
+    res.set_header("Retry-After", std::to_string(retry));
+  }
+  res.set_content(ErrorJson(status), kJson);
+}
+
+RequestContext ContextOf(const httplib::Request& req, httplib::Response& res) {
+  RequestContext ctx;
+  ctx.protocol = "http";
+  ctx.request_id = RequestIdOrNew(req.get_header_value("X-Request-Id"));
+  ctx.authorization = req.get_header_value("Authorization");
+  res.set_header("X-Request-Id", ctx.request_id);
+  return ctx;
+}
+
+// The body's site must be empty or the path's.
+Status CheckBodySite(const std::string& body_site, const std::string& path_site, const char* field) {
+  if (body_site.empty() || body_site == path_site) return Status::Ok();
+  return Status::InvalidArgument(std::string(field) + ": '" + body_site.substr(0, 64) +
+                                 "' differs from the site in the path, '" + path_site.substr(0, 64) +
+                                 "'");
+}
+
+// TrainOptions fields given as query parameters (?pzge=0.3&seed=7), by proto or JSON name.
+Status TrainOptionsFromQuery(const httplib::Params& params, v1::TrainOptions* options) {
+  const google::protobuf::Descriptor* descriptor = v1::TrainOptions::descriptor();
+  for (const auto& [key, value] : params) {
+    const google::protobuf::FieldDescriptor* field = descriptor->FindFieldByName(key);
+    if (field == nullptr) field = descriptor->FindFieldByCamelcaseName(key);
+    if (field == nullptr) {
+      return Status::InvalidArgument("query parameter '" + key.substr(0, 64) +
+                                     "': not a training option (see TrainOptions)");
+    }
+    nlohmann::json one = nlohmann::json::object();
+    if (field->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_BOOL) {
+      if (value != "true" && value != "false" && value != "1" && value != "0") {
+        return Status::InvalidArgument("query parameter '" + key + "': '" + value.substr(0, 64) +
+                                       "' is not a boolean (true or false)");
+      }
+      one[field->json_name()] = value == "true" || value == "1";
+    } else {
+      one[field->json_name()] = value;  // proto3 JSON takes numbers as strings too
+    }
+    v1::TrainOptions parsed;
+    google::protobuf::util::JsonParseOptions parse_options;
+    auto s = google::protobuf::util::JsonStringToMessage(
+        one.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), &parsed, parse_options);
+    if (!s.ok()) {
+      return Status::InvalidArgument("query parameter '" + key + "': '" + value.substr(0, 64) +
+                                     "' is not a valid " + std::string(field->type_name()));
+    }
+    options->MergeFrom(parsed);
+  }
+  return Status::Ok();
+}
+
+// The TrainingInput of a POST /v1/sites/{site}:train.
+Status TrainingInputOf(const httplib::Request& req, const std::string& site, TrainingInput* input) {
+  const std::string content_type = req.get_header_value("Content-Type");
+  if (content_type.rfind("text/csv", 0) == 0) {
+    v1::TrainOptions options;
+    FABLOC_RETURN_IF_ERROR(TrainOptionsFromQuery(req.params, &options));
+    FABLOC_RETURN_IF_ERROR(input->SetHeader(site, options));
+    StatusOr<std::vector<LabelledScan>> scans = ParseUjiCsv(req.body, "request body (CSV)");
+    if (!scans.ok()) return scans.status();
+    return input->AddScans(std::move(*scans));
+  }
+  // A TrainBody {site, options, scans}, or the whole stream as one TrainRequest {header, scans}.
+  const bool stream_shaped = req.body.find("\"header\"") != std::string::npos;
+  v1::TrainBody body;
+  v1::TrainRequest stream;
+  Status parsed = stream_shaped ? FromJson(req.body, "TrainRequest", &stream)
+                                : FromJson(req.body, "TrainBody", &body);
+  if (!parsed.ok()) {
+    Status other = stream_shaped ? FromJson(req.body, "TrainBody", &body)
+                                 : FromJson(req.body, "TrainRequest", &stream);
+    if (!other.ok()) return parsed;
+    // The first parse may have half-filled its message; only the second one counts.
+    if (stream_shaped) {
+      stream.Clear();
+    } else {
+      body.Clear();
+    }
+  }
+  const bool is_stream = stream.has_header() || stream.scans_size() > 0;
+  v1::TrainOptions options = is_stream ? stream.header().options() : body.options();
+  FABLOC_RETURN_IF_ERROR(TrainOptionsFromQuery(req.params, &options));
+  FABLOC_RETURN_IF_ERROR(is_stream ? CheckBodySite(stream.header().site(), site, "header.site")
+                                   : CheckBodySite(body.site(), site, "site"));
+  FABLOC_RETURN_IF_ERROR(input->SetHeader(site, options));
+  return input->AddScans(is_stream ? stream.scans() : body.scans());
+}
+
+}  // namespace
+
+struct HttpFacade::Impl {
+  LocalizerService* service = nullptr;
+  MetricsFn metrics;
+  Options options;
+  std::unique_ptr<httplib::Server> http;
+
+  void Routes();
+  void Localize(const httplib::Request& req, httplib::Response& res);
+  void Train(const httplib::Request& req, httplib::Response& res);
+  void Ready(httplib::Response& res);
+};
+
+void HttpFacade::Impl::Localize(const httplib::Request& req, httplib::Response& res) {
+  RequestContext ctx = ContextOf(req, res);
+  const std::string site = req.matches[1];
+  v1::LocalizeRequest request;
+  v1::LocalizeResponse response;
+  Status s = [&]() -> Status {
+    if (req.body.size() > options.max_localize_body_bytes) {
+      return Status::InvalidArgument("request body: " + std::to_string(req.body.size()) +
+                                     " bytes; a localize request may have at most " +
+                                     std::to_string(options.max_localize_body_bytes));
+    }
+    FABLOC_RETURN_IF_ERROR(FromJson(req.body, "LocalizeRequest", &request));
+    FABLOC_RETURN_IF_ERROR(CheckBodySite(request.site(), site, "site"));
+    request.set_site(site);
+    return WaitFor([&](LocalizerService::Done done) {
+      service->Localize(ctx, &request, &response, std::move(done));
+    });
+  }();
+  Reply(res, s, &response);
+}
+
+void HttpFacade::Impl::Train(const httplib::Request& req, httplib::Response& res) {
+  RequestContext ctx = ContextOf(req, res);
+  const std::string site = req.matches[1];
+  v1::TrainResponse response;
+  Status s = [&]() -> Status {
+    // Authorize before spending time on a large body.
+    FABLOC_RETURN_IF_ERROR(service->AuthorizeTrain(ctx, site));
+    TrainingInput input;
+    FABLOC_RETURN_IF_ERROR(TrainingInputOf(req, site, &input));
+    return WaitFor([&](LocalizerService::Done done) {
+      service->Train(ctx, std::move(input), &response, std::move(done));
+    });
+  }();
+  Reply(res, s, &response);
+}
+
+void HttpFacade::Impl::Ready(httplib::Response& res) {
+  nlohmann::json sites = nlohmann::json::array();
+  bool ready = true;
+  for (const SiteSnapshot& snap : service->core().registry->List()) {
+    ready &= snap.state == SiteState::kServing;
+    nlohmann::json site = {{"name", snap.name}, {"state", SiteStateName(snap.state)}};
+    if (snap.served) site["modelVersion"] = snap.served->version;
+    if (snap.retraining) site["retraining"] = true;
+    if (!snap.error.empty()) site["error"] = snap.error;
+    sites.push_back(std::move(site));
+  }
+  nlohmann::json body = {{"ready", ready}, {"sites", std::move(sites)}};
+  res.status = ready ? 200 : 503;
+  res.set_content(body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), kJson);
+}
+
+void HttpFacade::Impl::Routes() {
+  const std::string site_path = std::string("/v1/sites/") + kSitePattern;
+  http->Post(site_path + ":localize",
+             [this](const httplib::Request& req, httplib::Response& res) { Localize(req, res); });
+  http->Post(site_path + ":train",
+             [this](const httplib::Request& req, httplib::Response& res) { Train(req, res); });
+  http->Get("/v1/sites", [this](const httplib::Request& req, httplib::Response& res) {
+    RequestContext ctx = ContextOf(req, res);
+    v1::ListSitesResponse response;
+    Reply(res, service->ListSites(ctx, v1::ListSitesRequest(), &response), &response);
+  });
+  http->Get(site_path, [this](const httplib::Request& req, httplib::Response& res) {
+    RequestContext ctx = ContextOf(req, res);
+    v1::GetSiteRequest request;
+    request.set_site(req.matches[1]);
+    v1::Site response;
+    Reply(res, service->GetSite(ctx, request, &response), &response);
+  });
+  http->Delete(site_path, [this](const httplib::Request& req, httplib::Response& res) {
+    RequestContext ctx = ContextOf(req, res);
+    v1::DeleteSiteRequest request;
+    request.set_site(req.matches[1]);
+    v1::DeleteSiteResponse response;
+    Reply(res, service->DeleteSite(ctx, request, &response), &response);
+  });
+  http->Get("/healthz", [](const httplib::Request&, httplib::Response& res) {
+    res.set_content("{\"status\":\"ok\"}", kJson);
+  });
+  http->Get("/readyz", [this](const httplib::Request&, httplib::Response& res) { Ready(res); });
+  http->Get("/metrics", [this](const httplib::Request&, httplib::Response& res) {
+    res.set_content(metrics(), "text/plain; version=0.0.4; charset=utf-8");
+  });
+
+  // httplib's own refusals (no route, body too large, malformed request) get the JSON error body.
+  http->set_error_handler([](const httplib::Request& req, httplib::Response& res) {
+    if (!res.body.empty()) return;
+    StatusCode code = StatusCode::kInvalidArgument;
+    std::string message;
+    if (res.status == 404) {
+      code = StatusCode::kNotFound;
+      message = "no route for " + req.method + " " + req.path.substr(0, 200);
+    } else if (res.status == 413) {
+      message = "request body too large";
+    } else {
+      message = "HTTP " + std::to_string(res.status) + " for " + req.method + " " +
+                req.path.substr(0, 200);
+      if (res.status >= 500) code = StatusCode::kInternal;
+    }
+    res.set_content(ErrorJson(Status(code, message)), kJson);
+  });
+  http->set_exception_handler(
+      [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {
+        std::string what = "unknown exception";
+        try {
+          if (ep) std::rethrow_exception(ep);
+        } catch (const std::exception& e) {
+          what = e.what();
+        } catch (...) {
+        }
+        spdlog::error("http {} {}: handler failed: {}", req.method, req.path.substr(0, 200), what);
+        res.status = 500;
+        res.set_content(ErrorJson(Status::Internal("internal error handling " + req.method + " " +
+                                                   req.path.substr(0, 200))),
+                        kJson);
+      });
+  // Every answer echoes the request id, including httplib's own refusals.
+  http->set_post_routing_handler([](const httplib::Request& req, httplib::Response& res) {
+    if (!res.has_header("X-Request-Id")) {
+      res.set_header("X-Request-Id", RequestIdOrNew(req.get_header_value("X-Request-Id")));
+    }
+  });
+}
+
+HttpFacade::HttpFacade(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+
+HttpFacade::~HttpFacade() { Stop(); }
+
+StatusOr<std::unique_ptr<HttpFacade>> HttpFacade::Create(LocalizerService* service,
+                                                         MetricsFn metrics, const Options& options) {
+  auto impl = std::make_unique<Impl>();
+  impl->service = service;
+  impl->metrics = std::move(metrics);
+  impl->options = options;
+  if (options.tls != nullptr) {
+    const TlsConfig& tls = *options.tls;
+    auto ssl = std::make_unique<httplib::SSLServer>(
+        tls.cert_file().c_str(), tls.key_file().c_str(),
+        tls.mutual() ? tls.client_ca_file().c_str() : nullptr);
+    if (!ssl->is_valid()) {
+      return Status::InvalidArgument("HTTPS: the TLS certificate " + tls.cert_file() + " / key " +
+                                     tls.key_file() + " were refused by the HTTP server");
+    }
+    impl->http = std::move(ssl);
+  } else {
+    impl->http = std::make_unique<httplib::Server>();
+  }
+  httplib::Server& http = *impl->http;
+  const int threads = std::max(1, options.threads);
+  http.new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<size_t>(threads)); };
+  http.set_payload_max_length(options.max_body_bytes);
+  http.set_read_timeout(options.read_timeout_seconds, 0);
+  http.set_write_timeout(options.write_timeout_seconds, 0);
+  http.set_keep_alive_timeout(options.idle_timeout_seconds);
+  http.set_keep_alive_max_count(100000);
+  impl->Routes();
+  return std::unique_ptr<HttpFacade>(new HttpFacade(std::move(impl)));
+}
+
+StatusOr<int> HttpFacade::Bind(const std::string& host, int port) {
+  int bound = port;
+  if (port == 0) {
+    bound = impl_->http->bind_to_any_port(host);
+  } else if (!impl_->http->bind_to_port(host, port)) {
+    bound = -1;
+  }
+  if (bound <= 0) {
+    return Status::Unavailable("--http-addr " + host + ":" + std::to_string(port) +
+                               ": cannot listen (address in use or not local?)");
+  }
+  return bound;
+}
+
+void HttpFacade::Start() {
+  thread_ = std::thread([this] {
+    if (!impl_->http->listen_after_bind()) spdlog::error("HTTP server stopped listening unexpectedly");
+  });
+}
+
+void HttpFacade::Stop() {
+  if (impl_ && impl_->http) impl_->http->stop();
+  if (thread_.joinable()) thread_.join();
+}
+
+}  // namespace fabloc::server

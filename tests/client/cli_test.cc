@@ -1,0 +1,261 @@
+// The `fabloc` command line as a script sees it: the real binary (FABLOC_CLI_BIN) against a real
+// fabloc-server on loopback. Trains a small UJIIndoorLoc site, localizes over both protocols,
+// lists, shows and deletes sites, runs a short bench, and checks the documented exit codes
+// (0 ok, 1 refused, 2 usage, 3 not found, 4 unavailable).
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "tests/testing/run_command.h"
+#include "tests/testing/server_process.h"
+#include "tests/testing/uji_subset.h"
+
+namespace fabloc {
+namespace {
+
+using testing::CommandResult;
+using testing::RunCommand;
+using testing::ServerProcess;
+
+constexpr size_t kRows = 300;
+
+class CliTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    csv_ = work_.path() + "/tiny.csv";
+    ASSERT_TRUE(testing::WriteUjiSubset(csv_, kRows));
+    server_ = ServerProcess::Start({});
+    ASSERT_NE(server_, nullptr);
+  }
+
+  // `fabloc <args...>`.
+  static CommandResult Fabloc(std::vector<std::string> args, const std::string& stdin_text = "") {
+    args.insert(args.begin(), FABLOC_CLI_BIN);
+    return RunCommand(args, stdin_text);
+  }
+
+  std::string HttpAddress() const { return "127.0.0.1:" + std::to_string(server_->http_port()); }
+
+  // Trains `site` from the test CSV over `protocol_flag` (--grpc or --http); returns the answer.
+  nlohmann::json Train(const std::string& site, const std::string& protocol_flag) {
+    const std::string address =
+        protocol_flag == "--grpc" ? server_->grpc_target() : HttpAddress();
+    CommandResult r = Fabloc({"train", protocol_flag, address, "--site", site, csv_, "--pzge",
+                              std::to_string(testing::kTestPzge), "--pzgne",
+                              std::to_string(testing::kTestPzgne), "--json"});
+    EXPECT_EQ(r.exit_code, 0) << r;
+    return nlohmann::json::parse(r.out, nullptr, false);
+  }
+
+  // The scan's readings as BSSID=RSSI arguments.
+  static std::vector<std::string> ReadingArgs(const LabelledScan& scan) {
+    std::vector<std::string> args;
+    for (const Reading& reading : scan.readings) {
+      args.push_back(reading.bssid + "=" + std::to_string(static_cast<int>(reading.rssi_dbm)));
+    }
+    return args;
+  }
+
+  testing::ScopedTempDir work_{"fabloc-cli-test"};
+  std::string csv_;
+  std::unique_ptr<ServerProcess> server_;
+};
+
+// A loopback port nothing listens on (bound, then released).
+int FreePort() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  addr.sin_port = 0;
+  bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr));
+  socklen_t len = sizeof(addr);
+  getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+  close(fd);
+  return ntohs(addr.sin_port);
+}
+
+TEST_F(CliTest, TrainsOverGrpcAndLocalizesTheSameOverBothProtocols) {
+  const nlohmann::json trained = Train("tiny", "--grpc");
+  ASSERT_TRUE(trained.is_object());
+  EXPECT_EQ(trained["site"]["name"], "tiny");
+  EXPECT_EQ(trained["scans"], kRows);
+  EXPECT_GT(trained["site"]["places"].get<int>(), 0);
+  const std::string version = trained["site"]["modelVersion"];
+  ASSERT_FALSE(version.empty());
+
+  const std::vector<LabelledScan> scans = testing::ReadScans(csv_);
+  ASSERT_EQ(scans.size(), kRows);
+  const LabelledScan& scan = scans[0];
+  ASSERT_FALSE(scan.readings.empty());
+
+  std::vector<std::string> args = {"localize", "--http", HttpAddress(), "--site", "tiny",
+                                   "--top-k", "3", "--json"};
+  for (const std::string& reading : ReadingArgs(scan)) args.push_back(reading);
+  CommandResult over_http = Fabloc(args);
+  ASSERT_EQ(over_http.exit_code, 0) << over_http;
+  const nlohmann::json http_answer = nlohmann::json::parse(over_http.out, nullptr, false);
+  ASSERT_TRUE(http_answer.is_object()) << over_http.out;
+  EXPECT_EQ(http_answer["site"], "tiny");
+  EXPECT_EQ(http_answer["modelVersion"], version);
+  EXPECT_EQ(http_answer["location"]["building"], scan.location.building);
+  EXPECT_EQ(http_answer["matches"].size(), 3u);
+  EXPECT_EQ(http_answer["knownReadings"], static_cast<int>(scan.readings.size()));
+
+  // The same scan as a JSON LocalizeRequest on stdin, over gRPC: the same answer.
+  nlohmann::json request = {{"site", "tiny"}, {"topK", 3}, {"readings", nlohmann::json::array()}};
+  for (const Reading& reading : scan.readings) {
+    request["readings"].push_back(
+        {{"bssid", reading.bssid}, {"rssiDbm", static_cast<int>(reading.rssi_dbm)}});
+  }
+  CommandResult over_grpc =
+      Fabloc({"localize", "--grpc", server_->grpc_target(), "--json"}, request.dump());
+  ASSERT_EQ(over_grpc.exit_code, 0) << over_grpc;
+  const nlohmann::json grpc_answer = nlohmann::json::parse(over_grpc.out, nullptr, false);
+  EXPECT_EQ(grpc_answer, http_answer);
+
+  // Human output names the site, the model and the place.
+  std::vector<std::string> human = {"localize", "--grpc", server_->grpc_target(), "--site", "tiny"};
+  for (const std::string& reading : ReadingArgs(scan)) human.push_back(reading);
+  CommandResult text = Fabloc(human);
+  ASSERT_EQ(text.exit_code, 0) << text;
+  EXPECT_NE(text.out.find("site tiny (model " + version + ")"), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("building " + std::to_string(scan.location.building)), std::string::npos)
+      << text.out;
+}
+
+TEST_F(CliTest, ListsShowsAndDeletesSites) {
+  Train("alpha", "--grpc");
+  const nlohmann::json beta = Train("beta", "--http");  // CSV loaded by the CLI, sent as JSON
+  ASSERT_TRUE(beta.is_object());
+
+  CommandResult list = Fabloc({"sites", "--grpc", server_->grpc_target(), "--json"});
+  ASSERT_EQ(list.exit_code, 0) << list;
+  const nlohmann::json sites = nlohmann::json::parse(list.out, nullptr, false);
+  std::vector<std::string> names;
+  for (const nlohmann::json& site : sites["sites"]) names.push_back(site["name"]);
+  std::sort(names.begin(), names.end());
+  EXPECT_EQ(names, (std::vector<std::string>{"alpha", "beta"}));
+
+  CommandResult table = Fabloc({"sites", "--http", HttpAddress()});
+  ASSERT_EQ(table.exit_code, 0) << table;
+  EXPECT_NE(table.out.find("alpha"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("serving"), std::string::npos) << table.out;
+
+  CommandResult show = Fabloc({"sites", "show", "beta", "--http", HttpAddress(), "--json"});
+  ASSERT_EQ(show.exit_code, 0) << show;
+  const nlohmann::json site = nlohmann::json::parse(show.out, nullptr, false);
+  EXPECT_EQ(site["name"], "beta");
+  EXPECT_EQ(site["modelVersion"], beta["site"]["modelVersion"]);
+  EXPECT_EQ(site["places"], beta["site"]["places"]);
+  EXPECT_EQ(site["state"], "SERVING");
+
+  CommandResult removed = Fabloc({"sites", "delete", "alpha", "--grpc", server_->grpc_target()});
+  EXPECT_EQ(removed.exit_code, 0) << removed;
+  EXPECT_NE(removed.out.find("deleted site alpha"), std::string::npos) << removed;
+  EXPECT_EQ(Fabloc({"sites", "delete", "alpha", "--grpc", server_->grpc_target()}).exit_code, 3);
+  EXPECT_EQ(Fabloc({"sites", "show", "alpha", "--http", HttpAddress()}).exit_code, 3);
+  CommandResult after = Fabloc({"sites", "--json", "--http", HttpAddress()});
+  ASSERT_EQ(after.exit_code, 0) << after;
+  EXPECT_EQ(nlohmann::json::parse(after.out, nullptr, false)["sites"].size(), 1u) << after.out;
+}
+
+TEST_F(CliTest, RetrainingChangesTheModelVersion) {
+  const std::string first = Train("tiny", "--grpc")["site"]["modelVersion"];
+  const std::string second = Train("tiny", "--http")["site"]["modelVersion"];
+  EXPECT_NE(first, second);
+  CommandResult show = Fabloc({"sites", "show", "tiny", "--grpc", server_->grpc_target(), "--json"});
+  ASSERT_EQ(show.exit_code, 0) << show;
+  EXPECT_EQ(nlohmann::json::parse(show.out, nullptr, false)["modelVersion"], second);
+}
+
+TEST_F(CliTest, BenchSendsExactlyTheRequestsAskedForOverBothProtocols) {
+  Train("tiny", "--grpc");
+  for (const auto& [flag, address] :
+       {std::pair{std::string("--grpc"), server_->grpc_target()},
+        std::pair{std::string("--http"), HttpAddress()}}) {
+    CommandResult bench = Fabloc({"bench", flag, address, "--site", "tiny", "--scans", csv_,
+                                  "--requests", "120", "--connections", "2", "--json"});
+    ASSERT_EQ(bench.exit_code, 0) << bench;
+    const nlohmann::json figures = nlohmann::json::parse(bench.out, nullptr, false);
+    ASSERT_TRUE(figures.is_object()) << bench.out;
+    EXPECT_EQ(figures["protocol"], flag.substr(2));
+    EXPECT_EQ(figures["requests_ok"], 120);
+    EXPECT_EQ(figures["requests_failed"], 0);
+    EXPECT_GT(figures["requests_per_second"].get<double>(), 0);
+    EXPECT_LE(figures["latency_ms"]["p50"].get<double>(), figures["latency_ms"]["p99"].get<double>());
+  }
+}
+
+TEST_F(CliTest, UnknownSiteExitsThree) {
+  CommandResult grpc = Fabloc({"localize", "--grpc", server_->grpc_target(), "--site", "nowhere",
+                               "WAP001=-60"});
+  EXPECT_EQ(grpc.exit_code, 3) << grpc;
+  EXPECT_NE(grpc.err.find("NOT_FOUND"), std::string::npos) << grpc;
+  EXPECT_NE(grpc.err.find("nowhere"), std::string::npos) << grpc;
+  CommandResult http = Fabloc({"localize", "--http", HttpAddress(), "--site", "nowhere",
+                               "WAP001=-60"});
+  EXPECT_EQ(http.exit_code, 3) << http;
+  EXPECT_EQ(Fabloc({"bench", "--grpc", server_->grpc_target(), "--site", "nowhere", "--scans",
+                    csv_, "-n", "10"}).exit_code, 3);
+}
+
+TEST_F(CliTest, RequestTheServerRefusesExitsOne) {
+  Train("tiny", "--grpc");
+  // A well-formed request the server refuses: a reading with an empty BSSID.
+  CommandResult r = Fabloc({"localize", "--grpc", server_->grpc_target(), "--json"},
+                           R"({"site":"tiny","readings":[{"bssid":"","rssiDbm":-60}]})");
+  EXPECT_EQ(r.exit_code, 1) << r;
+  EXPECT_NE(r.err.find("INVALID_ARGUMENT"), std::string::npos) << r;
+}
+
+TEST(CliExitCodes, UnreachableServerExitsFour) {
+  const std::string address = "127.0.0.1:" + std::to_string(FreePort());
+  for (const char* flag : {"--grpc", "--http"}) {
+    CommandResult r = RunCommand({FABLOC_CLI_BIN, "sites", flag, address, "--timeout", "5"});
+    EXPECT_EQ(r.exit_code, 4) << flag << " " << r;
+    EXPECT_NE(r.err.find(address), std::string::npos) << r;
+  }
+}
+
+TEST(CliExitCodes, BadUsageExitsTwo) {
+  const std::string cli = FABLOC_CLI_BIN;
+  const std::vector<std::vector<std::string>> bad = {
+      {cli},                                                        // no subcommand
+      {cli, "frobnicate"},                                          // unknown subcommand
+      {cli, "localize", "--site", "s", "WAP001"},                   // reading without =RSSI
+      {cli, "localize", "--site", "s", "WAP001=loud"},              // RSSI not a number
+      {cli, "localize", "--grpc", "a:1", "--http", "b:2", "--site", "s", "WAP001=-60"},
+      {cli, "train", "/no/such/file.csv"},                          // --site missing
+      {cli, "train", "--site", "s", "/no/such/file.csv"},           // unreadable file
+      {cli, "train", "--site", "s", "--pzge", "0.3", "/no/such/file.csv"},  // pzge without pzgne
+      {cli, "sites", "show"},                                       // no site name
+      {cli, "localize", "--http", "no-port", "--site", "s", "WAP001=-60"},  // bad address
+  };
+  for (const std::vector<std::string>& argv : bad) {
+    CommandResult r = RunCommand(argv, "");
+    std::string joined;
+    for (const std::string& a : argv) joined += a + " ";
+    EXPECT_EQ(r.exit_code, 2) << joined << "\n" << r;
+    EXPECT_FALSE(r.err.empty()) << joined;
+  }
+}
+
+TEST(CliExitCodes, HelpDocumentsTheExitCodes) {
+  CommandResult r = RunCommand({FABLOC_CLI_BIN, "--help"});
+  EXPECT_EQ(r.exit_code, 0) << r;
+  for (const char* line : {"0  success", "2  usage", "3  not found", "4  unavailable"}) {
+    EXPECT_NE(r.out.find(line), std::string::npos) << line << "\n" << r.out;
+  }
+}
+
+}  // namespace
+}  // namespace fabloc

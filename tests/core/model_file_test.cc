@@ -1,0 +1,288 @@
+// Tests of the binary model file (docs/model-format.md): a save/load round trip answers exactly as
+// the trained model does, and truncated, bit-flipped, wrongly labelled or structurally corrupt files
+// are refused with DATA_LOSS naming the file.
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+#include <zlib.h>
+
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include "core/site_model.h"
+#include "tests/testing/synthetic_site.h"
+
+namespace fabloc {
+namespace {
+
+using ::testing::HasSubstr;
+
+constexpr size_t kHeaderBytes = 24;  // magic 8, version 4, reserved 4, payload length 8
+constexpr size_t kTrailerBytes = 4;  // CRC-32
+
+std::shared_ptr<const SiteModel> TrainSmallSite(double width_dbm = 5.0) {
+  testing::SyntheticSiteOptions site;
+  site.locations_per_floor = 6;
+  auto scans = testing::MakeSyntheticSite(site);
+  TrainOptions options;
+  options.detector = DetectorParams{0.61, 0.003};
+  options.bins.width_dbm = width_dbm;
+  options.trained_at_unix_ms = 1'700'000'000'000;
+  options.split.seed = 42;
+  auto model = SiteModel::Train(scans, options);
+  EXPECT_TRUE(model.ok()) << model.status().ToString();
+  return model.ok() ? *model : nullptr;
+}
+
+// Every answer field a client sees, for both engines and both answer modes, over many queries.
+void ExpectSameAnswers(const SiteModel& a, const SiteModel& b) {
+  auto scans = testing::MakeSyntheticSite({});
+  for (EngineKind engine : {EngineKind::kFast, EngineKind::kReference}) {
+    for (AnswerMode mode : {AnswerMode::kTop1, AnswerMode::kPosterior}) {
+      for (size_t i = 0; i < scans.size(); i += 3) {
+        LocalizeOptions options;
+        options.engine = engine;
+        options.answer = mode;
+        options.top_k = 5;
+        auto ra = a.Localize(scans[i].readings, options);
+        auto rb = b.Localize(scans[i].readings, options);
+        ASSERT_TRUE(ra.ok() && rb.ok());
+        EXPECT_EQ(ra->location.building, rb->location.building);
+        EXPECT_EQ(ra->location.floor, rb->location.floor);
+        EXPECT_EQ(ra->location.x, rb->location.x);
+        EXPECT_EQ(ra->location.y, rb->location.y);
+        EXPECT_EQ(ra->confidence, rb->confidence);
+        EXPECT_EQ(ra->new_place_probability, rb->new_place_probability);
+        ASSERT_EQ(ra->matches.size(), rb->matches.size());
+        for (size_t m = 0; m < ra->matches.size(); ++m) {
+          EXPECT_EQ(ra->matches[m].place_id, rb->matches[m].place_id);
+          EXPECT_EQ(ra->matches[m].log_likelihood, rb->matches[m].log_likelihood);
+          EXPECT_EQ(ra->matches[m].probability, rb->matches[m].probability);
+        }
+      }
+    }
+  }
+}
+
+// Fixes the payload length and checksum after an edit, so that only the structural checks remain.
+void Reseal(std::string* bytes) {
+  const uint64_t payload = bytes->size() - kHeaderBytes - kTrailerBytes;
+  std::memcpy(bytes->data() + 16, &payload, sizeof(payload));
+  const uint32_t crc = static_cast<uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(bytes->data()), static_cast<uInt>(bytes->size() - kTrailerBytes)));
+  std::memcpy(bytes->data() + bytes->size() - kTrailerBytes, &crc, sizeof(crc));
+}
+
+// Byte offset of the tree's parent array (its element count, then the elements): after the header,
+// the fixed options block and the vocabulary strings.
+size_t ParentArrayOffset(const SiteModel& model) {
+  size_t offset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8 + 1 + 8 + 8 + 4;
+  offset += 4;  // vocabulary count
+  for (const std::string& b : model.encoder().vocabulary().bssids()) offset += 4 + b.size();
+  return offset + 4;  // Chow-Liu sample count
+}
+
+class TempDir {
+ public:
+  TempDir() {
+    path_ = std::filesystem::temp_directory_path() / ("fabloc_model_file_test." + std::to_string(::getpid()));
+    std::filesystem::create_directories(path_);
+  }
+  ~TempDir() { std::filesystem::remove_all(path_); }
+  std::string File(const std::string& name) const { return (path_ / name).string(); }
+
+ private:
+  std::filesystem::path path_;
+};
+
+void WriteRaw(const std::string& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+TEST(ModelFileTest, SaveLoadLocalizeGivesIdenticalAnswers) {
+  for (double width : {5.0, 10.0}) {
+    auto model = TrainSmallSite(width);
+    ASSERT_NE(model, nullptr);
+    TempDir dir;
+    const std::string path = dir.File("site.fabloc");
+    ASSERT_TRUE(SaveModelFile(*model, path).ok());
+    auto loaded = LoadModelFile(path);
+    ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+    ExpectSameAnswers(*model, **loaded);
+    EXPECT_EQ((*loaded)->Serialize(), model->Serialize());
+  }
+}
+
+TEST(ModelFileTest, RoundTripKeepsModelInfo) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  auto loaded = SiteModel::Deserialize(model->Serialize(), "mem");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  const ModelInfo& a = model->info();
+  const ModelInfo& b = (*loaded)->info();
+  EXPECT_EQ(a.places, b.places);
+  EXPECT_EQ(a.access_points, b.access_points);
+  EXPECT_EQ(a.features, b.features);
+  EXPECT_EQ(a.tree_edges, b.tree_edges);
+  EXPECT_EQ(a.training_scans, b.training_scans);
+  EXPECT_EQ(a.bins.lower_dbm, b.bins.lower_dbm);
+  EXPECT_EQ(a.bins.width_dbm, b.bins.width_dbm);
+  EXPECT_EQ(a.bins.count, b.bins.count);
+  EXPECT_EQ(a.detector.pzge, b.detector.pzge);
+  EXPECT_EQ(a.detector.pzgne, b.detector.pzgne);
+  EXPECT_EQ(a.tuned, b.tuned);
+  EXPECT_EQ(a.seed, b.seed);
+  EXPECT_EQ(a.trained_at_unix_ms, b.trained_at_unix_ms);
+  EXPECT_EQ(model->encoder().vocabulary().bssids(), (*loaded)->encoder().vocabulary().bssids());
+}
+
+TEST(ModelFileTest, TruncatedFileIsDataLossNamingTheFileAtEveryCut) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  const std::string bytes = model->Serialize();
+  std::vector<size_t> cuts = {0, 1, 7, 8, 12, 23, 24, 25, bytes.size() - 5, bytes.size() - 4, bytes.size() - 1};
+  for (size_t cut = 31; cut < bytes.size(); cut += 97) cuts.push_back(cut);
+  for (size_t cut : cuts) {
+    SCOPED_TRACE("cut at " + std::to_string(cut) + " of " + std::to_string(bytes.size()));
+    auto loaded = SiteModel::Deserialize(std::string_view(bytes).substr(0, cut), "cut.fabloc");
+    ASSERT_FALSE(loaded.ok());
+    EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
+    EXPECT_THAT(loaded.status().message(), HasSubstr("cut.fabloc"));
+  }
+  TempDir dir;
+  const std::string path = dir.File("truncated.fabloc");
+  WriteRaw(path, bytes.substr(0, bytes.size() / 2));
+  auto loaded = LoadModelFile(path);
+  EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(loaded.status().message(), HasSubstr(path));
+  EXPECT_THAT(loaded.status().message(), HasSubstr("truncated"));
+}
+
+TEST(ModelFileTest, EveryFlippedBitIsRejected) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  const std::string bytes = model->Serialize();
+  size_t tried = 0;
+  for (size_t pos = 0; pos < bytes.size(); pos += (pos < 64 ? 1 : 13)) {
+    for (int bit : {0, 5, 7}) {
+      std::string flipped = bytes;
+      flipped[pos] = static_cast<char>(flipped[pos] ^ (1 << bit));
+      auto loaded = SiteModel::Deserialize(flipped, "flipped.fabloc");
+      ASSERT_FALSE(loaded.ok()) << "bit " << bit << " of byte " << pos << " accepted";
+      EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
+      EXPECT_THAT(loaded.status().message(), HasSubstr("flipped.fabloc"));
+      ++tried;
+    }
+  }
+  EXPECT_GT(tried, 300u);
+}
+
+TEST(ModelFileTest, PayloadFlipIsAChecksumMismatch) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  std::string bytes = model->Serialize();
+  bytes[bytes.size() / 2] ^= 0x10;
+  auto loaded = SiteModel::Deserialize(bytes, "crc.fabloc");
+  EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(loaded.status().message(), HasSubstr("checksum"));
+}
+
+TEST(ModelFileTest, WrongMagicIsRejected) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  std::string bytes = model->Serialize();
+  bytes.replace(0, 8, "NOTMODEL");
+  auto loaded = SiteModel::Deserialize(bytes, "magic.fabloc");
+  EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(loaded.status().message(), HasSubstr("magic.fabloc"));
+  EXPECT_THAT(loaded.status().message(), HasSubstr("not a fabloc model file"));
+  // A CSV handed over as a model is the likely mistake.
+  auto csv = SiteModel::Deserialize("WAP001,WAP002,LONGITUDE,LATITUDE,FLOOR,BUILDINGID\n", "data.csv");
+  EXPECT_EQ(csv.status().code(), StatusCode::kDataLoss);
+}
+
+TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  for (uint32_t version : {0u, 2u, 0xFFFFFFFFu}) {
+    std::string bytes = model->Serialize();
+    std::memcpy(bytes.data() + 8, &version, sizeof(version));
+    Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
+    auto loaded = SiteModel::Deserialize(bytes, "version.fabloc");
+    EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
+    EXPECT_THAT(loaded.status().message(), HasSubstr("version.fabloc"));
+    EXPECT_THAT(loaded.status().message(), HasSubstr("version " + std::to_string(version)));
+  }
+}
+
+TEST(ModelFileTest, StructuralCorruptionBehindAValidChecksumIsRejected) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  const std::string original = model->Serialize();
+  const size_t parents = ParentArrayOffset(*model);
+  const uint64_t m = model->info().features;
+  uint64_t stored_count = 0;
+  std::memcpy(&stored_count, original.data() + parents, sizeof(stored_count));
+  ASSERT_EQ(stored_count, m) << "the layout in docs/model-format.md changed";
+
+  auto set_parent = [&](uint32_t feature, int32_t parent) {
+    std::string bytes = original;
+    std::memcpy(bytes.data() + parents + 8 + 4 * feature, &parent, sizeof(parent));
+    Reseal(&bytes);
+    return SiteModel::Deserialize(bytes, "tree.fabloc");
+  };
+  auto out_of_range = set_parent(1, static_cast<int32_t>(m));
+  EXPECT_EQ(out_of_range.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(out_of_range.status().message(), HasSubstr("parent out of range"));
+  auto self_loop = set_parent(3, 3);
+  EXPECT_EQ(self_loop.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(self_loop.status().message(), HasSubstr("cycle"));
+
+  std::string trailing = original;
+  trailing.insert(trailing.size() - kTrailerBytes, "x");
+  Reseal(&trailing);
+  auto extra = SiteModel::Deserialize(trailing, "trailing.fabloc");
+  EXPECT_EQ(extra.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(extra.status().message(), HasSubstr("trailing"));
+
+  std::string pzge = original;
+  const double bad = 1.5;
+  std::memcpy(pzge.data() + kHeaderBytes + 8 + 8 + 4, &bad, sizeof(bad));
+  Reseal(&pzge);
+  auto options = SiteModel::Deserialize(pzge, "options.fabloc");
+  EXPECT_EQ(options.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(options.status().message(), HasSubstr("options out of range"));
+}
+
+TEST(ModelFileTest, MissingFileIsNotFoundNamingThePath) {
+  const std::string path = "/nonexistent-dir/fabloc/site.fabloc";
+  auto loaded = LoadModelFile(path);
+  EXPECT_EQ(loaded.status().code(), StatusCode::kNotFound);
+  EXPECT_THAT(loaded.status().message(), HasSubstr(path));
+}
+
+TEST(ModelFileTest, AtomicWriteReplacesTheFileAndLeavesNoTemporary) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  TempDir dir;
+  const std::string path = dir.File("site.fabloc");
+  WriteRaw(path, "old contents");
+  ASSERT_TRUE(SaveModelFile(*model, path).ok());
+  auto loaded = LoadModelFile(path);
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  size_t entries = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(std::filesystem::path(path).parent_path())) {
+    ++entries;
+    EXPECT_EQ(entry.path().filename(), "site.fabloc");
+  }
+  EXPECT_EQ(entries, 1u);
+  EXPECT_FALSE(WriteFileAtomically("/nonexistent-dir/fabloc/site.fabloc", "x").ok());
+}
+
+}  // namespace
+}  // namespace fabloc

@@ -1,0 +1,28 @@
+# The libFuzzer targets: the UJIIndoorLoc CSV loader, the model-file loader and the JSON request
+# decoder of the HTTP facade. Seed corpora live in corpus/<target>/, inputs that once crashed in
+# regressions/<target>/.
+#
+# With FABLOC_BUILD_FUZZERS=ON (clang; the top-level CMakeLists instruments every library with
+# -fsanitize=fuzzer-no-link plus ASan/UBSan) each target links libFuzzer; tools/fuzz.sh runs them.
+# Otherwise each target is built with replay_main.cc instead and ctest replays the seed corpus and
+# every regression input through it, so a fixed crash stays fixed in the ordinary suite.
+set(FABLOC_FUZZ_TARGETS fuzz_csv fuzz_model_file fuzz_localize_json)
+set(fuzz_csv_LIBS fabloc_core)
+set(fuzz_model_file_LIBS fabloc_core ZLIB::ZLIB)
+set(fuzz_localize_json_LIBS fabloc_server_lib)
+
+foreach(target IN LISTS FABLOC_FUZZ_TARGETS)
+  if(FABLOC_BUILD_FUZZERS)
+    add_executable(${target} ${target}.cc)
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer)
+    target_link_options(${target} PRIVATE -fsanitize=fuzzer)
+  else()
+    add_executable(${target} ${target}.cc replay_main.cc)
+    add_test(NAME ${target}_replay
+             COMMAND ${target} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target}
+                     ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${target})
+    set_tests_properties(${target}_replay PROPERTIES TIMEOUT 300)
+  endif()
+  target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(${target} PRIVATE ${${target}_LIBS})
+endforeach()

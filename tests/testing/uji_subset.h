@@ -1,0 +1,59 @@
+// A small slice of the bundled UJIIndoorLoc training set, written as a CSV file, for integration
+// tests that train a real site through the real client (`fabloc train`, HTTP text/csv, gRPC) and
+// must stay fast: a few hundred rows train in well under a second with fixed detector parameters.
+#pragma once
+
+#include <fstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/csv_dataset.h"
+#include "core/scan.h"
+
+namespace fabloc::testing {
+
+// Detector parameters that skip tuning (tuning dominates training time).
+inline constexpr double kTestPzge = 0.3;
+inline constexpr double kTestPzgne = 0.01;
+
+// The header and the first `rows` data rows of FABLOC_SOURCE_DIR/data/ujiindoorloc-training.csv.gz,
+// written to `path` as plain CSV. Returns false (after ADD_FAILURE) if the data cannot be read.
+// `skip` drops that many data rows first, so two calls can give two different training sets.
+inline bool WriteUjiSubset(const std::string& path, size_t rows, size_t skip = 0) {
+  const std::string source = std::string(FABLOC_SOURCE_DIR) + "/data/ujiindoorloc-training.csv.gz";
+  StatusOr<std::string> text = ReadMaybeGzipFile(source);
+  if (!text.ok()) {
+    ADD_FAILURE() << text.status().ToString();
+    return false;
+  }
+  std::ofstream out(path, std::ios::binary | std::ios::trunc);
+  size_t begin = 0;
+  size_t line = 0;
+  while (begin < text->size() && line <= skip + rows) {
+    size_t end = text->find('\n', begin);
+    if (end == std::string::npos) end = text->size();
+    if (line == 0 || line > skip) out << std::string_view(*text).substr(begin, end - begin) << '\n';
+    begin = end + 1;
+    ++line;
+  }
+  out.close();
+  if (!out) {
+    ADD_FAILURE() << "cannot write " << path;
+    return false;
+  }
+  return true;
+}
+
+// The scans of a CSV written by WriteUjiSubset (for requests whose answers tests can predict).
+inline std::vector<LabelledScan> ReadScans(const std::string& path) {
+  StatusOr<std::vector<LabelledScan>> scans = LoadUjiCsvFile(path);
+  if (!scans.ok()) {
+    ADD_FAILURE() << scans.status().ToString();
+    return {};
+  }
+  return std::move(scans).value();
+}
+
+}  // namespace fabloc::testing

@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets (clang, ASan + UBSan) and runs each for SECONDS (default 30: the short
+# CI run; pass more for a long one), starting from the seed corpora in tests/fuzz/corpus/.
+#   tools/fuzz.sh [SECONDS] [TARGET...]         BUILD_DIR default build-fuzz
+# New inputs go to BUILD_DIR/fuzz-corpus/<target>/ (the source tree is not touched); a crashing
+# input is saved as BUILD_DIR/fuzz-artifacts/<target>-crash-*; copy it to
+# tests/fuzz/regressions/<target>/ once fixed, and the ordinary suite replays it for good.
+# Prints the executions per target; exits non-zero when any target found a crash.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds="${1:-30}"
+shift || true
+targets=("$@")
+if [[ ${#targets[@]} -eq 0 ]]; then
+  targets=(fuzz_csv fuzz_model_file fuzz_localize_json)
+fi
+build_dir="${BUILD_DIR:-build-fuzz}"
+jobs="${JOBS:-$(nproc)}"
+export CCACHE_BASEDIR="$PWD"
+launcher=()
+if command -v ccache >/dev/null 2>&1; then
+  launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
+fi
+
+CC="${CC:-clang}" CXX="${CXX:-clang++}" cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DFABLOC_BUILD_FUZZERS=ON -DFABLOC_BUILD_TESTS=OFF -DFABLOC_BUILD_BENCH=OFF "${launcher[@]}" >/dev/null
+cmake --build "$build_dir" -j"$jobs" --target "${targets[@]}"
+
+export ASAN_OPTIONS="abort_on_error=1:detect_leaks=1"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+artifacts="$build_dir/fuzz-artifacts"
+mkdir -p "$artifacts"
+failed=0
+summary=()
+for target in "${targets[@]}"; do
+  corpus="$build_dir/fuzz-corpus/$target"
+  mkdir -p "$corpus"
+  log="$build_dir/fuzz-$target.log"
+  echo "== $target: ${seconds} s (log: $log)"
+  status=0
+  "$build_dir/bin/$target" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2560 \
+    -print_final_stats=1 -artifact_prefix="$artifacts/$target-" \
+    "$corpus" "tests/fuzz/corpus/$target" "tests/fuzz/regressions/$target" >"$log" 2>&1 || status=$?
+  execs="$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)"
+  rate="$(sed -n 's/^stat::average_exec_per_sec: *//p' "$log" | tail -1)"
+  cov="$(grep -o 'cov: [0-9]*' "$log" | tail -1 || true)"
+  if [[ $status -ne 0 ]]; then
+    failed=1
+    summary+=("$target: FAILED (exit $status) after ${execs:-?} executions; see $log and $artifacts/")
+    grep -m5 -E 'ERROR|contract violated|runtime error' "$log" || true
+  else
+    summary+=("$target: ${execs:-?} executions, ${rate:-?}/s, ${cov:-cov ?}, corpus $(ls "$corpus" | wc -l) inputs")
+  fi
+done
+echo "== fuzz summary (${seconds} s per target)"
+printf '%s\n' "${summary[@]}"
+exit $failed
