@@ -10,5 +10,4 @@ target_compile_definitions(fabloc_bench_support PRIVATE
 foreach(bench training_bench localize_bench)
   add_executable(${bench} ${bench}.cc)
   target_link_libraries(${bench} PRIVATE fabloc_bench_support)
-  target_compile_options(${bench} PRIVATE $<$<CONFIG:Release>:-O2>)
 endforeach()

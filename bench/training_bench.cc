@@ -1,11 +1,15 @@
 // Training benchmarks on the full UJIIndoorLoc training set at 5 dBm bins (520 access points x 22
-// bins = 11,440 features): the Chow-Liu tree alone (time, peak memory, and the ratio to a naive
-// pairwise mutual-information pass) and the whole training protocol with fixed detector
-// parameters (what `fabloc eval --pzge --pzgne` and the server's Train do before any tuning).
+// bins = 11,440 features; a trained model keeps only the 465 access points heard in training): the
+// Chow-Liu tree alone (time, peak memory, and the ratio to a naive pairwise mutual-information
+// pass) and the whole training protocol with fixed detector parameters (what `fabloc eval --pzge
+// --pzgne` and the server's Train do before any tuning).
 #include <benchmark/benchmark.h>
 
 #include <chrono>
 #include <cstdint>
+#include <cstdio>
+#include <set>
+#include <string>
 #include <vector>
 
 #include "bench/bench_support.h"
@@ -25,9 +29,24 @@ struct FeatureSamples {
   std::vector<uint32_t> varying;  // features set in some but not all samples
 };
 
+// The UJIIndoorLoc layout's 520 columns WAP001..WAP520 plus any other BSSID heard, so the feature
+// space is the full 520 x 22 = 11,440 even though some columns are never heard in training (a
+// trained model's vocabulary keeps only the heard ones).
+Vocabulary FullUjiVocabulary(const std::vector<LabelledScan>& scans) {
+  std::set<std::string> bssids;
+  for (int i = 1; i <= 520; ++i) {
+    char name[8];
+    std::snprintf(name, sizeof(name), "WAP%03d", i);
+    bssids.insert(name);
+  }
+  const Vocabulary heard = VocabularyFromScans(scans);
+  bssids.insert(heard.bssids().begin(), heard.bssids().end());
+  return Vocabulary(std::vector<std::string>(bssids.begin(), bssids.end()));
+}
+
 FeatureSamples Encode(const std::vector<size_t>& which) {
   const auto& scans = UjiScans();
-  FeatureEncoder encoder(VocabularyFromScans(scans), BinOptions{-110.0, 5.0, 0});
+  FeatureEncoder encoder(FullUjiVocabulary(scans), BinOptions{-110.0, 5.0, 0});
   FeatureSamples out;
   out.num_features = static_cast<uint32_t>(encoder.num_features());
   std::vector<uint32_t> count(out.num_features, 0);

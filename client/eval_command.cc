@@ -7,9 +7,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "core/csv_dataset.h"
 #include "core/evaluation.h"
@@ -52,6 +55,27 @@ double Percentile(std::vector<double> values, double q) {
   const size_t rank = std::min(values.size() - 1, static_cast<size_t>(q * static_cast<double>(values.size())));
   std::nth_element(values.begin(), values.begin() + rank, values.end());
   return values[rank];
+}
+
+// The answer for a test scan the method refuses (kNN: no known BSSID): the centroid of the most
+// common building and floor of the training data, what a client would do without a fix. Scoring
+// such scans at (0, 0) would add kilometres of UTM offset to every position metric.
+Location FallbackLocation(const std::vector<LabelledScan>& train) {
+  std::map<std::pair<int32_t, int32_t>, std::pair<size_t, Location>> floors;
+  for (const LabelledScan& s : train) {
+    auto& [count, sum] = floors[{s.location.building, s.location.floor}];
+    ++count;
+    sum.x += s.location.x;
+    sum.y += s.location.y;
+  }
+  Location best;
+  size_t best_count = 0;
+  for (const auto& [key, entry] : floors) {
+    if (entry.first <= best_count) continue;
+    best_count = entry.first;
+    best = Location{key.first, key.second, entry.second.x / entry.first, entry.second.y / entry.first};
+  }
+  return best;
 }
 
 int RunEval(const EvalArgs& args) {
@@ -105,6 +129,7 @@ int RunEval(const EvalArgs& args) {
   }
   const double train_seconds = Seconds(train_start);
 
+  const Location fallback = FallbackLocation(*train);
   MetricsAccumulator metrics;
   std::vector<double> latency_ms;
   latency_ms.reserve(test->size());
@@ -117,7 +142,7 @@ int RunEval(const EvalArgs& args) {
       metrics.Add((*test)[i].location, *answer);
     } else {
       ++failed;
-      metrics.Add((*test)[i].location, Location{-1, -1000, 0.0, 0.0});
+      metrics.Add((*test)[i].location, fallback);
     }
     if (i % 64 == 0 || i + 1 == test->size()) progress.Show("localizing", i + 1, test->size());
   }
@@ -155,7 +180,7 @@ int RunEval(const EvalArgs& args) {
     std::printf("answer / engine   %s / %s\n", args.answer.c_str(), args.engine.c_str());
     std::printf("PzGe / PzGne      %.4f / %.5f\n", pzge, pzgne);
   }
-  std::printf("test scans        %zu (%zu unanswered)\n", m.scans, failed);
+  std::printf("test scans        %zu (%zu refused, scored at the fallback answer)\n", m.scans, failed);
   std::printf("score             %.4f  (building and floor right)\n", m.score);
   std::printf("e_d               %.2f m (mean 2D error of those)\n", m.e_d_m);
   std::printf("building / floor  %.4f / %.4f\n", m.building_accuracy, m.floor_accuracy);

@@ -13,7 +13,7 @@ namespace {
 
 // Places more than this many nats below the best weigh less than e^-40 and are skipped.
 constexpr double kCutoffNats = 40.0;
-// Tempered weights below e^-25 of the best are skipped.
+// Posterior-answer weights below e^-25 of the heaviest are skipped.
 constexpr double kTemperedCutoff = 25.0;
 
 double LogMeanExp(const double* begin, const double* end) {
@@ -26,8 +26,9 @@ double LogMeanExp(const double* begin, const double* end) {
 
 }  // namespace
 
-LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& ll, AnswerMode mode,
-                          const AnswerOptions& options, int top_k) {
+LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
+                          const std::vector<double>& distances, AnswerMode mode, const AnswerOptions& options,
+                          int top_k) {
   LocalizeResult result;
   const uint32_t n = places.num_places();
   if (n == 0) return result;
@@ -53,13 +54,21 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
     result.confidence = 1.0 / posterior_sum;
   } else {
     const double t = options.temperature;
-    const double cutoff = top - kTemperedCutoff / t;
+    const double lambda = distances.size() == n ? options.fingerprint_weight : 0.0;
+    thread_local std::vector<double> log_weight;
+    log_weight.resize(n);
+    double heaviest = -std::numeric_limits<double>::infinity();
+    for (uint32_t p = 0; p < n; ++p) {
+      log_weight[p] = t * (known[p] - top) - (lambda > 0.0 ? lambda * distances[p] : 0.0);
+      heaviest = std::max(heaviest, log_weight[p]);
+    }
+    const double cutoff = heaviest - kTemperedCutoff;
     std::map<int32_t, double> building_mass;
     std::map<std::pair<int32_t, int32_t>, double> floor_mass;
     double total = 0.0;
     for (uint32_t p = 0; p < n; ++p) {
-      if (known[p] <= cutoff) continue;
-      const double w = std::exp(t * (known[p] - top));
+      if (log_weight[p] <= cutoff) continue;
+      const double w = std::exp(log_weight[p] - heaviest);
       const Location& loc = places.location(p);
       building_mass[loc.building] += w;
       floor_mass[{loc.building, loc.floor}] += w;
@@ -78,14 +87,14 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
     std::vector<uint32_t> on_floor;
     for (uint32_t p = 0; p < n; ++p) {
       const Location& loc = places.location(p);
-      if (known[p] > cutoff && loc.building == building && loc.floor == floor) on_floor.push_back(p);
+      if (log_weight[p] > cutoff && loc.building == building && loc.floor == floor) on_floor.push_back(p);
     }
     const size_t keep = std::min<size_t>(on_floor.size(), std::max(1, options.position_places));
     std::partial_sort(on_floor.begin(), on_floor.begin() + keep, on_floor.end(),
-                      [&](uint32_t a, uint32_t b) { return known[a] > known[b]; });
+                      [&](uint32_t a, uint32_t b) { return log_weight[a] > log_weight[b]; });
     double wx = 0.0, wy = 0.0, wsum = 0.0;
     for (size_t k = 0; k < keep; ++k) {
-      const double w = std::exp(t * (known[on_floor[k]] - top));
+      const double w = std::exp(log_weight[on_floor[k]] - heaviest);
       wx += w * places.location(on_floor[k]).x;
       wy += w * places.location(on_floor[k]).y;
       wsum += w;

@@ -1,9 +1,13 @@
 // From log-likelihoods over places to a location answer (top-1 or posterior), new-place
 // probability and top-k matches.
 //
-// The FAB-MAP posterior over places is very peaked, so the posterior answer tempers it: weights
-// exp(temperature * (log p(Z|L) - max)). The building and floor with the most tempered mass win;
-// the position is the weighted mean of that floor's `position_places` most likely places.
+// The FAB-MAP posterior over places is very peaked (its features are far from independent given
+// the tree), so the posterior answer tempers it and weighs it with the fingerprint evidence of the
+// field's kNN baseline (fingerprint_distance.h), as a product of two experts:
+//   w(L) = exp(temperature * log p(Z|L) - fingerprint_weight * sorensen(Z, L)).
+// fingerprint_weight = 0 is the tempered FAB-MAP posterior alone. The building with the most weight
+// wins, then the floor with the most weight within it; the position is the weighted mean of that
+// floor's `position_places` heaviest places. All three settings are tuned on held-out users.
 #pragma once
 
 #include <vector>
@@ -14,13 +18,16 @@
 namespace fabloc {
 
 struct AnswerOptions {
-  double temperature = 0.1;
+  double temperature = 0.05;
   int position_places = 5;
   double new_place_prior = 0.1;
+  double fingerprint_weight = 20.0;
 };
 
-// `log_likelihoods` has one entry per database entry (places, then samples).
+// `log_likelihoods` has one entry per database entry (places, then samples); `distances` one per
+// place (fingerprint_distance.h), or is empty when the answer should use FAB-MAP alone.
 LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& log_likelihoods,
-                          AnswerMode mode, const AnswerOptions& options, int top_k);
+                          const std::vector<double>& distances, AnswerMode mode, const AnswerOptions& options,
+                          int top_k);
 
 }  // namespace fabloc

@@ -69,6 +69,11 @@ int32_t WeightedVote(const std::vector<Neighbour>& neighbours, const std::vector
 
 }  // namespace
 
+double PowedRssi(double rssi_dbm, double min_rssi_dbm, double beta) {
+  const double r = std::clamp(rssi_dbm, min_rssi_dbm, 0.0);
+  return std::pow((r - min_rssi_dbm + 1.0) / (-min_rssi_dbm + 1.0), beta);
+}
+
 struct KnnLocalizer::Impl {
   KnnOptions options;
   Vocabulary vocabulary;
@@ -76,10 +81,7 @@ struct KnnLocalizer::Impl {
   std::vector<double> scan_sums;               // sum of powed values per scan
   std::vector<Location> locations;             // per scan
 
-  double Powed(double rssi_dbm) const {
-    double r = std::clamp(rssi_dbm, options.min_rssi_dbm, 0.0);
-    return std::pow((r - options.min_rssi_dbm + 1.0) / (-options.min_rssi_dbm + 1.0), options.beta);
-  }
+  double Powed(double rssi_dbm) const { return PowedRssi(rssi_dbm, options.min_rssi_dbm, options.beta); }
 };
 
 KnnLocalizer::KnnLocalizer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}

@@ -22,6 +22,10 @@ struct KnnOptions {
   double beta = 2.718281828459045;
 };
 
+// The "powed" representation of one RSSI reading: ((r - min + 1) / (-min + 1))^beta with r clamped
+// to [min_rssi_dbm, 0]. Shared with the engine's own fingerprint distances (fingerprint_distance.h).
+double PowedRssi(double rssi_dbm, double min_rssi_dbm, double beta);
+
 struct KnnAnswer {
   Location location;
   int32_t unknown_bssids = 0;

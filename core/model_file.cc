@@ -17,7 +17,10 @@ namespace fabloc {
 namespace {
 
 constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
-constexpr uint32_t kFormatVersion = 1;
+// Version 2 added the posterior answer's fingerprint weight; version 1 files load with weight 0
+// (the FAB-MAP posterior alone, as they were tuned).
+constexpr uint32_t kFormatVersion = 2;
+constexpr uint32_t kOldestReadableVersion = 1;
 constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
 constexpr size_t kTrailerBytes = 4;             // CRC-32 of header and payload
 
@@ -129,6 +132,7 @@ std::string SiteModel::Serialize() const {
   w.Put(m.answer.temperature);
   w.Put<int32_t>(m.answer.position_places);
   w.Put(m.answer.new_place_prior);
+  w.Put(m.answer.fingerprint_weight);
   w.Put<uint8_t>(info.tuned ? 1 : 0);
   w.Put<uint64_t>(info.seed);
   w.Put<int64_t>(info.trained_at_unix_ms);
@@ -171,8 +175,9 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   uint64_t payload = 0;
   std::memcpy(&version, bytes.data() + 8, sizeof(version));
   std::memcpy(&payload, bytes.data() + 16, sizeof(payload));
-  if (version != kFormatVersion) {
-    return Status::DataLoss(name + ": model format version " + std::to_string(version) + " is not supported (this build reads " +
+  if (version < kOldestReadableVersion || version > kFormatVersion) {
+    return Status::DataLoss(name + ": model format version " + std::to_string(version) +
+                            " is not supported (this build reads " + std::to_string(kOldestReadableVersion) + " to " +
                             std::to_string(kFormatVersion) + ")");
   }
   if (payload != bytes.size() - kHeaderBytes - kTrailerBytes) {
@@ -192,12 +197,15 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   uint32_t vocab_size = 0, num_places = 0;
   bool ok = r.Get(&info.bins.lower_dbm) && r.Get(&info.bins.width_dbm) && r.Get(&info.bins.count) &&
             r.Get(&impl->detector.pzge) && r.Get(&impl->detector.pzgne) && r.Get(&impl->answer.temperature) &&
-            r.Get(&impl->answer.position_places) && r.Get(&impl->answer.new_place_prior) && r.Get(&tuned) &&
+            r.Get(&impl->answer.position_places) && r.Get(&impl->answer.new_place_prior) &&
+            (version < 2 || r.Get(&impl->answer.fingerprint_weight)) && r.Get(&tuned) &&
             r.Get(&info.seed) && r.Get(&info.trained_at_unix_ms) &&
             r.Get(&info.training_scans) && r.Get(&vocab_size);
   if (!ok) return r.error();
+  if (version < 2) impl->answer.fingerprint_weight = 0.0;
   if (!info.bins.Validate().ok() || !impl->detector.Validate().ok() || !(impl->answer.temperature > 0.0) ||
-      impl->answer.position_places < 1 || vocab_size > (1u << 24)) {
+      impl->answer.position_places < 1 || !(impl->answer.fingerprint_weight >= 0.0) ||
+      !std::isfinite(impl->answer.fingerprint_weight) || vocab_size > (1u << 24)) {
     return Status::DataLoss(name + ": corrupt model file: options out of range");
   }
   std::vector<std::string> bssids(vocab_size);
@@ -261,6 +269,7 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   impl->places = PlaceDatabase::FromArrays(std::move(offsets), std::move(levels), std::move(locations), num_places,
                                            vocab_size);
   impl->BuildTables();
+  impl->BuildFingerprints();
   info.places = num_places;
   info.access_points = vocab_size;
   info.features = static_cast<uint32_t>(m);

@@ -38,6 +38,17 @@ void SiteModel::Impl::BuildTables() {
   tables = LikelihoodTables(tree, detector, places, encoder.bins_per_ap());
 }
 
+void SiteModel::Impl::BuildFingerprints() { fingerprints = PlaceFingerprints(places, encoder.bins()); }
+
+void SiteModel::Impl::AnswerDistances(const EncodedScan& query, AnswerMode mode, const AnswerOptions& options,
+                                      std::vector<double>* out) const {
+  if (mode != AnswerMode::kPosterior || !(options.fingerprint_weight > 0.0)) {
+    out->clear();
+    return;
+  }
+  fingerprints.Distances(places, query, out);
+}
+
 StatusOr<std::vector<EncodedScan>> EncodeScans(const FeatureEncoder& encoder,
                                                const std::vector<LabelledScan>& scans) {
   std::vector<EncodedScan> encoded;
@@ -97,6 +108,7 @@ StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<Labe
   impl->detector = detector;
   impl->answer.new_place_prior = options.new_place_prior;
   impl->BuildTables();
+  impl->BuildFingerprints();
   if (options.progress) options.progress("chow-liu", 1, 1);
 
   ModelInfo& info = impl->info;
@@ -128,8 +140,8 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
     auto tuning = TuneDetector(scans, options);
     if (!tuning.ok()) return tuning.status();
     detector = tuning->detector;
-    answer.temperature = tuning->answer.temperature;
-    answer.position_places = tuning->answer.position_places;
+    answer = tuning->answer;
+    answer.new_place_prior = options.new_place_prior;
     tuned = true;
   }
   auto impl = BuildModelImpl(scans, options, detector);
@@ -152,12 +164,15 @@ StatusOr<LocalizeResult> SiteModel::Localize(const std::vector<Reading>& reading
   auto query = impl_->encoder.Encode(readings);
   if (!query.ok()) return query.status();
   thread_local std::vector<double> log_likelihoods;
+  thread_local std::vector<double> distances;
   if (options.engine == EngineKind::kReference) {
     ReferenceLogLikelihoods(*impl_, *query, &log_likelihoods);
   } else {
     FastLogLikelihoods(*impl_, *query, &log_likelihoods);
   }
-  LocalizeResult result = MakeAnswer(impl_->places, log_likelihoods, options.answer, impl_->answer, options.top_k);
+  impl_->AnswerDistances(*query, options.answer, impl_->answer, &distances);
+  LocalizeResult result =
+      MakeAnswer(impl_->places, log_likelihoods, distances, options.answer, impl_->answer, options.top_k);
   result.unknown_bssids = query->unknown_bssids;
   result.known_readings = query->known_readings;
   return result;
@@ -173,7 +188,7 @@ std::shared_ptr<const SiteModel> SiteModel::WithDetector(const DetectorParams& d
 
 size_t SiteModel::MemoryBytes() const {
   const Impl& m = *impl_;
-  size_t bytes = sizeof(Impl) + m.places.MemoryBytes() + m.tables.MemoryBytes();
+  size_t bytes = sizeof(Impl) + m.places.MemoryBytes() + m.tables.MemoryBytes() + m.fingerprints.MemoryBytes();
   bytes += (m.tree.parent.capacity() * sizeof(int32_t)) +
            (m.tree.marginal.capacity() + m.tree.given_parent_off.capacity() + m.tree.given_parent_on.capacity()) *
                sizeof(double);

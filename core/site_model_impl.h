@@ -8,6 +8,7 @@
 #include "core/answer.h"
 #include "core/chow_liu.h"
 #include "core/features.h"
+#include "core/fingerprint_distance.h"
 #include "core/likelihood_tables.h"
 #include "core/place_database.h"
 #include "core/site_model.h"
@@ -23,12 +24,19 @@ struct SiteModel::Impl {
   DetectorParams detector;
   AnswerOptions answer;
   LikelihoodTables tables;
+  PlaceFingerprints fingerprints;
   ModelInfo info;
 
   // Fills child_offsets/children from tree.parent.
   void BuildChildren();
   // Recomputes `tables` for `detector`.
   void BuildTables();
+  // Recomputes `fingerprints` from `places` (independent of the detector).
+  void BuildFingerprints();
+  // The fingerprint distances the posterior answer needs for `query`, or nothing (an empty `out`)
+  // when `mode` and `options` do not use them.
+  void AnswerDistances(const EncodedScan& query, AnswerMode mode, const AnswerOptions& options,
+                       std::vector<double>* out) const;
 };
 
 // log p(Z | entry) for every database entry (places then samples), into `out` (resized).

@@ -42,10 +42,11 @@ bool Better(const EvalMetrics& a, const EvalMetrics& b) {
 EvalMetrics Evaluate(SiteModel::Impl& model, const std::vector<Query>& queries, AnswerMode mode,
                      const AnswerOptions& answer) {
   MetricsAccumulator acc;
-  std::vector<double> ll;
+  std::vector<double> ll, distances;
   for (const Query& q : queries) {
     FastLogLikelihoods(model, q.scan, &ll);
-    acc.Add(q.truth, MakeAnswer(model.places, ll, mode, answer, 0).location);
+    model.AnswerDistances(q.scan, mode, answer, &distances);
+    acc.Add(q.truth, MakeAnswer(model.places, ll, distances, mode, answer, 0).location);
   }
   return acc.Finish();
 }
@@ -119,22 +120,37 @@ std::vector<GridPoint> Lattice(int ge_lo, int ge_hi, int gne_lo, int gne_hi, int
   return points;
 }
 
-// Chooses the posterior answer's temperature and averaging at a fixed detector setting.
+// Chooses the posterior answer's temperature, averaging and fingerprint weight at a fixed detector
+// setting. The candidates are split over `threads` workers, each scoring its share on every query.
 AnswerOptions TuneAnswer(const SiteModel::Impl& model, const std::vector<Query>& queries,
-                         const AnswerOptions& start, EvalMetrics* metrics) {
-  const double temperatures[] = {1.0, 0.5, 0.25, 0.1, 0.05, 0.025, 0.01};
-  const int averaged[] = {1, 2, 3, 5, 8, 12, 20};
+                         const AnswerOptions& start, int threads, EvalMetrics* metrics) {
+  const double temperatures[] = {0.2, 0.1, 0.05, 0.025, 0.01};
+  const int averaged[] = {1, 3, 5, 8, 12};
+  const double fingerprint_weights[] = {0.0, 10.0, 20.0, 40.0, 80.0};
   std::vector<AnswerOptions> options;
   for (double t : temperatures)
-    for (int n : averaged) options.push_back(AnswerOptions{t, n, start.new_place_prior});
+    for (int n : averaged)
+      for (double w : fingerprint_weights) options.push_back(AnswerOptions{t, n, start.new_place_prior, w});
   std::vector<MetricsAccumulator> acc(options.size());
-  std::vector<double> ll;
-  for (const Query& q : queries) {
-    FastLogLikelihoods(model, q.scan, &ll);
-    for (size_t o = 0; o < options.size(); ++o) {
-      acc[o].Add(q.truth, MakeAnswer(model.places, ll, AnswerMode::kPosterior, options[o], 0).location);
+  auto worker = [&](size_t first, size_t last) {
+    std::vector<double> ll, distances;
+    AnswerOptions with_distances = start;
+    with_distances.fingerprint_weight = 1.0;
+    for (const Query& q : queries) {
+      FastLogLikelihoods(model, q.scan, &ll);
+      model.AnswerDistances(q.scan, AnswerMode::kPosterior, with_distances, &distances);
+      for (size_t o = first; o < last; ++o) {
+        acc[o].Add(q.truth, MakeAnswer(model.places, ll, distances, AnswerMode::kPosterior, options[o], 0).location);
+      }
     }
+  };
+  const size_t workers = std::clamp<size_t>(static_cast<size_t>(threads), 1, options.size());
+  std::vector<std::thread> pool;
+  for (size_t w = 1; w < workers; ++w) {
+    pool.emplace_back(worker, w * options.size() / workers, (w + 1) * options.size() / workers);
   }
+  worker(0, options.size() / workers);
+  for (auto& th : pool) th.join();
   size_t best = 0;
   EvalMetrics best_m = acc[0].Finish();
   for (size_t o = 1; o < options.size(); ++o) {
@@ -192,7 +208,7 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   model.detector = result.detector;
   model.BuildTables();
   if (options.tune_answer == AnswerMode::kPosterior) {
-    result.answer = TuneAnswer(model, queries, model.answer, &result.metrics);
+    result.answer = TuneAnswer(model, queries, model.answer, threads, &result.metrics);
   }
   return result;
 }

@@ -1,4 +1,5 @@
-// Choosing PzGe and PzGne (and the posterior answer's temperature and averaging) on held-out data.
+// Choosing PzGe and PzGne (and the posterior answer's temperature, averaging and fingerprint weight)
+// on held-out data.
 //
 // Training users are held out whole (by USERID, else PHONEID; evaluation.h), a model is built from
 // the rest, and detector settings are scored on the held-out scans: building-and-floor accuracy

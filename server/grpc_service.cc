@@ -20,13 +20,20 @@ class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
  public:
   TrainReactor(LocalizerService* service, grpc::CallbackServerContext* context,
                v1::TrainResponse* response)
-      : service_(service), ctx_(GrpcService::ContextOf(context)), response_(response) {
+      : service_(service), context_(context), ctx_(GrpcService::ContextOf(context)),
+        response_(response) {
     context->AddInitialMetadata("x-request-id", ctx_.request_id);
     StartRead(&message_);
   }
 
   void OnReadDone(bool ok) override {
-    if (!ok) {  // the client finished its stream (or went away; then Finish is a no-op)
+    if (!ok) {
+      // A client that went away mid-upload must not leave a model trained on part of its scans.
+      if (context_->IsCancelled()) {
+        Finish(grpc::Status(grpc::StatusCode::CANCELLED, "Train stream cancelled by the client"));
+        return;
+      }
+      // The client finished its stream.
       service_->Train(ctx_, std::move(input_), response_,
                       [this](const Status& s) { Finish(ToGrpcStatus(s)); });
       return;
@@ -46,6 +53,7 @@ class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
 
  private:
   LocalizerService* const service_;
+  grpc::CallbackServerContext* const context_;
   const RequestContext ctx_;
   v1::TrainResponse* const response_;
   v1::TrainRequest message_;

@@ -9,8 +9,19 @@
 #include <httplib.h>
 #include <spdlog/spdlog.h>
 
+#include <arpa/inet.h>
+#include <dirent.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+
+#include <atomic>
+#include <chrono>
 #include <condition_variable>
+#include <cstdlib>
 #include <mutex>
+#include <thread>
+#include <string_view>
+#include <vector>
 #include <nlohmann/json.hpp>
 #include <utility>
 
@@ -173,6 +184,32 @@ Status TrainingInputOf(const httplib::Request& req, const std::string& site, Tra
   return input->AddScans(is_stream ? stream.scans() : body.scans());
 }
 
+// The local port of socket `fd`, or 0 when it is not a connected TCP socket.
+int ConnectedLocalPort(int fd) {
+  sockaddr_storage local{};
+  sockaddr_storage peer{};
+  socklen_t local_len = sizeof local;
+  socklen_t peer_len = sizeof peer;
+  if (getsockname(fd, reinterpret_cast<sockaddr*>(&local), &local_len) != 0) return 0;
+  if (getpeername(fd, reinterpret_cast<sockaddr*>(&peer), &peer_len) != 0) return 0;
+  if (local.ss_family == AF_INET) return ntohs(reinterpret_cast<sockaddr_in*>(&local)->sin_port);
+  if (local.ss_family == AF_INET6) return ntohs(reinterpret_cast<sockaddr_in6*>(&local)->sin6_port);
+  return 0;
+}
+
+// httplib keeps an idle keep-alive connection until its timeout even after stop(). Shutting down
+// the read side of every connection accepted on `port` ends those waits at once; a response being
+// written still goes out.
+void EndIdleConnections(int port) {
+  DIR* dir = opendir("/proc/self/fd");
+  if (dir == nullptr) return;
+  while (dirent* entry = readdir(dir)) {
+    const int fd = std::atoi(entry->d_name);
+    if (fd > 2 && fd != dirfd(dir) && ConnectedLocalPort(fd) == port) ::shutdown(fd, SHUT_RD);
+  }
+  closedir(dir);
+}
+
 }  // namespace
 
 struct HttpFacade::Impl {
@@ -180,12 +217,59 @@ struct HttpFacade::Impl {
   MetricsFn metrics;
   Options options;
   std::unique_ptr<httplib::Server> http;
+  int port = 0;
+  // Requests between their headers and their answer (pre- to post-routing); Stop waits for them.
+  std::atomic<int> in_flight{0};
 
   void Routes();
   void Localize(const httplib::Request& req, httplib::Response& res);
   void Train(const httplib::Request& req, httplib::Response& res);
-  void Ready(httplib::Response& res);
+  void ListSites(const httplib::Request& req, httplib::Response& res);
+  void GetSite(const httplib::Request& req, httplib::Response& res);
+  void DeleteSite(const httplib::Request& req, httplib::Response& res);
+  void Healthz(const httplib::Request& req, httplib::Response& res);
+  void Ready(const httplib::Request& req, httplib::Response& res);
+  void Metrics(const httplib::Request& req, httplib::Response& res);
 };
+
+namespace {
+
+struct RouteHandler {
+  HttpRoute route;
+  void (HttpFacade::Impl::*handle)(const httplib::Request&, httplib::Response&);
+};
+
+// The one list of routes: Routes() registers these and HttpFacadeRoutes() reports them.
+constexpr RouteHandler kRouteHandlers[] = {
+    {{"POST", "/v1/sites/{site}:localize"}, &HttpFacade::Impl::Localize},
+    {{"POST", "/v1/sites/{site}:train"}, &HttpFacade::Impl::Train},
+    {{"GET", "/v1/sites"}, &HttpFacade::Impl::ListSites},
+    {{"GET", "/v1/sites/{site}"}, &HttpFacade::Impl::GetSite},
+    {{"DELETE", "/v1/sites/{site}"}, &HttpFacade::Impl::DeleteSite},
+    {{"GET", "/healthz"}, &HttpFacade::Impl::Healthz},
+    {{"GET", "/readyz"}, &HttpFacade::Impl::Ready},
+    {{"GET", "/metrics"}, &HttpFacade::Impl::Metrics},
+};
+
+// "/v1/sites/{site}:train" -> the regex httplib matches, the site captured as matches[1].
+std::string PathPattern(std::string_view path) {
+  std::string pattern(path);
+  if (size_t at = pattern.find("{site}"); at != std::string::npos) {
+    pattern.replace(at, 6, kSitePattern);
+  }
+  return pattern;
+}
+
+}  // namespace
+
+std::span<const HttpRoute> HttpFacadeRoutes() {
+  static const std::vector<HttpRoute> routes = [] {
+    std::vector<HttpRoute> out;
+    for (const RouteHandler& handler : kRouteHandlers) out.push_back(handler.route);
+    return out;
+  }();
+  return routes;
+}
 
 void HttpFacade::Impl::Localize(const httplib::Request& req, httplib::Response& res) {
   RequestContext ctx = ContextOf(req, res);
@@ -224,7 +308,37 @@ void HttpFacade::Impl::Train(const httplib::Request& req, httplib::Response& res
   Reply(res, s, &response);
 }
 
-void HttpFacade::Impl::Ready(httplib::Response& res) {
+void HttpFacade::Impl::ListSites(const httplib::Request& req, httplib::Response& res) {
+  RequestContext ctx = ContextOf(req, res);
+  v1::ListSitesResponse response;
+  Reply(res, service->ListSites(ctx, v1::ListSitesRequest(), &response), &response);
+}
+
+void HttpFacade::Impl::GetSite(const httplib::Request& req, httplib::Response& res) {
+  RequestContext ctx = ContextOf(req, res);
+  v1::GetSiteRequest request;
+  request.set_site(req.matches[1]);
+  v1::Site response;
+  Reply(res, service->GetSite(ctx, request, &response), &response);
+}
+
+void HttpFacade::Impl::DeleteSite(const httplib::Request& req, httplib::Response& res) {
+  RequestContext ctx = ContextOf(req, res);
+  v1::DeleteSiteRequest request;
+  request.set_site(req.matches[1]);
+  v1::DeleteSiteResponse response;
+  Reply(res, service->DeleteSite(ctx, request, &response), &response);
+}
+
+void HttpFacade::Impl::Healthz(const httplib::Request&, httplib::Response& res) {
+  res.set_content("{\"status\":\"ok\"}", kJson);
+}
+
+void HttpFacade::Impl::Metrics(const httplib::Request&, httplib::Response& res) {
+  res.set_content(metrics(), "text/plain; version=0.0.4; charset=utf-8");
+}
+
+void HttpFacade::Impl::Ready(const httplib::Request&, httplib::Response& res) {
   nlohmann::json sites = nlohmann::json::array();
   bool ready = true;
   for (const SiteSnapshot& snap : service->core().registry->List()) {
@@ -241,40 +355,22 @@ void HttpFacade::Impl::Ready(httplib::Response& res) {
 }
 
 void HttpFacade::Impl::Routes() {
-  const std::string site_path = std::string("/v1/sites/") + kSitePattern;
-  http->Post(site_path + ":localize",
-             [this](const httplib::Request& req, httplib::Response& res) { Localize(req, res); });
-  http->Post(site_path + ":train",
-             [this](const httplib::Request& req, httplib::Response& res) { Train(req, res); });
-  http->Get("/v1/sites", [this](const httplib::Request& req, httplib::Response& res) {
-    RequestContext ctx = ContextOf(req, res);
-    v1::ListSitesResponse response;
-    Reply(res, service->ListSites(ctx, v1::ListSitesRequest(), &response), &response);
-  });
-  http->Get(site_path, [this](const httplib::Request& req, httplib::Response& res) {
-    RequestContext ctx = ContextOf(req, res);
-    v1::GetSiteRequest request;
-    request.set_site(req.matches[1]);
-    v1::Site response;
-    Reply(res, service->GetSite(ctx, request, &response), &response);
-  });
-  http->Delete(site_path, [this](const httplib::Request& req, httplib::Response& res) {
-    RequestContext ctx = ContextOf(req, res);
-    v1::DeleteSiteRequest request;
-    request.set_site(req.matches[1]);
-    v1::DeleteSiteResponse response;
-    Reply(res, service->DeleteSite(ctx, request, &response), &response);
-  });
-  http->Get("/healthz", [](const httplib::Request&, httplib::Response& res) {
-    res.set_content("{\"status\":\"ok\"}", kJson);
-  });
-  http->Get("/readyz", [this](const httplib::Request&, httplib::Response& res) { Ready(res); });
-  http->Get("/metrics", [this](const httplib::Request&, httplib::Response& res) {
-    res.set_content(metrics(), "text/plain; version=0.0.4; charset=utf-8");
-  });
+  for (const RouteHandler& handler : kRouteHandlers) {
+    const std::string method = handler.route.method;
+    const std::string pattern = PathPattern(handler.route.path);
+    auto handle = [this, member = handler.handle](const httplib::Request& req,
+                                                  httplib::Response& res) { (this->*member)(req, res); };
+    if (method == "GET") {
+      http->Get(pattern, handle);
+    } else if (method == "POST") {
+      http->Post(pattern, handle);
+    } else {
+      http->Delete(pattern, handle);
+    }
+  }
 
   // httplib's own refusals (no route, body too large, malformed request) get the JSON error body.
-  http->set_error_handler([](const httplib::Request& req, httplib::Response& res) {
+  http->set_error_handler([this](const httplib::Request& req, httplib::Response& res) {
     if (!res.body.empty()) return;
     StatusCode code = StatusCode::kInvalidArgument;
     std::string message;
@@ -282,7 +378,12 @@ void HttpFacade::Impl::Routes() {
       code = StatusCode::kNotFound;
       message = "no route for " + req.method + " " + req.path.substr(0, 200);
     } else if (res.status == 413) {
-      message = "request body too large";
+      message = "request body larger than the limit of " + std::to_string(options.max_body_bytes) +
+                " bytes (--max-body-bytes)";
+    } else if (res.status == 400) {
+      // httplib refuses these before any route sees them.
+      message = "malformed HTTP request for " + req.method + " " + req.path.substr(0, 200) +
+                " (bad request line or header, or a header line over 8 KiB)";
     } else {
       message = "HTTP " + std::to_string(res.status) + " for " + req.method + " " +
                 req.path.substr(0, 200);
@@ -305,8 +406,20 @@ void HttpFacade::Impl::Routes() {
                                                    req.path.substr(0, 200))),
                         kJson);
       });
+  // A request is routed and answered on one httplib thread; the flag pairs each answer with its
+  // routing (httplib's own early refusals are answered without being routed).
+  static thread_local bool routed = false;
+  http->set_pre_routing_handler([this](const httplib::Request&, httplib::Response&) {
+    // Still set: the previous request on this thread lost its client mid-body; this one inherits
+    // its count.
+    if (!routed) in_flight.fetch_add(1);
+    routed = true;
+    return httplib::Server::HandlerResponse::Unhandled;
+  });
   // Every answer echoes the request id, including httplib's own refusals.
-  http->set_post_routing_handler([](const httplib::Request& req, httplib::Response& res) {
+  http->set_post_routing_handler([this](const httplib::Request& req, httplib::Response& res) {
+    if (routed) in_flight.fetch_sub(1);
+    routed = false;
     if (!res.has_header("X-Request-Id")) {
       res.set_header("X-Request-Id", RequestIdOrNew(req.get_header_value("X-Request-Id")));
     }
@@ -344,6 +457,9 @@ StatusOr<std::unique_ptr<HttpFacade>> HttpFacade::Create(LocalizerService* servi
   http.set_write_timeout(options.write_timeout_seconds, 0);
   http.set_keep_alive_timeout(options.idle_timeout_seconds);
   http.set_keep_alive_max_count(100000);
+  // Headers and body go out in separate writes; without this, Nagle holds the body back until the
+  // client's delayed ACK of the headers (~40 ms per keep-alive request).
+  http.set_tcp_nodelay(true);
   impl->Routes();
   return std::unique_ptr<HttpFacade>(new HttpFacade(std::move(impl)));
 }
@@ -359,6 +475,7 @@ StatusOr<int> HttpFacade::Bind(const std::string& host, int port) {
     return Status::Unavailable("--http-addr " + host + ":" + std::to_string(port) +
                                ": cannot listen (address in use or not local?)");
   }
+  impl_->port = bound;
   return bound;
 }
 
@@ -369,8 +486,16 @@ void HttpFacade::Start() {
 }
 
 void HttpFacade::Stop() {
-  if (impl_ && impl_->http) impl_->http->stop();
-  if (thread_.joinable()) thread_.join();
+  if (!thread_.joinable()) return;
+  impl_->http->stop();
+  // Requests in flight finish (their handlers wait for the pools); a request that never reaches
+  // post-routing (its client vanished mid-body) must not hold shutdown for ever.
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (impl_->in_flight.load() > 0 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  EndIdleConnections(impl_->port);
+  thread_.join();
 }
 
 }  // namespace fabloc::server

@@ -24,6 +24,7 @@
 #include <cstddef>
 #include <functional>
 #include <memory>
+#include <span>
 #include <string>
 #include <thread>
 
@@ -32,6 +33,18 @@
 #include "server/tls_config.h"
 
 namespace fabloc::server {
+
+// One route of the facade: its method ("GET", "POST", "DELETE") and its path template, "{site}"
+// standing for the site segment, written as docs/openapi.yaml writes it.
+struct HttpRoute {
+  const char* method;
+  const char* path;
+};
+
+// Every route HttpFacade serves, in registration order. The facade registers its handlers from
+// this same list, so it is exactly the served set (tests/server/openapi_test.cc holds it equal to
+// docs/openapi.yaml's paths).
+std::span<const HttpRoute> HttpFacadeRoutes();
 
 // Thread-safe once started. The service must outlive it.
 class HttpFacade {

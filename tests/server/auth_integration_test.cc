@@ -46,6 +46,13 @@ constexpr char kOpsToken[] = "ops-token-c4d5e6";            // admin, every site
 constexpr char kCampusAdminToken[] = "campus-admin-9e8d7c";  // admin, campus only
 constexpr char kRotatedToken[] = "rotated-token-0a1b2c";    // added by the reload
 
+testing::ServerProcessOptions Args(std::vector<std::string> args, bool wait_ready = true) {
+  testing::ServerProcessOptions options;
+  options.args = std::move(args);
+  options.wait_ready = wait_ready;
+  return options;
+}
+
 std::vector<LabelledScan> SmallSite() {
   return testing::MakeSyntheticSite({.buildings = 1, .floors = 1, .aps_per_floor = 6,
                                      .locations_per_floor = 6, .scans_per_location = 3,
@@ -75,7 +82,7 @@ class ApiKeyTest : public ::testing::Test {
     dir_ = new testing::ScopedTempDir("fabloc-auth-it");
     keys_ = new std::string(dir_->path() + "/keys.json");
     testing::WriteKeyFile(*keys_, InitialKeys());
-    server_ = testing::ServerProcess::Start({.args = {"--api-keys", *keys_, "--threads", "2"}}).release();
+    server_ = testing::ServerProcess::Start(Args({"--api-keys", *keys_, "--threads", "2"})).release();
     ASSERT_NE(server_, nullptr);
     scans_ = new std::vector<LabelledScan>(SmallSite());
     for (const char* site : {kSite, kOtherSite}) {
@@ -153,14 +160,19 @@ TEST_F(ApiKeyTest, MissingOrUnknownKeyIsUnauthenticated) {
     }
   }
   // The raw answers: 401 with a JSON error body, whatever shape the header has.
-  for (const std::string header :
-       {"", "Bearer", "Bearer ", "bearer phone-token-3f9a1c-x", std::string("Basic ") + kPhoneToken,
-        std::string(kPhoneToken), "Bearer " + std::string(10000, 'k')}) {
+  const std::vector<std::string> headers = {
+      "", "Bearer", "Bearer ", "bearer phone-token-3f9a1c-x", std::string("Basic ") + kPhoneToken,
+      kPhoneToken, "Bearer " + std::string(4000, 'k')};
+  for (const std::string& header : headers) {
     SCOPED_TRACE("Authorization: " + header.substr(0, 40));
     const HttpAnswer a = RawLocalize(header);
     EXPECT_EQ(a.status, 401) << a;
     EXPECT_EQ(a.error_code, "UNAUTHENTICATED") << a;
   }
+  // A header beyond httplib's line limit is refused before authentication, still as JSON.
+  const HttpAnswer huge = RawLocalize("Bearer " + std::string(10000, 'k'));
+  EXPECT_THAT(huge.status, ::testing::AnyOf(400, 401, 431)) << huge;
+  EXPECT_TRUE(huge.error_body) << huge;
 }
 
 TEST_F(ApiKeyTest, KeysWithoutTheScopeOrTheSiteArePermissionDenied) {
@@ -180,8 +192,9 @@ TEST_F(ApiKeyTest, KeysWithoutTheScopeOrTheSiteArePermissionDenied) {
               StatusCode::kPermissionDenied);
     EXPECT_TRUE(Client(p, kPhoneToken)->ListSites().ok()) << "listing needs any valid key";
   }
-  HttpAnswer a = HttpCall(server_->http_base(), "DELETE", std::string("/v1/sites/") + kSite, "",
-                          {.authorization = std::string("Bearer ") + kPhoneToken});
+  HttpCallOptions phone;
+  phone.authorization = std::string("Bearer ") + kPhoneToken;
+  HttpAnswer a = HttpCall(server_->http_base(), "DELETE", std::string("/v1/sites/") + kSite, "", phone);
   EXPECT_EQ(a.status, 403) << a;
   EXPECT_EQ(a.error_code, "PERMISSION_DENIED") << a;
   EXPECT_TRUE(Client(client::Protocol::kGrpc, kOpsToken)->GetSite(kSite).ok()) << "still there";
@@ -296,7 +309,7 @@ testing::ScopedTempDir* TlsTest::dir_ = nullptr;
 
 TEST_F(TlsTest, BothPortsServeTlsAndRefusePlaintext) {
   auto server = testing::ServerProcess::Start(
-      {.args = {"--tls-cert", P("server.crt"), "--tls-key", P("server.key")}});
+      Args({"--tls-cert", P("server.crt"), "--tls-key", P("server.key")}));
   ASSERT_NE(server, nullptr);
 
   // The project's own clients, TLS on, trusting the throwaway certificate; a site round trip.
@@ -339,9 +352,9 @@ TEST_F(TlsTest, BothPortsServeTlsAndRefusePlaintext) {
 }
 
 TEST_F(TlsTest, MutualTlsAdmitsOnlyClientsWithACertificateFromTheCa) {
-  auto server = testing::ServerProcess::Start({.args = {"--tls-cert", P("server.crt"), "--tls-key",
-                                                         P("server.key"), "--tls-client-ca",
-                                                         P("client.crt")}});
+  auto server = testing::ServerProcess::Start(Args({"--tls-cert", P("server.crt"), "--tls-key",
+                                                    P("server.key"), "--tls-client-ca",
+                                                    P("client.crt")}));
   ASSERT_NE(server, nullptr);
   grpc::Status with_cert = GrpcList(*server, Trusting("server", "client"));
   EXPECT_TRUE(with_cert.ok()) << with_cert.error_message() << "\n" << server->Log();
@@ -380,7 +393,7 @@ TEST_F(TlsTest, IncompleteOrBrokenTlsMaterialStopsTheStart) {
   };
   for (const Case& c : bad) {
     SCOPED_TRACE(c.named);
-    auto server = testing::ServerProcess::Start({.args = c.args, .wait_ready = false});
+    auto server = testing::ServerProcess::Start(Args(c.args, /*wait_ready=*/false));
     ASSERT_NE(server, nullptr);
     ASSERT_TRUE(testing::WaitFor([&] { return server->Exited(); }, std::chrono::seconds(60)))
         << "a server with broken TLS material must not start\n" << server->Log();

@@ -80,14 +80,14 @@ const char kCsvHeader[] = "WAP001,WAP002,LONGITUDE,LATITUDE,FLOOR,BUILDINGID,USE
 class HostileInputTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    server_ = testing::ServerProcess::Start(
-                  {.args = {"--threads", "2", "--max-body-bytes", std::to_string(kMaxBodyBytes)}})
-                  .release();
+    testing::ServerProcessOptions options;
+    options.args = {"--threads", "2", "--max-body-bytes", std::to_string(kMaxBodyBytes)};
+    server_ = testing::ServerProcess::Start(options).release();
     ASSERT_NE(server_, nullptr);
-    client::ClientOptions options;
-    options.address = server_->grpc_target();
-    options.timeout = std::chrono::seconds(60);
-    auto grpc = client::NewClient(client::Protocol::kGrpc, options);
+    client::ClientOptions client_options;
+    client_options.address = server_->grpc_target();
+    client_options.timeout = std::chrono::seconds(60);
+    auto grpc = client::NewClient(client::Protocol::kGrpc, client_options);
     ASSERT_TRUE(grpc.ok()) << grpc.status().ToString();
     scans_ = new std::vector<LabelledScan>(testing::MakeSyntheticSite(
         {.buildings = 1, .floors = 2, .aps_per_floor = 6, .locations_per_floor = 5,
@@ -191,7 +191,8 @@ std::vector<HttpCase> LocalizeCorpus() {
       bad("empty body", "", "readings"),
       bad("empty object", "{}", "readings"),
       bad("readings is a string", R"({"readings": "loud"})", "readings"),
-      bad("readings is an object", R"({"readings": {"bssid": "a"}})", "readings"),
+      bad("readings is a number", R"({"readings": 5})", "readings"),
+      bad("readings is a list of strings", R"({"readings": ["a", "b"]})", "readings"),
       bad("bssid is a number", LocalizeBody(R"([{"bssid": 5, "rssiDbm": -50}])"), "bssid"),
       bad("rssi is a word", LocalizeBody(R"([{"bssid": "a", "rssiDbm": "loud"}])"), "rssi"),
       bad("rssi is an object", LocalizeBody(R"([{"bssid": "a", "rssiDbm": {}}])"), "rssi"),
@@ -342,7 +343,8 @@ TEST_F(HostileInputTest, HttpLocalizeCorpusIsRefusedNamingTheField) {
 TEST_F(HostileInputTest, HostileSiteNamesNeverReachTheFileSystem) {
   RunCorpus(SiteNameCorpus(), server_->http_base());
   // Slashes cannot be part of one path segment: such paths match no route at all.
-  for (const std::string& site : {"..%2F" + std::string(kEscape), "a%2Fb", "..%2F..%2Fetc"}) {
+  const std::vector<std::string> slashed = {"..%2F" + std::string(kEscape), "a%2Fb", "..%2F..%2Fetc"};
+  for (const std::string& site : slashed) {
     SCOPED_TRACE(site);
     const HttpAnswer a = Http("POST", "/v1/sites/" + site + ":train",
                               std::string(kCsvHeader) + "-40,-50,1,2,0,0,1,1\n-60,-45,5,6,1,0,2,1\n",
@@ -537,8 +539,8 @@ TEST_F(HostileInputTest, GrpcTrainStreamsAreRefusedAndTheStoredModelSurvives) {
     EXPECT_THAT(s.error_message(), HasSubstr(c.field));
   }
   // Site management with hostile names.
-  for (const std::string& site : {std::string(".."), std::string("../") + kEscape, std::string("a/b"),
-                                  std::string("")}) {
+  const std::vector<std::string> hostile_names = {"..", std::string("../") + kEscape, "a/b", ""};
+  for (const std::string& site : hostile_names) {
     SCOPED_TRACE("site '" + site + "'");
     grpc::ClientContext get_context;
     Deadline(&get_context);

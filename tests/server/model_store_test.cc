@@ -27,6 +27,12 @@ std::shared_ptr<const SiteModel> SmallModel() {
   return *model;
 }
 
+std::unique_ptr<ModelStore> OpenStore(const std::string& dir) {
+  auto store = ModelStore::Open(dir);
+  EXPECT_TRUE(store.ok()) << store.status().ToString();
+  return store.ok() ? std::move(*store) : nullptr;
+}
+
 TEST(ModelStoreTest, OpenCreatesTheDirectory) {
   testing::ScopedTempDir tmp;
   const std::string dir = tmp.path() + "/nested/models";
@@ -38,7 +44,8 @@ TEST(ModelStoreTest, OpenCreatesTheDirectory) {
 
 TEST(ModelStoreTest, SavesIncreasingVersionsThatLoadBack) {
   testing::ScopedTempDir tmp;
-  auto store = std::move(*ModelStore::Open(tmp.path()));
+  auto store = OpenStore(tmp.path());
+  ASSERT_NE(store, nullptr);
   auto model = SmallModel();
   auto v1 = store->Save("campus-a", *model);
   auto v2 = store->Save("campus-a", *model);
@@ -64,7 +71,8 @@ TEST(ModelStoreTest, SavesIncreasingVersionsThatLoadBack) {
 
 TEST(ModelStoreTest, ListsOnlyValidSiteDirectoriesAndVersionFiles) {
   testing::ScopedTempDir tmp;
-  auto store = std::move(*ModelStore::Open(tmp.path()));
+  auto store = OpenStore(tmp.path());
+  ASSERT_NE(store, nullptr);
   ASSERT_TRUE(store->Save("beta", *SmallModel()).ok());
   fs::create_directories(tmp.path() + "/alpha");
   fs::create_directories(tmp.path() + "/.deleted-gamma-1");
@@ -86,7 +94,8 @@ TEST(ModelStoreTest, ListsOnlyValidSiteDirectoriesAndVersionFiles) {
 
 TEST(ModelStoreTest, RefusesSiteNamesThatCouldEscapeTheDirectory) {
   testing::ScopedTempDir tmp;
-  auto store = std::move(*ModelStore::Open(tmp.path()));
+  auto store = OpenStore(tmp.path());
+  ASSERT_NE(store, nullptr);
   auto model = SmallModel();
   for (const std::string bad : {"../escape", "a/b", ".hidden", ""}) {
     EXPECT_EQ(store->Save(bad, *model).status().code(), StatusCode::kInvalidArgument) << bad;
@@ -96,7 +105,8 @@ TEST(ModelStoreTest, RefusesSiteNamesThatCouldEscapeTheDirectory) {
 
 TEST(ModelStoreTest, DeleteRemovesEveryVersion) {
   testing::ScopedTempDir tmp;
-  auto store = std::move(*ModelStore::Open(tmp.path()));
+  auto store = OpenStore(tmp.path());
+  ASSERT_NE(store, nullptr);
   ASSERT_TRUE(store->Save("campus", *SmallModel()).ok());
   EXPECT_TRUE(store->HasSite("campus"));
   ASSERT_TRUE(store->DeleteSite("campus").ok());

@@ -188,7 +188,9 @@ const std::string& PretrainedModelFile() {
     auto model = SiteModel::Train(EveryNth(Building0(), 2, 0), options);
     EXPECT_TRUE(model.ok()) << model.status().ToString();
     auto* p = new std::string(dir.path() + "/model.fabloc");
-    if (model.ok()) EXPECT_TRUE(SaveModelFile(**model, *p).ok());
+    if (model.ok()) {
+      EXPECT_TRUE(SaveModelFile(**model, *p).ok());
+    }
     return p;
   }();
   return *path;

@@ -9,6 +9,8 @@
 #endif
 #include <httplib.h>
 
+#include <signal.h>
+
 #include <nlohmann/json.hpp>
 #include <ostream>
 #include <string>
@@ -45,6 +47,10 @@ inline std::ostream& operator<<(std::ostream& os, const HttpAnswer& a) {
 inline HttpAnswer HttpCall(const std::string& base, const std::string& method,
                            const std::string& path, const std::string& body = "",
                            const HttpCallOptions& options = {}) {
+  // A server that hangs up on a TLS client (refused certificate) must fail the call, not kill the
+  // test binary: OpenSSL writes without MSG_NOSIGNAL.
+  static const bool sigpipe_ignored = signal(SIGPIPE, SIG_IGN) != SIG_ERR;
+  (void)sigpipe_ignored;
   std::unique_ptr<httplib::Client> client;
   if (options.client_cert_file.empty()) {
     client = std::make_unique<httplib::Client>(base);
@@ -59,14 +65,9 @@ inline HttpAnswer HttpCall(const std::string& base, const std::string& method,
   client->set_write_timeout(options.timeout_seconds, 0);
   httplib::Headers headers;
   if (!options.authorization.empty()) headers.emplace("Authorization", options.authorization);
-  httplib::Result result;
-  if (method == "GET") {
-    result = client->Get(path, headers);
-  } else if (method == "DELETE") {
-    result = client->Delete(path, headers);
-  } else {
-    result = client->Post(path, headers, body, options.content_type);
-  }
+  httplib::Result result = method == "GET"      ? client->Get(path, headers)
+                           : method == "DELETE" ? client->Delete(path, headers)
+                                                : client->Post(path, headers, body, options.content_type);
   HttpAnswer answer;
   if (!result) {
     answer.transport_error = httplib::to_string(result.error());

@@ -32,11 +32,11 @@ class ScopedTempDir {
 
 struct ServerProcessOptions {
   // Extra flags, appended after the harness's own (so they win where CLI11 takes the last value).
-  std::vector<std::string> args;
+  std::vector<std::string> args = {};
   // Passed as --model-dir. Empty = a fresh temp dir, removed when this ServerProcess is destroyed.
-  std::string model_dir;
+  std::string model_dir = {};
   // Environment variables set (or overridden) for the child.
-  std::vector<std::pair<std::string, std::string>> env;
+  std::vector<std::pair<std::string, std::string>> env = {};
   // Wait for the ready file (both listeners bound). Without it the ports are 0 until
   // WaitReady() succeeds.
   bool wait_ready = true;

@@ -1,0 +1,32 @@
+// Fingerprint distances from a query to every known place, computed inside the engine.
+//
+// The field's kNN baseline (knn.h) compares scans by Sorensen (Bray-Curtis) distance on "powed"
+// RSSI. The posterior answer (answer.h) weighs that evidence together with FAB-MAP's likelihood, so
+// the engine computes the same distance against its own place database: each thermometer level
+// stands for the RSSI at the middle of its bin. A query only visits the postings of the access
+// points it hears; a place that shares none of them is at distance exactly 1.
+#pragma once
+
+#include <vector>
+
+#include "core/features.h"
+#include "core/place_database.h"
+
+namespace fabloc {
+
+class PlaceFingerprints {
+ public:
+  PlaceFingerprints() = default;
+  PlaceFingerprints(const PlaceDatabase& places, const BinOptions& bins);
+
+  // Sorensen distance in [0, 1] from `query` to each place (entries [0, num_places)), into `out`.
+  void Distances(const PlaceDatabase& places, const EncodedScan& query, std::vector<double>* out) const;
+
+  size_t MemoryBytes() const;
+
+ private:
+  std::vector<double> level_value_;  // powed RSSI of a level's bin middle; [0] = not heard = 0
+  std::vector<double> place_sum_;    // sum of a place's powed values
+};
+
+}  // namespace fabloc

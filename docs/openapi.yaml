@@ -1,0 +1,389 @@
+# The HTTP/JSON facade of fabloc-server (server/http_facade.h). Bodies are the proto3 JSON mapping of
+# the messages in proto/fabloc/v1/localizer.proto: lowerCamelCase field names on output; snake_case
+# or lowerCamelCase accepted on input; 64-bit integers as strings; enums by name; zero values
+# printed. tests/server/openapi_test.cc checks that every path here is served and that the server
+# serves no path missing here.
+openapi: 3.0.3
+info:
+  title: fabloc
+  version: "1"
+  description: |
+    WiFi indoor localization with FAB-MAP. A site is one building complex with its own trained
+    model. The same operations are served over gRPC (service fabloc.v1.Localizer); this document
+    describes the HTTP/JSON side.
+
+    Authentication: when the server runs with --api-keys, every request needs
+    `Authorization: Bearer <token>`. Localize, list and get need a key with scope `localize` (or
+    `admin`) for the site; train and delete need scope `admin`. /healthz, /readyz and /metrics are
+    open.
+
+    Errors: a real HTTP status and the body `{"error": {"code": "NOT_FOUND", "message": "..."}}`,
+    where `code` is the gRPC-style status name and `message` names the field or input that was
+    wrong. 503 answers (a full localize queue, a site still training its first model) carry
+    `Retry-After`. Every response carries `X-Request-Id` (the caller's, when it sent a usable one).
+servers:
+  - url: http://127.0.0.1:8080
+security:
+  - {}
+  - bearer: []
+tags:
+  - name: localization
+  - name: sites
+  - name: operations
+paths:
+  /v1/sites/{site}:localize:
+    post:
+      tags: [localization]
+      operationId: localize
+      summary: Locate one WiFi scan in a site.
+      parameters:
+        - $ref: "#/components/parameters/Site"
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/LocalizeRequest"
+            example:
+              readings:
+                - {bssid: WAP007, rssiDbm: -67}
+                - {bssid: WAP019, rssiDbm: -81}
+              topK: 3
+      responses:
+        "200":
+          description: The location, its confidence and the best places.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/LocalizeResponse"
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "401": {$ref: "#/components/responses/Unauthenticated"}
+        "403": {$ref: "#/components/responses/PermissionDenied"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "503": {$ref: "#/components/responses/Unavailable"}
+  /v1/sites/{site}:train:
+    post:
+      tags: [sites]
+      operationId: train
+      summary: Train (or retrain) a site; answers once the new model is stored and serving.
+      description: |
+        The body is JSON (a TrainBody, or the whole gRPC stream as one TrainRequest
+        `{"header": {...}, "scans": [...]}`), or `text/csv` in the UJIIndoorLoc layout (columns
+        WAPnnn with 100 meaning "not heard", then LONGITUDE, LATITUDE, FLOOR, BUILDINGID and
+        optionally USERID, PHONEID, TIMESTAMP). TrainOptions fields may also be given as query
+        parameters, by proto or JSON name; they override the body's. Requests in flight keep
+        being answered by the old model until the new one is swapped in.
+      parameters:
+        - $ref: "#/components/parameters/Site"
+        - {name: bin_width_dbm, in: query, schema: {type: number}}
+        - {name: pzge, in: query, schema: {type: number}}
+        - {name: pzgne, in: query, schema: {type: number}}
+        - {name: tune, in: query, schema: {type: boolean}}
+        - {name: seed, in: query, schema: {type: string, format: uint64}}
+        - {name: bin_lower_dbm, in: query, schema: {type: number}}
+        - {name: bin_count, in: query, schema: {type: integer}}
+        - {name: places_per_cluster, in: query, schema: {type: integer}}
+        - {name: full_grid, in: query, schema: {type: boolean}}
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              oneOf:
+                - $ref: "#/components/schemas/TrainBody"
+                - $ref: "#/components/schemas/TrainRequest"
+          text/csv:
+            schema:
+              type: string
+      responses:
+        "200":
+          description: The site as it now serves.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/TrainResponse"
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "401": {$ref: "#/components/responses/Unauthenticated"}
+        "403": {$ref: "#/components/responses/PermissionDenied"}
+        "413": {$ref: "#/components/responses/BadRequest"}
+        "503": {$ref: "#/components/responses/Unavailable"}
+  /v1/sites:
+    get:
+      tags: [sites]
+      operationId: listSites
+      summary: Every site with its model facts and state.
+      responses:
+        "200":
+          description: The sites, by name.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/ListSitesResponse"
+        "401": {$ref: "#/components/responses/Unauthenticated"}
+  /v1/sites/{site}:
+    get:
+      tags: [sites]
+      operationId: getSite
+      summary: One site.
+      parameters:
+        - $ref: "#/components/parameters/Site"
+      responses:
+        "200":
+          description: The site.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Site"
+        "401": {$ref: "#/components/responses/Unauthenticated"}
+        "404": {$ref: "#/components/responses/NotFound"}
+    delete:
+      tags: [sites]
+      operationId: deleteSite
+      summary: Unload a site and remove its stored models.
+      parameters:
+        - $ref: "#/components/parameters/Site"
+      responses:
+        "200":
+          description: Deleted.
+          content:
+            application/json:
+              schema:
+                type: object
+        "401": {$ref: "#/components/responses/Unauthenticated"}
+        "403": {$ref: "#/components/responses/PermissionDenied"}
+        "404": {$ref: "#/components/responses/NotFound"}
+  /healthz:
+    get:
+      tags: [operations]
+      operationId: healthz
+      summary: Liveness; 200 while the process runs.
+      security: [{}]
+      responses:
+        "200":
+          description: Alive.
+          content:
+            application/json:
+              schema:
+                type: object
+                properties:
+                  status: {type: string, enum: [ok]}
+  /readyz:
+    get:
+      tags: [operations]
+      operationId: readyz
+      summary: Readiness; 200 when every known site is serving, else 503.
+      security: [{}]
+      responses:
+        "200":
+          description: Ready.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Readiness"
+        "503":
+          description: Some site is still training its first model, or failed to load.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/Readiness"
+  /metrics:
+    get:
+      tags: [operations]
+      operationId: metrics
+      summary: Prometheus text exposition (requests by method, site and code; latency histograms;
+        queue depth; loaded sites and their memory).
+      security: [{}]
+      responses:
+        "200":
+          description: Metrics.
+          content:
+            text/plain:
+              schema:
+                type: string
+components:
+  securitySchemes:
+    bearer:
+      type: http
+      scheme: bearer
+      description: An API key from the server's --api-keys file.
+  parameters:
+    Site:
+      name: site
+      in: path
+      required: true
+      description: The site (building complex) name. It may not contain '/' or ':'.
+      schema:
+        type: string
+  responses:
+    BadRequest:
+      description: A malformed request; the message names the field.
+      content:
+        application/json:
+          schema: {$ref: "#/components/schemas/Error"}
+    Unauthenticated:
+      description: No bearer token, or an unknown one.
+      content:
+        application/json:
+          schema: {$ref: "#/components/schemas/Error"}
+    PermissionDenied:
+      description: The key lacks the scope or the site.
+      content:
+        application/json:
+          schema: {$ref: "#/components/schemas/Error"}
+    NotFound:
+      description: The site does not exist.
+      content:
+        application/json:
+          schema: {$ref: "#/components/schemas/Error"}
+    Unavailable:
+      description: The localize queue is full, or the site has no model yet; retry after Retry-After.
+      headers:
+        Retry-After:
+          schema: {type: integer}
+      content:
+        application/json:
+          schema: {$ref: "#/components/schemas/Error"}
+  schemas:
+    Error:
+      type: object
+      required: [error]
+      properties:
+        error:
+          type: object
+          required: [code, message]
+          properties:
+            code:
+              type: string
+              example: NOT_FOUND
+            message:
+              type: string
+              example: site 'campus-b' does not exist
+    Reading:
+      type: object
+      properties:
+        bssid: {type: string, example: "00:11:22:33:44:55"}
+        rssiDbm: {type: number, example: -67}
+    Location:
+      type: object
+      properties:
+        building: {type: integer}
+        floor: {type: integer}
+        x: {type: number, description: metres}
+        y: {type: number, description: metres}
+    AnswerMode:
+      type: string
+      enum: [ANSWER_MODE_UNSPECIFIED, ANSWER_MODE_POSTERIOR, ANSWER_MODE_TOP1]
+    LocalizeRequest:
+      type: object
+      properties:
+        site: {type: string, description: "empty, or the site in the path"}
+        readings:
+          type: array
+          items: {$ref: "#/components/schemas/Reading"}
+        topK: {type: integer, description: "place matches to return (0: none)"}
+        answer: {$ref: "#/components/schemas/AnswerMode"}
+    PlaceMatch:
+      type: object
+      properties:
+        placeId: {type: integer}
+        probability: {type: number}
+        location: {$ref: "#/components/schemas/Location"}
+        logLikelihood: {type: number}
+    LocalizeResponse:
+      type: object
+      properties:
+        site: {type: string}
+        modelVersion: {type: string}
+        location: {$ref: "#/components/schemas/Location"}
+        confidence: {type: number}
+        newPlaceProbability: {type: number}
+        matches:
+          type: array
+          items: {$ref: "#/components/schemas/PlaceMatch"}
+        unknownBssids: {type: integer}
+        knownReadings: {type: integer}
+    LabelledScan:
+      type: object
+      properties:
+        readings:
+          type: array
+          items: {$ref: "#/components/schemas/Reading"}
+        location: {$ref: "#/components/schemas/Location"}
+        userId: {type: integer, description: "-1: unknown"}
+        phoneId: {type: integer, description: "-1: unknown"}
+        timestamp: {type: string, format: int64}
+    TrainOptions:
+      type: object
+      properties:
+        binWidthDbm: {type: number, description: "0: 5 dBm"}
+        pzge: {type: number, description: "with pzgne: fixed detector (0: tune)"}
+        pzgne: {type: number}
+        tune: {type: boolean}
+        seed: {type: string, format: uint64, description: "0: 1"}
+        binLowerDbm: {type: number, description: "0: -110 dBm"}
+        binCount: {type: integer}
+        placesPerCluster: {type: integer, description: "0: 10"}
+        fullGrid: {type: boolean}
+    TrainBody:
+      type: object
+      properties:
+        site: {type: string, description: "empty, or the site in the path"}
+        options: {$ref: "#/components/schemas/TrainOptions"}
+        scans:
+          type: array
+          items: {$ref: "#/components/schemas/LabelledScan"}
+    TrainRequest:
+      type: object
+      properties:
+        header:
+          type: object
+          properties:
+            site: {type: string}
+            options: {$ref: "#/components/schemas/TrainOptions"}
+        scans:
+          type: array
+          items: {$ref: "#/components/schemas/LabelledScan"}
+    Site:
+      type: object
+      properties:
+        name: {type: string}
+        modelVersion: {type: string}
+        places: {type: integer}
+        accessPoints: {type: integer}
+        features: {type: integer}
+        trainedAt: {type: string, format: date-time}
+        state:
+          type: string
+          enum: [STATE_UNSPECIFIED, SERVING, TRAINING, FAILED]
+        retraining: {type: boolean}
+        error: {type: string}
+        pzge: {type: number}
+        pzgne: {type: number}
+        binWidthDbm: {type: number}
+        memoryBytes: {type: string, format: uint64}
+    TrainResponse:
+      type: object
+      properties:
+        site: {$ref: "#/components/schemas/Site"}
+        scans: {type: integer}
+        trainSeconds: {type: number}
+    ListSitesResponse:
+      type: object
+      properties:
+        sites:
+          type: array
+          items: {$ref: "#/components/schemas/Site"}
+    Readiness:
+      type: object
+      properties:
+        ready: {type: boolean}
+        sites:
+          type: array
+          items:
+            type: object
+            properties:
+              name: {type: string}
+              state: {type: string}
+              modelVersion: {type: string}
+              retraining: {type: boolean}
+              error: {type: string}

@@ -1,0 +1,121 @@
+// Readiness of the real server while sites retrain: /readyz and the gRPC health service stay
+// SERVING for the whole retrain (the old model answers meanwhile, then the new one), so a load
+// balancer never pulls a replica because it is learning. Per-site failures are reported by
+// crash_safety_test.cc (a site whose files are all corrupt shows FAILED in /readyz).
+#include <grpcpp/grpcpp.h>
+
+#include <atomic>
+#include <set>
+#include <chrono>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "client/client.h"
+#include "client/proto_convert.h"
+#include "tests/testing/grpc_health.h"
+#include "tests/testing/http_call.h"
+#include "tests/testing/server_process.h"
+#include "tests/testing/synthetic_site.h"
+
+namespace fabloc {
+namespace {
+
+using testing::HealthStatus;
+
+constexpr char kSite[] = "campus";
+
+std::unique_ptr<client::Client> Grpc(const testing::ServerProcess& server) {
+  client::ClientOptions options;
+  options.address = server.grpc_target();
+  options.timeout = std::chrono::seconds(60);
+  options.train_timeout = std::chrono::minutes(10);
+  auto c = client::NewClient(client::Protocol::kGrpc, options);
+  EXPECT_TRUE(c.ok()) << c.status().ToString();
+  return c.ok() ? std::move(c).value() : nullptr;
+}
+
+// What the probes saw during a retrain.
+struct Probes {
+  int rounds = 0;
+  int while_retraining = 0;  // rounds in which GetSite said the site was retraining
+  std::vector<std::string> failures;
+  std::set<std::string> versions;  // model versions that answered localize calls
+};
+
+TEST(ReadinessTest, ReadyzAndGrpcHealthStayServingWhileASiteRetrains) {
+  testing::ServerProcessOptions options;
+  options.args = {"--threads", "2"};
+  auto server = testing::ServerProcess::Start(options);
+  ASSERT_NE(server, nullptr);
+  // Tuning PzGe/PzGne on a few hundred scans: long enough to probe many times during it.
+  const std::vector<LabelledScan> scans = testing::MakeSyntheticSite(
+      {.buildings = 2, .floors = 3, .aps_per_floor = 10, .locations_per_floor = 10,
+       .scans_per_location = 4, .users = 3, .seed = 9});
+  client::TrainCall quick;
+  quick.site = kSite;
+  quick.options.set_pzge(0.3135);
+  quick.options.set_pzgne(0.0004);
+  ASSERT_TRUE(Grpc(*server)->Train(quick, scans).ok()) << server->Log();
+
+  v1::LocalizeRequest request;
+  request.set_site(kSite);
+  for (const Reading& r : scans[17].readings) client::ToProto(r, request.add_readings());
+
+  client::TrainCall tuned;
+  tuned.site = kSite;
+  tuned.options.set_tune(true);
+  tuned.options.set_seed(4);
+  std::atomic<bool> done{false};
+  Status retrained;
+  std::thread trainer([&] {
+    retrained = Grpc(*server)->Train(tuned, scans).status();
+    done.store(true);
+  });
+
+  auto channel = grpc::CreateChannel(server->grpc_target(), grpc::InsecureChannelCredentials());
+  auto client = Grpc(*server);
+  Probes probes;
+  while (!done.load()) {
+    ++probes.rounds;
+    auto site = client->GetSite(kSite);
+    const bool retraining = site.ok() && site->retraining();
+    const testing::HttpAnswer ready = testing::HttpCall(server->http_base(), "GET", "/readyz");
+    if (ready.status != 200) probes.failures.push_back("/readyz " + std::to_string(ready.status) + " " + ready.body);
+    if (testing::GrpcHealthCheck(channel) != HealthStatus::kServing) probes.failures.push_back("health ''");
+    if (testing::GrpcHealthCheck(channel, "fabloc.v1.Localizer") != HealthStatus::kServing) {
+      probes.failures.push_back("health fabloc.v1.Localizer");
+    }
+    auto answer = client->Localize(request);
+    if (!answer.ok()) {
+      probes.failures.push_back("localize: " + answer.status().ToString());
+    } else {
+      probes.versions.insert(answer->model_version());
+    }
+    if (retraining) {
+      ++probes.while_retraining;
+      const nlohmann::json body = nlohmann::json::parse(ready.body, nullptr, false);
+      const bool listed = body.is_object() && body["sites"].is_array() && body["sites"].size() == 1 &&
+                          body["sites"][0]["state"] == "SERVING";
+      if (!listed) probes.failures.push_back("/readyz body during the retrain: " + ready.body);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  trainer.join();
+  ASSERT_TRUE(retrained.ok()) << retrained.ToString();
+  EXPECT_THAT(probes.failures, ::testing::IsEmpty());
+  EXPECT_GT(probes.while_retraining, 0) << "the probes never saw the retrain (" << probes.rounds
+                                        << " rounds)";
+  EXPECT_TRUE(probes.versions.count("000001") || probes.versions.empty());
+  auto after = client->Localize(request);
+  ASSERT_TRUE(after.ok());
+  EXPECT_NE(after->model_version(), "000001") << "the retrained model serves once it is stored";
+  EXPECT_EQ(testing::HttpCall(server->http_base(), "GET", "/readyz").status, 200);
+}
+
+}  // namespace
+}  // namespace fabloc
