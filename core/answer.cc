@@ -4,7 +4,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <map>
 #include <numeric>
 #include <utility>
 
@@ -13,14 +12,17 @@ namespace {
 
 // Places more than this many nats below the best weigh less than e^-40 and are skipped.
 constexpr double kCutoffNats = 40.0;
-// Posterior-answer weights below e^-25 of the heaviest are skipped.
-constexpr double kTemperedCutoff = 25.0;
+// Posterior-answer weights below e^-15 of the heaviest are skipped: even all of a large site's
+// places at that weight (10^4 x 3e-7) add a fraction of a percent of the heaviest place.
+constexpr double kTemperedCutoff = 15.0;
 
 double LogMeanExp(const double* begin, const double* end) {
   if (begin == end) return -std::numeric_limits<double>::infinity();
   double m = *std::max_element(begin, end);
   double sum = 0.0;
-  for (const double* p = begin; p != end; ++p) sum += std::exp(*p - m);
+  for (const double* p = begin; p != end; ++p) {
+    if (*p > m - kCutoffNats) sum += std::exp(*p - m);
+  }
   return m + std::log(sum / static_cast<double>(end - begin));
 }
 
@@ -55,49 +57,81 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
   } else {
     const double t = options.temperature;
     const double lambda = distances.size() == n ? options.fingerprint_weight : 0.0;
-    thread_local std::vector<double> log_weight;
-    log_weight.resize(n);
+    thread_local std::vector<double> log_weights;
+    log_weights.resize(n);
+    double* log_weight = log_weights.data();
     double heaviest = -std::numeric_limits<double>::infinity();
     for (uint32_t p = 0; p < n; ++p) {
-      log_weight[p] = t * (known[p] - top) - (lambda > 0.0 ? lambda * distances[p] : 0.0);
-      heaviest = std::max(heaviest, log_weight[p]);
+      const double lw = t * (known[p] - top) - (lambda > 0.0 ? lambda * distances[p] : 0.0);
+      log_weight[p] = lw;
+      heaviest = std::max(heaviest, lw);
     }
+    // The places that carry weight, and the mass of each (building, floor). A site has a handful of
+    // floors and neighbouring places share one, so a flat list with a last-hit guess beats a map.
+    thread_local std::vector<std::pair<double, uint32_t>> heavy;  // (weight, place)
+    thread_local std::vector<std::pair<int32_t, int32_t>> floors;
+    thread_local std::vector<double> floor_mass;
+    heavy.clear();
+    floors.clear();
+    floor_mass.clear();
     const double cutoff = heaviest - kTemperedCutoff;
-    std::map<int32_t, double> building_mass;
-    std::map<std::pair<int32_t, int32_t>, double> floor_mass;
+    size_t guess = 0;
     double total = 0.0;
     for (uint32_t p = 0; p < n; ++p) {
       if (log_weight[p] <= cutoff) continue;
       const double w = std::exp(log_weight[p] - heaviest);
       const Location& loc = places.location(p);
-      building_mass[loc.building] += w;
-      floor_mass[{loc.building, loc.floor}] += w;
+      const std::pair<int32_t, int32_t> key{loc.building, loc.floor};
+      if (guess >= floors.size() || floors[guess] != key) {
+        guess = static_cast<size_t>(std::find(floors.begin(), floors.end(), key) - floors.begin());
+        if (guess == floors.size()) floors.push_back(key), floor_mass.push_back(0.0);
+      }
+      floor_mass[guess] += w;
+      heavy.emplace_back(w, p);
       total += w;
     }
-    // Building first (the most robust decision), then the floor within it.
-    const int32_t building =
-        std::max_element(building_mass.begin(), building_mass.end(),
-                         [](const auto& a, const auto& b) { return a.second < b.second; })->first;
+    // Building first (the most robust decision), then the floor within it. Ties go to the
+    // smaller id, so the answer does not depend on the order places were met in.
+    std::vector<std::pair<int32_t, double>> building_mass;
+    for (size_t f = 0; f < floors.size(); ++f) {
+      auto it = std::find_if(building_mass.begin(), building_mass.end(),
+                             [&](const auto& b) { return b.first == floors[f].first; });
+      if (it == building_mass.end()) {
+        building_mass.emplace_back(floors[f].first, floor_mass[f]);
+      } else {
+        it->second += floor_mass[f];
+      }
+    }
+    std::sort(building_mass.begin(), building_mass.end());
+    int32_t building = building_mass.front().first;
+    double building_weight = building_mass.front().second;
+    for (const auto& [id, mass] : building_mass) {
+      if (mass > building_weight) building = id, building_weight = mass;
+    }
     int32_t floor = 0;
     double floor_weight = -1.0;
-    for (const auto& [key, mass] : floor_mass) {
-      if (key.first == building && mass > floor_weight) floor = key.second, floor_weight = mass;
+    for (size_t f = 0; f < floors.size(); ++f) {
+      if (floors[f].first != building) continue;
+      if (floor_mass[f] > floor_weight || (floor_mass[f] == floor_weight && floors[f].second < floor)) {
+        floor = floors[f].second, floor_weight = floor_mass[f];
+      }
     }
     result.confidence = floor_weight / total;
-    std::vector<uint32_t> on_floor;
-    for (uint32_t p = 0; p < n; ++p) {
-      const Location& loc = places.location(p);
-      if (log_weight[p] > cutoff && loc.building == building && loc.floor == floor) on_floor.push_back(p);
-    }
-    const size_t keep = std::min<size_t>(on_floor.size(), std::max(1, options.position_places));
-    std::partial_sort(on_floor.begin(), on_floor.begin() + keep, on_floor.end(),
-                      [&](uint32_t a, uint32_t b) { return log_weight[a] > log_weight[b]; });
+    auto off_floor = [&](const std::pair<double, uint32_t>& h) {
+      const Location& loc = places.location(h.second);
+      return loc.building != building || loc.floor != floor;
+    };
+    heavy.erase(std::remove_if(heavy.begin(), heavy.end(), off_floor), heavy.end());
+    const size_t keep = std::min<size_t>(heavy.size(), std::max(1, options.position_places));
+    std::partial_sort(heavy.begin(), heavy.begin() + keep, heavy.end(), [](const auto& a, const auto& b) {
+      return a.first > b.first || (a.first == b.first && a.second < b.second);
+    });
     double wx = 0.0, wy = 0.0, wsum = 0.0;
     for (size_t k = 0; k < keep; ++k) {
-      const double w = std::exp(log_weight[on_floor[k]] - heaviest);
-      wx += w * places.location(on_floor[k]).x;
-      wy += w * places.location(on_floor[k]).y;
-      wsum += w;
+      const Location& loc = places.location(heavy[k].second);
+      wx += heavy[k].first * loc.x;
+      wy += heavy[k].first * loc.y;
+      wsum += heavy[k].first;
     }
     result.location = Location{building, floor, wx / wsum, wy / wsum};
   }

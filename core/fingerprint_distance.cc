@@ -4,6 +4,7 @@
 // both hear of (|q_i - b_i| - q_i - b_i): the same inverted-index identity as the kNN baseline.
 #include "core/fingerprint_distance.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "core/knn.h"
@@ -45,11 +46,9 @@ void PlaceFingerprints::Distances(const PlaceDatabase& places, const EncodedScan
       overlap[entry[j]] += std::abs(q - b) - q - b;
     }
   }
-  for (uint32_t p = 0; p < n; ++p) {
-    // A shared access point makes the overlap negative; anything else is at distance 1.
-    const double total = query_sum + place_sum_[p];
-    overlap[p] = overlap[p] < 0.0 ? (total + overlap[p]) / total : 1.0;
-  }
+  // Branch-free: a place sharing nothing has overlap 0 and so distance 1, even when both are empty.
+  const double* place_sum = place_sum_.data();
+  for (uint32_t p = 0; p < n; ++p) overlap[p] = 1.0 + overlap[p] / std::max(query_sum + place_sum[p], 1e-300);
 }
 
 size_t PlaceFingerprints::MemoryBytes() const {

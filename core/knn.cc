@@ -51,8 +51,9 @@ template <typename LabelOf>
 int32_t WeightedVote(const std::vector<Neighbour>& neighbours, const std::vector<double>& weights, LabelOf label_of) {
   std::vector<std::pair<int32_t, double>> totals;
   for (size_t i = 0; i < neighbours.size(); ++i) {
-    auto [ok, label] = label_of(neighbours[i].scan);
-    if (!ok) continue;
+    const auto labelled = label_of(neighbours[i].scan);
+    if (!labelled.first) continue;
+    const int32_t label = labelled.second;  // not a structured binding: clang 14 cannot capture those
     auto it = std::find_if(totals.begin(), totals.end(), [&](const auto& t) { return t.first == label; });
     if (it == totals.end()) {
       totals.emplace_back(label, weights[i]);

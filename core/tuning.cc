@@ -126,7 +126,7 @@ AnswerOptions TuneAnswer(const SiteModel::Impl& model, const std::vector<Query>&
                          const AnswerOptions& start, int threads, EvalMetrics* metrics) {
   const double temperatures[] = {0.2, 0.1, 0.05, 0.025, 0.01};
   const int averaged[] = {1, 3, 5, 8, 12};
-  const double fingerprint_weights[] = {0.0, 10.0, 20.0, 40.0, 80.0};
+  const double fingerprint_weights[] = {0.0, 10.0, 20.0, 40.0, 80.0, 160.0};
   std::vector<AnswerOptions> options;
   for (double t : temperatures)
     for (int n : averaged)

@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Builds fabloc with sanitizers and runs the tests under them.
 #   tools/sanitize.sh address   ASan + UBSan (gcc or clang), the whole suite   (BUILD_DIR default build-asan)
-#   tools/sanitize.sh thread    TSan, the concurrency tests: dispatcher, site registry, auth reload,
-#                               retrain under load, integration tests   (BUILD_DIR default build-tsan)
+#   tools/sanitize.sh thread    TSan, the concurrency tests: dispatcher, site registry, key reload,
+#                               upload accounting, retrain under load, readiness during a retrain,
+#                               crash safety, replicas   (BUILD_DIR default build-tsan)
 # Extra arguments go to ctest (e.g. -R Hostile). Servers the integration tests start are the
 # sanitized binary too; a report makes them exit non-zero (halt_on_error) and the test fails.
 # Uses ccache when present; set CC/CXX to choose the compiler.
@@ -36,6 +37,6 @@ export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/
 ctest_args=(--test-dir "$build_dir" --output-on-failure -j"$jobs" --timeout 1800)
 if [[ "$mode" == "thread" && $# -eq 0 ]]; then
   # The pieces that share state across threads, and the tests that drive the real server hard.
-  ctest_args+=(-R 'Dispatcher|SiteRegistry|Registry|Auth|Sighup|Metrics|Retrain|Concurren|Load|Readiness|CrashSafety')
+  ctest_args+=(-R 'DispatcherTest|SiteRegistryTest|AuthenticatorTest|ApiKeyTest|TrainingInputTest|Retrain|Readiness|CrashSafety|Replicas')
 fi
 ctest "${ctest_args[@]}" "$@"

@@ -2,10 +2,6 @@
 // fabloc-server on loopback. Trains a small UJIIndoorLoc site, localizes over both protocols,
 // lists, shows and deletes sites, runs a short bench, and checks the documented exit codes
 // (0 ok, 1 refused, 2 usage, 3 not found, 4 unavailable).
-#include <netinet/in.h>
-#include <sys/socket.h>
-#include <unistd.h>
-
 #include <algorithm>
 #include <memory>
 #include <string>
@@ -14,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/testing/loopback_ports.h"
 #include "tests/testing/run_command.h"
 #include "tests/testing/server_process.h"
 #include "tests/testing/uji_subset.h"
@@ -68,20 +65,6 @@ class CliTest : public ::testing::Test {
   std::string csv_;
   std::unique_ptr<ServerProcess> server_;
 };
-
-// A loopback port nothing listens on (bound, then released).
-int FreePort() {
-  const int fd = socket(AF_INET, SOCK_STREAM, 0);
-  sockaddr_in addr{};
-  addr.sin_family = AF_INET;
-  addr.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  addr.sin_port = 0;
-  bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr));
-  socklen_t len = sizeof(addr);
-  getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
-  close(fd);
-  return ntohs(addr.sin_port);
-}
 
 TEST_F(CliTest, TrainsOverGrpcAndLocalizesTheSameOverBothProtocols) {
   const nlohmann::json trained = Train("tiny", "--grpc");
@@ -218,7 +201,7 @@ TEST_F(CliTest, RequestTheServerRefusesExitsOne) {
 }
 
 TEST(CliExitCodes, UnreachableServerExitsFour) {
-  const std::string address = "127.0.0.1:" + std::to_string(FreePort());
+  const std::string address = "127.0.0.1:" + std::to_string(testing::PickFreePort());
   for (const char* flag : {"--grpc", "--http"}) {
     CommandResult r = RunCommand({FABLOC_CLI_BIN, "sites", flag, address, "--timeout", "5"});
     EXPECT_EQ(r.exit_code, 4) << flag << " " << r;

@@ -23,6 +23,8 @@ using ::testing::HasSubstr;
 
 constexpr size_t kHeaderBytes = 24;  // magic 8, version 4, reserved 4, payload length 8
 constexpr size_t kTrailerBytes = 4;  // CRC-32
+// Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
+constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
 
 std::shared_ptr<const SiteModel> TrainSmallSite(double width_dbm = 5.0) {
   testing::SyntheticSiteOptions site;
@@ -80,7 +82,7 @@ void Reseal(std::string* bytes) {
 // Byte offset of the tree's parent array (its element count, then the elements): after the header,
 // the fixed options block and the vocabulary strings.
 size_t ParentArrayOffset(const SiteModel& model) {
-  size_t offset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8 + 1 + 8 + 8 + 4;
+  size_t offset = kFingerprintWeightOffset + 8 + 1 + 8 + 8 + 4;
   offset += 4;  // vocabulary count
   for (const std::string& b : model.encoder().vocabulary().bssids()) offset += 4 + b.size();
   return offset + 4;  // Chow-Liu sample count
@@ -209,7 +211,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 2u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 3u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -217,6 +219,42 @@ TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
     EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
     EXPECT_THAT(loaded.status().message(), HasSubstr("version.fabloc"));
     EXPECT_THAT(loaded.status().message(), HasSubstr("version " + std::to_string(version)));
+  }
+}
+
+// Version 1 files (before the posterior's fingerprint weight) still load, with the weight 0 they
+// were tuned with, and are written back as the current version.
+TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  const std::string current = model->Serialize();
+  uint32_t version = 0;
+  std::memcpy(&version, current.data() + 8, sizeof(version));
+  ASSERT_EQ(version, 2u) << "the layout in docs/model-format.md changed";
+  std::string old = current;
+  old.erase(kFingerprintWeightOffset, sizeof(double));
+  version = 1;
+  std::memcpy(old.data() + 8, &version, sizeof(version));
+  Reseal(&old);
+  auto loaded = SiteModel::Deserialize(old, "v1.fabloc");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  const std::string rewritten = (*loaded)->Serialize();
+  ASSERT_EQ(rewritten.size(), current.size());
+  std::memcpy(&version, rewritten.data() + 8, sizeof(version));
+  EXPECT_EQ(version, 2u);
+  double weight = -1.0;
+  std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
+  EXPECT_EQ(weight, 0.0);
+  LocalizeOptions top1;
+  top1.answer = AnswerMode::kTop1;
+  top1.top_k = 3;
+  auto scans = testing::MakeSyntheticSite({});
+  for (size_t i = 0; i < scans.size(); i += 5) {
+    auto a = model->Localize(scans[i].readings, top1);
+    auto b = (*loaded)->Localize(scans[i].readings, top1);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->location.x, b->location.x);
+    EXPECT_EQ(a->matches[0].log_likelihood, b->matches[0].log_likelihood);
   }
 }
 
@@ -257,6 +295,12 @@ TEST(ModelFileTest, StructuralCorruptionBehindAValidChecksumIsRejected) {
   auto options = SiteModel::Deserialize(pzge, "options.fabloc");
   EXPECT_EQ(options.status().code(), StatusCode::kDataLoss);
   EXPECT_THAT(options.status().message(), HasSubstr("options out of range"));
+
+  std::string weight = original;
+  const double negative = -1.0;
+  std::memcpy(weight.data() + kFingerprintWeightOffset, &negative, sizeof(negative));
+  Reseal(&weight);
+  EXPECT_EQ(SiteModel::Deserialize(weight, "weight.fabloc").status().code(), StatusCode::kDataLoss);
 }
 
 TEST(ModelFileTest, MissingFileIsNotFoundNamingThePath) {

@@ -1,19 +1,26 @@
 // Crash safety of the stored models, with the real server and real SIGKILLs.
 //
-// A server is killed again and again, at delays spread over a retrain (upload, training, saving).
+// A server is killed again and again during a retrain: at delays spread over it (upload, training,
+// saving), and at each step of the save itself (watched with inotify: temporary file created,
+// written, version linked).
 // Whatever the moment, every version file in the directory is complete, and on restart the newest
 // of them serves and answers exactly as that file's model does: the previous good version, or
 // the new complete one. Separately, truncated, bit-flipped and empty model files are refused at
 // start (and when they appear later) with a log line naming the file; an older good version of the
 // site serves, other sites are not affected, and a site with no good file is reported FAILED.
 #include <fcntl.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/inotify.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -70,7 +77,15 @@ Status Train(const testing::ServerProcess& server, const std::string& site,
   call.options.set_pzgne(0.0004);
   call.options.set_seed(seed);
   call.batch_size = 50;
-  return Grpc(server)->Train(call, scans).status();
+  // A training slot frees a moment after its answer is sent, so a retrain sent right after one
+  // can find it still busy: RESOURCE_EXHAUSTED, which asks the client to retry.
+  Status s;
+  for (int attempt = 0; attempt < 50; ++attempt) {
+    s = Grpc(server)->Train(call, scans).status();
+    if (s.code() != StatusCode::kResourceExhausted) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return s;
 }
 
 v1::LocalizeRequest Reference(const std::string& site, const std::vector<LabelledScan>& scans) {
@@ -120,43 +135,108 @@ std::pair<std::string, std::string> ServedAnswer(const testing::ServerProcess& s
   return {version, copy.SerializeAsString()};
 }
 
+// Sends SIGKILL to `pid` the moment a file event in `dir` matches: the server is then killed at
+// a precise step of its save (temporary file created, written and closed, version linked).
+class KillOnFileEvent {
+ public:
+  KillOnFileEvent(pid_t pid, const std::string& dir, uint32_t mask, std::string prefix)
+      : fd_(inotify_init1(IN_NONBLOCK | IN_CLOEXEC)) {
+    EXPECT_GE(fd_, 0);
+    EXPECT_GE(inotify_add_watch(fd_, dir.c_str(), mask), 0) << dir;
+    thread_ = std::thread([this, pid, prefix = std::move(prefix)] {
+      alignas(inotify_event) char buffer[4096];
+      while (!stop_.load()) {
+        pollfd p{fd_, POLLIN, 0};
+        if (poll(&p, 1, 20) <= 0) continue;
+        const ssize_t n = read(fd_, buffer, sizeof buffer);
+        for (ssize_t i = 0; i < n;) {
+          const auto* event = reinterpret_cast<const inotify_event*>(buffer + i);
+          if (event->len > 0 && std::string_view(event->name).starts_with(prefix)) {
+            kill(pid, SIGKILL);
+            fired_.store(true);
+            return;
+          }
+          i += static_cast<ssize_t>(sizeof(inotify_event) + event->len);
+        }
+      }
+    });
+  }
+  ~KillOnFileEvent() {
+    stop_.store(true);
+    thread_.join();
+    close(fd_);
+  }
+  bool fired() const { return fired_.load(); }
+
+ private:
+  const int fd_;
+  std::atomic<bool> stop_{false};
+  std::atomic<bool> fired_{false};
+  std::thread thread_;
+};
+
+// How a round ends its server.
+struct KillPlan {
+  std::string name;
+  double delay_fraction = 0;  // of a complete retrain, when no file event is awaited
+  uint32_t event = 0;         // inotify mask to await in the site directory
+  std::string prefix;         // of the file name the event must concern
+};
+
 TEST(CrashSafetyTest, SigkillDuringRetrainLeavesThePreviousOrTheNewCompleteModel) {
   testing::ScopedTempDir dir("fabloc-crash");
   const std::vector<LabelledScan> scans = Scans(21);
   const v1::LocalizeRequest request = Reference(kSite, scans);
+  const std::string site_dir = dir.path() + "/" + kSite;
+  std::chrono::steady_clock::duration retrain{};
   {
     auto server = StartOn(dir.path());
     ASSERT_NE(server, nullptr);
     ASSERT_TRUE(Train(*server, kSite, scans, 1).ok()) << server->Log();
-    EXPECT_EQ(server->Stop(), 0);
+    // One complete retrain sets the scale of the kill delays (nothing is asserted about speed).
+    const auto start = std::chrono::steady_clock::now();
+    ASSERT_TRUE(Train(*server, kSite, scans, 2).ok()) << server->Log();
+    retrain = std::chrono::steady_clock::now() - start;
+    server->Kill();  // even right after a finished save, a SIGKILL loses nothing
   }
-  // One complete retrain sets the scale of the kill delays (nothing is asserted about its speed).
-  std::chrono::steady_clock::duration retrain{};
-  constexpr int kRounds = 9;
+  std::vector<KillPlan> plans;
+  for (double f : {0.2, 0.5, 0.8, 0.9, 1.0, 1.1}) plans.push_back({"delay", f, 0, ""});
+  for (int repeat = 0; repeat < 2; ++repeat) {
+    plans.push_back({"temporary file created", 0, IN_CREATE, ".tmp-"});
+    plans.push_back({"temporary file written", 0, IN_CLOSE_WRITE, ".tmp-"});
+    plans.push_back({"version linked", 0, IN_CREATE, "0"});
+  }
   int interrupted = 0;
-  for (int round = 0; round < kRounds; ++round) {
-    SCOPED_TRACE("round " + std::to_string(round));
+  int fired = 0;
+  for (size_t round = 0; round < plans.size(); ++round) {
+    const KillPlan& plan = plans[round];
+    SCOPED_TRACE("round " + std::to_string(round) + ": " + plan.name + " " +
+                 std::to_string(plan.delay_fraction));
     const size_t versions_before = VersionFiles(dir.path(), kSite).size();
     {
       auto server = StartOn(dir.path());
       ASSERT_NE(server, nullptr);
+      std::unique_ptr<KillOnFileEvent> trigger;
+      if (plan.event != 0) {
+        trigger = std::make_unique<KillOnFileEvent>(server->pid(), site_dir, plan.event, plan.prefix);
+      }
       const auto start = std::chrono::steady_clock::now();
       Status trained;
       std::thread trainer([&] { trained = Train(*server, kSite, scans, 100 + round); });
-      if (round == 0) {
-        trainer.join();
-        ASSERT_TRUE(trained.ok()) << trained.ToString();
-        retrain = std::chrono::steady_clock::now() - start;
-        server->Kill();  // even after a finished save, a SIGKILL must lose nothing
-      } else {
-        // 0.25 .. 1.25 of a retrain: during the upload, the training, and around the save.
-        const double fraction = 0.25 + 1.0 * (round - 1) / (kRounds - 2);
-        std::this_thread::sleep_until(start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-                                                  retrain * fraction));
+      if (plan.event == 0) {
+        std::this_thread::sleep_until(
+            start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                        retrain * plan.delay_fraction));
         server->Kill();
-        trainer.join();
-        if (!trained.ok()) ++interrupted;
       }
+      trainer.join();
+      if (trigger) {
+        fired += trigger->fired();
+        EXPECT_TRUE(trigger->fired()) << "the save never reached '" << plan.name << "'";
+        trigger.reset();
+      }
+      server->Kill();
+      if (!trained.ok()) ++interrupted;
     }
     // Every version file is complete: a version appears whole or not at all.
     const std::vector<std::string> files = VersionFiles(dir.path(), kSite);
@@ -177,6 +257,9 @@ TEST(CrashSafetyTest, SigkillDuringRetrainLeavesThePreviousOrTheNewCompleteModel
     EXPECT_EQ(answer, expected.SerializeAsString()) << "served answer differs from " << files.back();
     EXPECT_EQ(again->Stop(), 0) << again->Log();
   }
+  RecordProperty("retrain_ms", static_cast<int>(
+      std::chrono::duration_cast<std::chrono::milliseconds>(retrain).count()));
+  RecordProperty("interrupted_retrains", interrupted);
   EXPECT_GT(interrupted, 0) << "no kill landed before a retrain answered";
 }
 

@@ -54,8 +54,8 @@ TEST(ReadinessTest, ReadyzAndGrpcHealthStayServingWhileASiteRetrains) {
   ASSERT_NE(server, nullptr);
   // Tuning PzGe/PzGne on a few hundred scans: long enough to probe many times during it.
   const std::vector<LabelledScan> scans = testing::MakeSyntheticSite(
-      {.buildings = 2, .floors = 3, .aps_per_floor = 10, .locations_per_floor = 10,
-       .scans_per_location = 4, .users = 3, .seed = 9});
+      {.buildings = 2, .floors = 3, .aps_per_floor = 12, .locations_per_floor = 20,
+       .scans_per_location = 5, .users = 4, .seed = 9});
   client::TrainCall quick;
   quick.site = kSite;
   quick.options.set_pzge(0.3135);
@@ -106,6 +106,8 @@ TEST(ReadinessTest, ReadyzAndGrpcHealthStayServingWhileASiteRetrains) {
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   trainer.join();
+  RecordProperty("probe_rounds", probes.rounds);
+  RecordProperty("probe_rounds_while_retraining", probes.while_retraining);
   ASSERT_TRUE(retrained.ok()) << retrained.ToString();
   EXPECT_THAT(probes.failures, ::testing::IsEmpty());
   EXPECT_GT(probes.while_retraining, 0) << "the probes never saw the retrain (" << probes.rounds

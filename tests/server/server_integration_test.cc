@@ -112,6 +112,8 @@ std::string ToUjiCsv(const std::vector<LabelledScan>& scans) {
   return out.str();
 }
 
+// Tests drop their gRPC clients before stopping a server: an idle channel only notices the server's
+// GOAWAY at gRPC's next backup poll (5 s), and the server's drain waits for the connection to close.
 std::unique_ptr<client::Client> GrpcClientFor(const ServerProcess& server) {
   client::ClientOptions options;
   options.address = server.grpc_target();
@@ -220,6 +222,7 @@ TEST(ServerIntegrationTest, TrainsOverGrpcStreamAndAnswersLikeTheEngine) {
   EXPECT_GT(trained->site().places(), 0u);
   EXPECT_DOUBLE_EQ(trained->site().pzge(), kPzge);
   ExpectServerMatchesStoredModel(*server, "grpc-site", "000001");
+  grpc.reset();
   EXPECT_EQ(server->Stop(), 0) << server->Log();
 }
 
@@ -307,6 +310,7 @@ TEST(ServerIntegrationTest, RestartServesTheSameAnswersFromTheStoredModel) {
       ASSERT_TRUE(r.ok()) << r.status().ToString();
       before.push_back(*r);
     }
+    grpc.reset();
     EXPECT_EQ(server->Stop(SIGTERM), 0) << server->Log();
   }
   auto server = ServerProcess::Start({.model_dir = models.path()});
@@ -395,6 +399,7 @@ TEST(ServerIntegrationTest, DeletedSiteIsGoneOverBothProtocolsAndOnDisk) {
   EXPECT_FALSE(fs::exists(models.path() + "/doomed"));
 
   // And it stays gone after a restart.
+  grpc.reset();
   EXPECT_EQ(server->Stop(), 0);
   server = ServerProcess::Start({.model_dir = models.path()});
   ASSERT_NE(server, nullptr);
@@ -507,8 +512,10 @@ TEST(ServerIntegrationTest, RetrainUnderConcurrentLoadFailsNoRequest) {
   client::TrainCall call;
   call.site = "campus";
   call.options = FixedOptions(21);
+  const int ok_before_training = ok.load();
   auto trained = trainer->Train(call, EveryNth(Building0(), 3, 1));
   const int ok_at_swap = ok.load();
+  EXPECT_GT(ok_at_swap, ok_before_training) << "no request was answered while the site retrained";
   ASSERT_TRUE(trained.ok()) << trained.status().ToString();
   EXPECT_EQ(trained->site().model_version(), "000002");
   // Keep the load on a while the new model serves.
@@ -523,6 +530,8 @@ TEST(ServerIntegrationTest, RetrainUnderConcurrentLoadFailsNoRequest) {
   EXPECT_EQ(site->model_version(), "000002");
   EXPECT_FALSE(site->retraining());
   ExpectServerMatchesStoredModel(*server, "campus", "000002");
+  trainer.reset();
+  clients.clear();
   EXPECT_EQ(server->Stop(), 0) << server->Log();
 }
 
