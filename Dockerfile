@@ -14,7 +14,7 @@ FROM debian:bookworm AS build
 WORKDIR /src
 # Dependencies first, so editing the sources does not invalidate this layer.
 COPY tools/install-deps.sh tools/install-deps.sh
-RUN tools/install-deps.sh --runtime-only && rm -rf /var/lib/apt/lists/*
+RUN tools/install-deps.sh --build-only && rm -rf /var/lib/apt/lists/*
 COPY . .
 RUN BUILD_DIR=/src/build-image tools/build.sh -DFABLOC_BUILD_TESTS=OFF -DFABLOC_BUILD_BENCH=OFF \
  && cmake --install /src/build-image --prefix /opt/fabloc --strip \

@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian packages fabloc needs to build, test and run, skipping
 # those already present. Used by start.sh, test.sh, the Dockerfile and CI.
-# Usage: tools/install-deps.sh [--runtime-only]
+# Usage: tools/install-deps.sh [--build-only]   (--build-only: what building and running need, no test tools)
 set -euo pipefail
 
 build_packages=(
@@ -18,7 +18,7 @@ test_packages=(
 )
 
 wanted=("${build_packages[@]}")
-if [[ "${1:-}" != "--runtime-only" ]]; then
+if [[ "${1:-}" != "--build-only" ]]; then
   wanted+=("${test_packages[@]}")
 fi
 

@@ -5,7 +5,7 @@
 # Extra arguments go to fabloc-server (see `build/bin/fabloc-server --help`).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-tools/install-deps.sh --runtime-only
+tools/install-deps.sh --build-only
 tools/build.sh -DFABLOC_BUILD_TESTS=OFF -DFABLOC_BUILD_BENCH=OFF
 model_dir="${FABLOC_MODEL_DIR:-$PWD/models}"
 mkdir -p "$model_dir"
