@@ -207,7 +207,9 @@ Status Gunzip(const std::string& compressed, const std::string& path, std::strin
   if (compressed.size() >= 4) {  // ISIZE trailer: the uncompressed size mod 2^32, a reservation hint.
     const auto* t = reinterpret_cast<const unsigned char*>(compressed.data() + compressed.size() - 4);
     uint32_t isize = t[0] | (t[1] << 8) | (t[2] << 16) | (static_cast<uint32_t>(t[3]) << 24);
-    if (isize < (1u << 30)) out->reserve(isize);
+    // Deflate expands at most 1032:1; a larger claim is a corrupt (or hostile) trailer.
+    constexpr size_t kMaxDeflateRatio = 1032;
+    if (isize < (1u << 30) && isize / kMaxDeflateRatio <= compressed.size()) out->reserve(isize);
   }
   Status status;
   while (true) {

@@ -62,7 +62,7 @@ class Reader {
     if (!Get(&n)) return false;
     if (n > max_count || n > (bytes_.size() - pos_) / sizeof(T)) return Fail("array length out of range");
     values->resize(n);
-    std::memcpy(values->data(), bytes_.data() + pos_, n * sizeof(T));
+    if (n > 0) std::memcpy(values->data(), bytes_.data() + pos_, n * sizeof(T));  // data() may be null
     pos_ += n * sizeof(T);
     return true;
   }

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <set>
 #include <thread>
@@ -24,15 +25,24 @@ struct Query {
   Location truth;
 };
 
+// Lattice indices: ln = max - index * step. Beyond the paper's grid, the fast tuner also goes where
+// the paper's axes do not reach: gne > kGneSteps continues ln PzGne below -8, and ge < 0 halves
+// 1 - PzGe per step (0.995, 0.9975, ...), the natural scale that close to 1.
 struct GridPoint {
-  int ge = 0, gne = 0;  // lattice indices: ln = max - index * step
-  double LnPzge() const { return kPzgeLogMax - ge * kLatticeStep; }
+  int ge = 0, gne = 0;
+  double LnPzge() const {
+    return ge >= 0 ? kPzgeLogMax - ge * kLatticeStep : std::log1p(std::expm1(kPzgeLogMax) * std::ldexp(1.0, ge));
+  }
   double LnPzgne() const { return kPzgneLogMax - gne * kLatticeStep; }
   bool operator<(const GridPoint& o) const { return ge != o.ge ? ge < o.ge : gne < o.gne; }
+  bool operator==(const GridPoint& o) const { return ge == o.ge && gne == o.gne; }
 };
 
 const int kGeSteps = static_cast<int>(std::lround((kPzgeLogMax - kPzgeLogMin) / kLatticeStep));
 const int kGneSteps = static_cast<int>(std::lround((kPzgneLogMax - kPzgneLogMin) / kLatticeStep));
+// The fast tuner's wider range: PzGe up to 1 - 0.00995 / 16 (about 0.9994), ln PzGne down to -10.
+constexpr int kWideGeMin = -4;
+const int kWideGneMax = kGneSteps + 40;
 
 bool Better(const EvalMetrics& a, const EvalMetrics& b) {
   if (a.score != b.score) return a.score > b.score;
@@ -120,11 +130,46 @@ std::vector<GridPoint> Lattice(int ge_lo, int ge_hi, int gne_lo, int gne_hi, int
   return points;
 }
 
+// A tuning model trained without some training users, and the held-out users' scans to score it on.
+struct Fold {
+  std::shared_ptr<SiteModel::Impl> model;
+  std::vector<Query> queries;
+};
+
+// Builds the fold that holds out the users (or phones) SplitByUserOrPhone draws with `split_seed`.
+// An empty fold (no model) when the scans cannot be split.
+StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptions& options,
+                        const DetectorParams& detector, uint64_t split_seed) {
+  Fold fold;
+  HeldOutSplit split = SplitByUserOrPhone(scans, kHeldOutFraction, split_seed);
+  if (split.held_out.empty() || split.train.size() < 2) return fold;
+  std::vector<LabelledScan> train;
+  train.reserve(split.train.size());
+  for (size_t i : split.train) train.push_back(scans[i]);
+  auto model = BuildModelImpl(train, options, detector);
+  if (!model.ok()) return model.status().WithContext("tuning model");
+  fold.model = std::move(model).value();
+
+  std::vector<size_t> picked = split.held_out;
+  uint64_t state = split_seed ^ 0x5eedULL;
+  for (size_t i = picked.size(); i > 1; --i) std::swap(picked[i - 1], picked[UniformBelow(state, i)]);
+  if (picked.size() > kMaxValidationScans) picked.resize(kMaxValidationScans);
+  std::sort(picked.begin(), picked.end());
+  for (size_t i : picked) {
+    auto q = fold.model->encoder.Encode(scans[i].readings);
+    if (!q.ok()) return q.status().WithContext("scans[" + std::to_string(i) + "]");
+    fold.queries.push_back({std::move(q).value(), scans[i].location});
+  }
+  return fold;
+}
+
 // Chooses the posterior answer's temperature, averaging and fingerprint weight at a fixed detector
-// setting. The candidates are split over `threads` workers, each scoring its share on every query.
-AnswerOptions TuneAnswer(const SiteModel::Impl& model, const std::vector<Query>& queries,
-                         const AnswerOptions& start, int threads, EvalMetrics* metrics) {
-  const double temperatures[] = {0.2, 0.1, 0.05, 0.025, 0.01};
+// setting, scoring every candidate on the held-out scans of all `folds` together (more held-out
+// users than one fold has, so the choice transfers better to users never seen). The candidates are
+// split over `threads` workers, each scoring its share on every query.
+AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOptions& start, int threads,
+                         EvalMetrics* metrics) {
+  const double temperatures[] = {0.2, 0.1, 0.05, 0.02, 0.01, 0.005};
   const int averaged[] = {1, 3, 5, 8, 12};
   const double fingerprint_weights[] = {0.0, 10.0, 20.0, 40.0, 80.0, 160.0};
   std::vector<AnswerOptions> options;
@@ -136,11 +181,14 @@ AnswerOptions TuneAnswer(const SiteModel::Impl& model, const std::vector<Query>&
     std::vector<double> ll, distances;
     AnswerOptions with_distances = start;
     with_distances.fingerprint_weight = 1.0;
-    for (const Query& q : queries) {
-      FastLogLikelihoods(model, q.scan, &ll);
-      model.AnswerDistances(q.scan, AnswerMode::kPosterior, with_distances, &distances);
-      for (size_t o = first; o < last; ++o) {
-        acc[o].Add(q.truth, MakeAnswer(model.places, ll, distances, AnswerMode::kPosterior, options[o], 0).location);
+    for (const Fold* fold : folds) {
+      const SiteModel::Impl& model = *fold->model;
+      for (const Query& q : fold->queries) {
+        FastLogLikelihoods(model, q.scan, &ll);
+        model.AnswerDistances(q.scan, AnswerMode::kPosterior, with_distances, &distances);
+        for (size_t o = first; o < last; ++o) {
+          acc[o].Add(q.truth, MakeAnswer(model.places, ll, distances, AnswerMode::kPosterior, options[o], 0).location);
+        }
       }
     }
   };
@@ -165,26 +213,11 @@ AnswerOptions TuneAnswer(const SiteModel::Impl& model, const std::vector<Query>&
 
 StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, const TrainOptions& options) {
   TuningResult result;
-  HeldOutSplit split = SplitByUserOrPhone(scans, kHeldOutFraction, options.split.seed);
-  if (split.held_out.empty() || split.train.size() < 2) return result;
-  std::vector<LabelledScan> train;
-  train.reserve(split.train.size());
-  for (size_t i : split.train) train.push_back(scans[i]);
-  auto base = BuildModelImpl(train, options, DetectorParams());
-  if (!base.ok()) return base.status().WithContext("tuning model");
-  SiteModel::Impl& model = **base;
-
-  std::vector<size_t> picked = split.held_out;
-  uint64_t state = options.split.seed ^ 0x5eedULL;
-  for (size_t i = picked.size(); i > 1; --i) std::swap(picked[i - 1], picked[UniformBelow(state, i)]);
-  if (picked.size() > kMaxValidationScans) picked.resize(kMaxValidationScans);
-  std::sort(picked.begin(), picked.end());
-  std::vector<Query> queries;
-  for (size_t i : picked) {
-    auto q = model.encoder.Encode(scans[i].readings);
-    if (!q.ok()) return q.status().WithContext("scans[" + std::to_string(i) + "]");
-    queries.push_back({std::move(q).value(), scans[i].location});
-  }
+  auto first = MakeFold(scans, options, DetectorParams(), options.split.seed);
+  if (!first.ok()) return first.status();
+  if (!first->model) return result;
+  SiteModel::Impl& model = *first->model;
+  const std::vector<Query>& queries = first->queries;
   result.held_out_scans = queries.size();
 
   const int threads = options.threads > 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());
@@ -200,6 +233,16 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
       const GridPoint c = grid.best();
       grid.Score(Lattice(c.ge - 2 * stride, c.ge + 2 * stride, c.gne - 2 * stride, c.gne + 2 * stride, stride));
     }
+    // Then climb out of the paper's grid while a neighbour beyond its edges scores better (an
+    // interior best has its neighbours scored already, so this costs nothing there).
+    for (int walk = 0; walk < 12; ++walk) {
+      const GridPoint c = grid.best();
+      std::vector<GridPoint> around;
+      for (int ge = std::max(kWideGeMin, c.ge - 1); ge <= std::min(kGeSteps, c.ge + 1); ++ge)
+        for (int gne = std::max(0, c.gne - 2); gne <= std::min(kWideGneMax, c.gne + 2); ++gne) around.push_back({ge, gne});
+      grid.Score(around);
+      if (grid.best() == c) break;
+    }
   }
   result.detector = DetectorParams{std::exp(grid.best().LnPzge()), std::exp(grid.best().LnPzgne())};
   result.points_evaluated = grid.points();
@@ -208,7 +251,16 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   model.detector = result.detector;
   model.BuildTables();
   if (options.tune_answer == AnswerMode::kPosterior) {
-    result.answer = TuneAnswer(model, queries, model.answer, threads, &result.metrics);
+    // A second fold, other users held out, at the chosen detector setting.
+    uint64_t second_seed = options.split.seed;
+    auto second = MakeFold(scans, options, result.detector, SplitMix64(second_seed));
+    if (!second.ok()) return second.status();
+    std::vector<const Fold*> folds{&*first};
+    if (second->model) {
+      folds.push_back(&*second);
+      result.held_out_scans += second->queries.size();
+    }
+    result.answer = TuneAnswer(folds, model.answer, threads, &result.metrics);
   }
   return result;
 }

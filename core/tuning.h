@@ -3,8 +3,10 @@
 //
 // Training users are held out whole (by USERID, else PHONEID; evaluation.h), a model is built from
 // the rest, and detector settings are scored on the held-out scans: building-and-floor accuracy
-// first, then the mean error of the right answers. The paper's full grid spans ln PzGe -0.01..-4 and
-// ln PzGne -2..-8 in steps of 0.05; the fast default searches that lattice coarse-to-fine.
+// first, then the mean error of the right answers. The posterior answer's own settings are then
+// scored at the chosen detector on that fold and on a second one holding out other users. The
+// paper's full grid spans ln PzGe -0.01..-4 and ln PzGne -2..-8 in steps of 0.05; the fast default
+// searches that lattice coarse-to-fine.
 #pragma once
 
 #include <vector>
@@ -18,9 +20,9 @@ namespace fabloc {
 struct TuningResult {
   DetectorParams detector;
   AnswerOptions answer;
-  EvalMetrics metrics;         // on the held-out scans, at the chosen setting
+  EvalMetrics metrics;          // on the held-out scans, at the chosen setting
   size_t points_evaluated = 0;  // detector settings scored
-  size_t held_out_scans = 0;
+  size_t held_out_scans = 0;    // scored, over every fold
 };
 
 // Tunes with options.tune (kFast or kGrid). When the scans cannot be split (a single user and phone

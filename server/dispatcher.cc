@@ -11,6 +11,9 @@ Dispatcher::Dispatcher(Options options) : options_([&] {
   o.threads = std::max(1, o.threads);
   return o;
 }()) {
+  // Threads count as idle from the start, so a dispatcher without a queue accepts work at once
+  // even before its threads have reached their first wait.
+  idle_ = options_.threads;
   threads_.reserve(options_.threads);
   for (int i = 0; i < options_.threads; ++i) threads_.emplace_back([this] { WorkerLoop(); });
 }
@@ -38,10 +41,9 @@ Status Dispatcher::Submit(Clock::time_point deadline, Task task) {
 void Dispatcher::WorkerLoop() {
   std::unique_lock<std::mutex> lock(mu_);
   for (;;) {
-    ++idle_;
     cv_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
-    --idle_;
     if (queue_.empty()) return;  // stopping, and everything accepted has run
+    --idle_;
     Item item = std::move(queue_.front());
     queue_.pop_front();
     queued_.store(queue_.size(), std::memory_order_relaxed);
@@ -57,6 +59,7 @@ void Dispatcher::WorkerLoop() {
     item.task = nullptr;  // release captures before counting the thread idle again
     busy_.fetch_sub(1, std::memory_order_relaxed);
     lock.lock();
+    ++idle_;
   }
 }
 

@@ -72,7 +72,7 @@ class Dispatcher {
   std::mutex mu_;
   std::condition_variable cv_;
   std::deque<Item> queue_;  // guarded by mu_
-  int idle_ = 0;            // guarded by mu_: threads waiting for work
+  int idle_ = 0;            // guarded by mu_: threads not running a task
   bool stopping_ = false;   // guarded by mu_
 
   std::atomic<size_t> queued_{0};

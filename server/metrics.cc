@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <cstdlib>
 
 namespace fabloc::server {
 namespace {
@@ -24,8 +25,13 @@ std::string Esc(std::string_view v) {
   return out;
 }
 
+// The shortest of 15 to 17 digits that reads back as `v` ("0.00025", not "0.00025000000000000001").
 std::string Num(double v) {
   char buf[32];
+  for (int digits = 15; digits < 17; ++digits) {
+    std::snprintf(buf, sizeof buf, "%.*g", digits, v);
+    if (std::strtod(buf, nullptr) == v) return buf;
+  }
   std::snprintf(buf, sizeof buf, "%.17g", v);
   return buf;
 }

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/testing/api_keys.h"
 #include "tests/testing/loopback_ports.h"
 #include "tests/testing/run_command.h"
 #include "tests/testing/server_process.h"
@@ -153,7 +154,13 @@ TEST_F(CliTest, ListsShowsAndDeletesSites) {
 
 TEST_F(CliTest, RetrainingChangesTheModelVersion) {
   const std::string first = Train("tiny", "--grpc")["site"]["modelVersion"];
-  const std::string second = Train("tiny", "--http")["site"]["modelVersion"];
+  // The same scans gzip-compressed: the CLI reads either.
+  CommandResult gzip = RunCommand({"gzip", "-k", csv_});
+  ASSERT_EQ(gzip.exit_code, 0) << gzip;
+  csv_ += ".gz";
+  const nlohmann::json retrained = Train("tiny", "--http");
+  EXPECT_EQ(retrained["scans"], kRows);
+  const std::string second = retrained["site"]["modelVersion"];
   EXPECT_NE(first, second);
   CommandResult show = Fabloc({"sites", "show", "tiny", "--grpc", server_->grpc_target(), "--json"});
   ASSERT_EQ(show.exit_code, 0) << show;
@@ -198,6 +205,32 @@ TEST_F(CliTest, RequestTheServerRefusesExitsOne) {
                            R"({"site":"tiny","readings":[{"bssid":"","rssiDbm":-60}]})");
   EXPECT_EQ(r.exit_code, 1) << r;
   EXPECT_NE(r.err.find("INVALID_ARGUMENT"), std::string::npos) << r;
+}
+
+TEST(CliAuth, TokenFromFlagOrEnvironmentIsSentOverBothProtocols) {
+  testing::ScopedTempDir work("fabloc-cli-auth");
+  const std::string keys = work.path() + "/keys.json";
+  testing::WriteKeyFile(keys, {testing::KeyJson("ops", "s3cret-admin", "admin", R"(["*"])")});
+  testing::ServerProcessOptions options;
+  options.args = {"--api-keys", keys};
+  std::unique_ptr<ServerProcess> server = ServerProcess::Start(options);
+  ASSERT_NE(server, nullptr);
+  const std::string http = "127.0.0.1:" + std::to_string(server->http_port());
+
+  for (const auto& [flag, address] : {std::pair{std::string("--grpc"), server->grpc_target()},
+                                      std::pair{std::string("--http"), http}}) {
+    CommandResult anonymous = RunCommand({FABLOC_CLI_BIN, "sites", flag, address});
+    EXPECT_EQ(anonymous.exit_code, 1) << anonymous;
+    EXPECT_NE(anonymous.err.find("UNAUTHENTICATED"), std::string::npos) << anonymous;
+    CommandResult wrong = RunCommand({FABLOC_CLI_BIN, "sites", flag, address, "--token", "guess"});
+    EXPECT_EQ(wrong.exit_code, 1) << wrong;
+    CommandResult with_flag =
+        RunCommand({FABLOC_CLI_BIN, "sites", flag, address, "--token", "s3cret-admin"});
+    EXPECT_EQ(with_flag.exit_code, 0) << with_flag;
+    CommandResult with_env = RunCommand({FABLOC_CLI_BIN, "sites", flag, address}, "",
+                                        {{"FABLOC_TOKEN", "s3cret-admin"}});
+    EXPECT_EQ(with_env.exit_code, 0) << with_env;
+  }
 }
 
 TEST(CliExitCodes, UnreachableServerExitsFour) {

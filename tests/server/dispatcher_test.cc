@@ -48,13 +48,8 @@ TEST(DispatcherTest, ZeroCapacityAcceptsOnlyWhenAThreadIsIdle) {
   Dispatcher pool({"train", 1, 0});
   std::promise<void> release;
   std::shared_future<void> gate = release.get_future().share();
-  // The worker may not have reached its wait yet; retry until it has.
-  Status first;
-  for (int i = 0; i < 1000; ++i) {
-    first = pool.Submit([gate](const Status&) { gate.wait(); });
-    if (first.ok()) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
+  // Accepted at once, even before the thread has reached its first wait.
+  Status first = pool.Submit([gate](const Status&) { gate.wait(); });
   ASSERT_TRUE(first.ok()) << first.ToString();
   EXPECT_EQ(pool.Submit([](const Status&) {}).code(), StatusCode::kResourceExhausted);
   release.set_value();

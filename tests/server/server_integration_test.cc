@@ -535,6 +535,34 @@ TEST(ServerIntegrationTest, RetrainUnderConcurrentLoadFailsNoRequest) {
   EXPECT_EQ(server->Stop(), 0) << server->Log();
 }
 
+TEST(ServerIntegrationTest, DefaultSiteTrainsFromItsCsvOnlyWhenNothingIsStored) {
+  ScopedTempDir models;
+  ScopedTempDir data;
+  const std::string csv = data.path() + "/lobby.csv";
+  std::ofstream(csv) << ToUjiCsv(EveryNth(Building0(), 6, 0));
+  const std::vector<std::string> args = {"--default-site", "lobby", "--default-site-csv", csv,
+                                         "--default-site-pzge", "0.3135", "--default-site-pzgne",
+                                         "0.0004"};
+  {
+    auto server = ServerProcess::Start({.args = args, .model_dir = models.path()});
+    ASSERT_NE(server, nullptr);
+    // The listeners open at once; the site is TRAINING (and /readyz 503) until its model serves.
+    auto http = HttpClientFor(*server);
+    ASSERT_TRUE(testing::WaitFor([&] { return http->Get("/readyz")->first == 200; },
+                                 std::chrono::seconds(180)))
+        << server->Log();
+    auto site = http->GetSite("lobby");
+    ASSERT_TRUE(site.ok());
+    EXPECT_EQ(site->model_version(), "000001");
+    EXPECT_TRUE(fs::exists(models.path() + "/lobby/000001.fabloc"));
+  }
+  auto server = ServerProcess::Start({.args = args, .model_dir = models.path()});
+  ASSERT_NE(server, nullptr);
+  EXPECT_THAT(server->Log(), HasSubstr("serving its stored model; not training it"));
+  EXPECT_EQ(HttpClientFor(*server)->GetSite("lobby")->model_version(), "000001");
+  EXPECT_FALSE(fs::exists(models.path() + "/lobby/000002.fabloc"));
+}
+
 TEST(ServerIntegrationTest, ReadyFileAndFlagsFromTheEnvironment) {
   // The environment fills flags the command line does not give; the queue shows in /metrics as
   // the localize pool's capacity.
