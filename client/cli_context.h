@@ -9,6 +9,7 @@
 //   4  unavailable: the server could not be reached, or did not answer in time
 #pragma once
 
+#include <iostream>
 #include <memory>
 #include <string>
 
@@ -72,5 +73,16 @@ int UsageError(const std::string& message);
 
 // The proto3 JSON mapping of `message`, every field printed (zeros too), indented when `pretty`.
 std::string ToJson(const google::protobuf::Message& message, bool pretty = true);
+
+// Prints a successful answer: its JSON with --json, else `human(message)`. Returns kExitOk.
+template <typename Message, typename Human>
+int PrintAnswer(const GlobalOptions& global, const Message& message, Human human) {
+  if (global.json) {
+    std::cout << ToJson(message) << "\n";
+  } else {
+    human(message);
+  }
+  return kExitOk;
+}
 
 }  // namespace fabloc::cli

@@ -100,12 +100,7 @@ int Run(const GlobalOptions& global, const LocalizeFlags& flags) {
   if (int code = Connect(global, &client); code != kExitOk) return code;
   StatusOr<fabloc::v1::LocalizeResponse> response = client->Localize(request);
   if (!response.ok()) return Fail(response.status());
-  if (global.json) {
-    std::cout << ToJson(*response) << "\n";
-  } else {
-    PrintHuman(*response);
-  }
-  return kExitOk;
+  return PrintAnswer(global, *response, PrintHuman);
 }
 
 }  // namespace

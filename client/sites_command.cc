@@ -23,27 +23,43 @@ const char* StateName(fabloc::v1::Site::State state) {
   }
 }
 
+void PrintTable(const fabloc::v1::ListSitesResponse& sites, const std::string& address) {
+  if (sites.sites().empty()) {
+    std::printf("no sites on %s\n", address.c_str());
+    return;
+  }
+  std::printf("%-24s %-9s %-24s %7s %6s  %s\n", "NAME", "STATE", "MODEL", "PLACES", "APS",
+              "TRAINED AT");
+  for (const fabloc::v1::Site& site : sites.sites()) {
+    std::printf("%-24s %-9s %-24s %7u %6u  %s%s\n", site.name().c_str(), StateName(site.state()),
+                site.model_version().c_str(), site.places(), site.access_points(),
+                site.trained_at().c_str(), site.retraining() ? "  (retraining)" : "");
+  }
+}
+
+void PrintSite(const fabloc::v1::Site& site) {
+  std::printf("name           %s\n", site.name().c_str());
+  std::printf("state          %s%s\n", StateName(site.state()),
+              site.retraining() ? " (retraining)" : "");
+  std::printf("model version  %s\n", site.model_version().c_str());
+  std::printf("trained at     %s\n", site.trained_at().c_str());
+  std::printf("places         %u\n", site.places());
+  std::printf("access points  %u\n", site.access_points());
+  std::printf("features       %u\n", site.features());
+  std::printf("pzge / pzgne   %.6g / %.6g\n", site.pzge(), site.pzgne());
+  std::printf("bin width      %.4g dBm\n", site.bin_width_dbm());
+  std::printf("memory         %.1f MiB\n", site.memory_bytes() / (1024.0 * 1024.0));
+  if (!site.error().empty()) std::printf("error          %s\n", site.error().c_str());
+}
+
 int List(const GlobalOptions& global) {
   std::unique_ptr<client::Client> client;
   if (int code = Connect(global, &client); code != kExitOk) return code;
   StatusOr<fabloc::v1::ListSitesResponse> sites = client->ListSites();
   if (!sites.ok()) return Fail(sites.status());
-  if (global.json) {
-    std::cout << ToJson(*sites) << "\n";
-    return kExitOk;
-  }
-  if (sites->sites().empty()) {
-    std::printf("no sites on %s\n", client->address().c_str());
-    return kExitOk;
-  }
-  std::printf("%-24s %-9s %-24s %7s %6s  %s\n", "NAME", "STATE", "MODEL", "PLACES", "APS",
-              "TRAINED AT");
-  for (const fabloc::v1::Site& site : sites->sites()) {
-    std::printf("%-24s %-9s %-24s %7u %6u  %s%s\n", site.name().c_str(), StateName(site.state()),
-                site.model_version().c_str(), site.places(), site.access_points(),
-                site.trained_at().c_str(), site.retraining() ? "  (retraining)" : "");
-  }
-  return kExitOk;
+  return PrintAnswer(global, *sites, [&client](const fabloc::v1::ListSitesResponse& all) {
+    PrintTable(all, client->address());
+  });
 }
 
 int Show(const GlobalOptions& global, const std::string& name) {
@@ -51,23 +67,7 @@ int Show(const GlobalOptions& global, const std::string& name) {
   if (int code = Connect(global, &client); code != kExitOk) return code;
   StatusOr<fabloc::v1::Site> site = client->GetSite(name);
   if (!site.ok()) return Fail(site.status());
-  if (global.json) {
-    std::cout << ToJson(*site) << "\n";
-    return kExitOk;
-  }
-  std::printf("name           %s\n", site->name().c_str());
-  std::printf("state          %s%s\n", StateName(site->state()),
-              site->retraining() ? " (retraining)" : "");
-  std::printf("model version  %s\n", site->model_version().c_str());
-  std::printf("trained at     %s\n", site->trained_at().c_str());
-  std::printf("places         %u\n", site->places());
-  std::printf("access points  %u\n", site->access_points());
-  std::printf("features       %u\n", site->features());
-  std::printf("pzge / pzgne   %.6g / %.6g\n", site->pzge(), site->pzgne());
-  std::printf("bin width      %.4g dBm\n", site->bin_width_dbm());
-  std::printf("memory         %.1f MiB\n", site->memory_bytes() / (1024.0 * 1024.0));
-  if (!site->error().empty()) std::printf("error          %s\n", site->error().c_str());
-  return kExitOk;
+  return PrintAnswer(global, *site, PrintSite);
 }
 
 int Delete(const GlobalOptions& global, const std::string& name) {

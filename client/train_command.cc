@@ -91,12 +91,7 @@ int Run(const GlobalOptions& global, const TrainFlags& flags) {
   StatusOr<fabloc::v1::TrainResponse> response = client->Train(call, *scans);
   bar.Finish();
   if (!response.ok()) return Fail(response.status());
-  if (global.json) {
-    std::cout << ToJson(*response) << "\n";
-  } else {
-    PrintHuman(*response);
-  }
-  return kExitOk;
+  return PrintAnswer(global, *response, PrintHuman);
 }
 
 }  // namespace

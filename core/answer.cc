@@ -26,6 +26,49 @@ double LogMeanExp(const double* begin, const double* end) {
   return m + std::log(sum / static_cast<double>(end - begin));
 }
 
+// The building of the kBuildingVoters places nearest in fingerprint distance, each voting with
+// weight 1 / (distance + 1e-6) as in the kNN baseline (knn.h); ties go to the smaller id. `share`
+// receives the winner's fraction of the vote.
+constexpr size_t kBuildingVoters = 11;
+
+int32_t VoteBuilding(const PlaceDatabase& places, const std::vector<double>& distances, double* share) {
+  // The nearest voters, kept sorted by (distance, place) in a small array: most places are farther
+  // than the current farthest voter and cost one comparison.
+  std::pair<double, uint32_t> voters[kBuildingVoters];
+  size_t count = 0;
+  for (uint32_t p = 0; p < distances.size(); ++p) {
+    const std::pair<double, uint32_t> candidate{distances[p], p};
+    if (count == kBuildingVoters && !(candidate < voters[count - 1])) continue;
+    size_t slot = count < kBuildingVoters ? count++ : count - 1;
+    while (slot > 0 && candidate < voters[slot - 1]) {
+      voters[slot] = voters[slot - 1];
+      --slot;
+    }
+    voters[slot] = candidate;
+  }
+  std::pair<int32_t, double> tally[kBuildingVoters];
+  size_t buildings = 0;
+  double all = 0.0;
+  for (size_t v = 0; v < count; ++v) {
+    const int32_t b = places.location(voters[v].second).building;
+    const double w = 1.0 / (voters[v].first + 1e-6);
+    size_t i = 0;
+    while (i < buildings && tally[i].first != b) ++i;
+    if (i == buildings) tally[buildings++] = {b, 0.0};
+    tally[i].second += w;
+    all += w;
+  }
+  size_t best = 0;
+  for (size_t i = 1; i < buildings; ++i) {
+    if (tally[i].second > tally[best].second ||
+        (tally[i].second == tally[best].second && tally[i].first < tally[best].first)) {
+      best = i;
+    }
+  }
+  *share = tally[best].second / all;
+  return tally[best].first;
+}
+
 }  // namespace
 
 LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
@@ -56,31 +99,41 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
     result.confidence = 1.0 / posterior_sum;
   } else {
     const double t = options.temperature;
-    const double lambda = distances.size() == n ? options.fingerprint_weight : 0.0;
+    const bool fused = distances.size() == n && options.fingerprint_weight > 0.0;
+    const double lambda = fused ? options.fingerprint_weight : 0.0;
     thread_local std::vector<double> log_weights;
     log_weights.resize(n);
     double* log_weight = log_weights.data();
-    double heaviest = -std::numeric_limits<double>::infinity();
-    for (uint32_t p = 0; p < n; ++p) {
-      const double lw = t * (known[p] - top) - (lambda > 0.0 ? lambda * distances[p] : 0.0);
-      log_weight[p] = lw;
-      heaviest = std::max(heaviest, lw);
-    }
-    // The places that carry weight, and the mass of each (building, floor). A site has a handful of
-    // floors and neighbouring places share one, so a flat list with a last-hit guess beats a map.
+    for (uint32_t p = 0; p < n; ++p) log_weight[p] = t * (known[p] - top) - (fused ? lambda * distances[p] : 0.0);
+
+    // With fingerprint evidence the building is the kNN baseline's vote among the places nearest in
+    // fingerprint distance: a low temperature spreads the weight over many places, and a big
+    // building's many weak matches must not outvote a small building's few strong ones.
+    int32_t building = 0;
+    double building_share = 1.0;
+    if (fused) building = VoteBuilding(places, distances, &building_share);
+
+    // The places that carry weight (in the voted building, or anywhere without a vote), and the
+    // mass of each (building, floor). A site has a handful of floors and neighbouring places share
+    // one, so a flat list with a last-hit guess beats a map.
     thread_local std::vector<std::pair<double, uint32_t>> heavy;  // (weight, place)
     thread_local std::vector<std::pair<int32_t, int32_t>> floors;
     thread_local std::vector<double> floor_mass;
     heavy.clear();
     floors.clear();
     floor_mass.clear();
+    double heaviest = -std::numeric_limits<double>::infinity();
+    for (uint32_t p = 0; p < n; ++p) {
+      if (!fused || places.location(p).building == building) heaviest = std::max(heaviest, log_weight[p]);
+    }
     const double cutoff = heaviest - kTemperedCutoff;
     size_t guess = 0;
     double total = 0.0;
     for (uint32_t p = 0; p < n; ++p) {
       if (log_weight[p] <= cutoff) continue;
-      const double w = std::exp(log_weight[p] - heaviest);
       const Location& loc = places.location(p);
+      if (fused && loc.building != building) continue;
+      const double w = std::exp(log_weight[p] - heaviest);
       const std::pair<int32_t, int32_t> key{loc.building, loc.floor};
       if (guess >= floors.size() || floors[guess] != key) {
         guess = static_cast<size_t>(std::find(floors.begin(), floors.end(), key) - floors.begin());
@@ -90,24 +143,27 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
       heavy.emplace_back(w, p);
       total += w;
     }
-    // Building first (the most robust decision), then the floor within it. Ties go to the
-    // smaller id, so the answer does not depend on the order places were met in.
-    std::vector<std::pair<int32_t, double>> building_mass;
-    for (size_t f = 0; f < floors.size(); ++f) {
-      auto it = std::find_if(building_mass.begin(), building_mass.end(),
-                             [&](const auto& b) { return b.first == floors[f].first; });
-      if (it == building_mass.end()) {
-        building_mass.emplace_back(floors[f].first, floor_mass[f]);
-      } else {
-        it->second += floor_mass[f];
+    // Without a vote: the building with the most mass. Ties go to the smaller id, so the answer
+    // does not depend on the order places were met in.
+    if (!fused) {
+      std::vector<std::pair<int32_t, double>> building_mass;
+      for (size_t f = 0; f < floors.size(); ++f) {
+        auto it = std::find_if(building_mass.begin(), building_mass.end(),
+                               [&](const auto& b) { return b.first == floors[f].first; });
+        if (it == building_mass.end()) {
+          building_mass.emplace_back(floors[f].first, floor_mass[f]);
+        } else {
+          it->second += floor_mass[f];
+        }
+      }
+      std::sort(building_mass.begin(), building_mass.end());
+      building = building_mass.front().first;
+      double building_weight = building_mass.front().second;
+      for (const auto& [id, mass] : building_mass) {
+        if (mass > building_weight) building = id, building_weight = mass;
       }
     }
-    std::sort(building_mass.begin(), building_mass.end());
-    int32_t building = building_mass.front().first;
-    double building_weight = building_mass.front().second;
-    for (const auto& [id, mass] : building_mass) {
-      if (mass > building_weight) building = id, building_weight = mass;
-    }
+    // Then the floor with the most mass within the building.
     int32_t floor = 0;
     double floor_weight = -1.0;
     for (size_t f = 0; f < floors.size(); ++f) {
@@ -116,7 +172,7 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
         floor = floors[f].second, floor_weight = floor_mass[f];
       }
     }
-    result.confidence = floor_weight / total;
+    result.confidence = building_share * floor_weight / total;
     auto off_floor = [&](const std::pair<double, uint32_t>& h) {
       const Location& loc = places.location(h.second);
       return loc.building != building || loc.floor != floor;

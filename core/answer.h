@@ -5,9 +5,11 @@
 // the tree), so the posterior answer tempers it and weighs it with the fingerprint evidence of the
 // field's kNN baseline (fingerprint_distance.h), as a product of two experts:
 //   w(L) = exp(temperature * log p(Z|L) - fingerprint_weight * sorensen(Z, L)).
-// fingerprint_weight = 0 is the tempered FAB-MAP posterior alone. The building with the most weight
-// wins, then the floor with the most weight within it; the position is the weighted mean of that
-// floor's `position_places` heaviest places. All three settings are tuned on held-out users.
+// With fingerprint_weight > 0 the building is the kNN-style vote of the 11 places nearest in
+// fingerprint distance (the most robust building decision); the floor is the one with the most
+// weight w within that building, and the position the w-weighted mean of that floor's
+// `position_places` heaviest places. fingerprint_weight = 0 is the tempered FAB-MAP posterior
+// alone, building included. All three settings are tuned on held-out users (tuning.h).
 #pragma once
 
 #include <vector>

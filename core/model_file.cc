@@ -79,6 +79,7 @@ class Reader {
     return false;
   }
   bool done() const { return pos_ == bytes_.size(); }
+  size_t remaining() const { return bytes_.size() - pos_; }
   Status error() const { return Status::DataLoss(std::string(source_) + ": corrupt model file: " + error_); }
 
  private:
@@ -205,7 +206,8 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   if (version < 2) impl->answer.fingerprint_weight = 0.0;
   if (!info.bins.Validate().ok() || !impl->detector.Validate().ok() || !(impl->answer.temperature > 0.0) ||
       impl->answer.position_places < 1 || !(impl->answer.fingerprint_weight >= 0.0) ||
-      !std::isfinite(impl->answer.fingerprint_weight) || vocab_size > (1u << 24)) {
+      !std::isfinite(impl->answer.fingerprint_weight) || vocab_size > (1u << 24) ||
+      vocab_size > r.remaining() / sizeof(uint32_t)) {  // each BSSID takes a length at least
     return Status::DataLoss(name + ": corrupt model file: options out of range");
   }
   std::vector<std::string> bssids(vocab_size);

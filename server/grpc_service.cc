@@ -42,6 +42,7 @@ class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
     Status s = input_.AddMessage(message_);
     if (s.ok() && first) s = service_->AuthorizeTrain(ctx_, input_.site());
     if (!s.ok()) {
+      service_->RecordRefused(ctx_, "Train", s);
       Finish(ToGrpcStatus(s));
       return;
     }

@@ -276,6 +276,7 @@ void HttpFacade::Impl::Localize(const httplib::Request& req, httplib::Response& 
   const std::string site = req.matches[1];
   v1::LocalizeRequest request;
   v1::LocalizeResponse response;
+  bool reached_service = false;
   Status s = [&]() -> Status {
     if (req.body.size() > options.max_localize_body_bytes) {
       return Status::InvalidArgument("request body: " + std::to_string(req.body.size()) +
@@ -285,10 +286,12 @@ void HttpFacade::Impl::Localize(const httplib::Request& req, httplib::Response& 
     FABLOC_RETURN_IF_ERROR(FromJson(req.body, "LocalizeRequest", &request));
     FABLOC_RETURN_IF_ERROR(CheckBodySite(request.site(), site, "site"));
     request.set_site(site);
+    reached_service = true;
     return WaitFor([&](LocalizerService::Done done) {
       service->Localize(ctx, &request, &response, std::move(done));
     });
   }();
+  if (!reached_service) service->RecordRefused(ctx, "Localize", s);
   Reply(res, s, &response);
 }
 
@@ -296,15 +299,18 @@ void HttpFacade::Impl::Train(const httplib::Request& req, httplib::Response& res
   RequestContext ctx = ContextOf(req, res);
   const std::string site = req.matches[1];
   v1::TrainResponse response;
+  bool reached_service = false;
   Status s = [&]() -> Status {
     // Authorize before spending time on a large body.
     FABLOC_RETURN_IF_ERROR(service->AuthorizeTrain(ctx, site));
     TrainingInput input;
     FABLOC_RETURN_IF_ERROR(TrainingInputOf(req, site, &input));
+    reached_service = true;
     return WaitFor([&](LocalizerService::Done done) {
       service->Train(ctx, std::move(input), &response, std::move(done));
     });
   }();
+  if (!reached_service) service->RecordRefused(ctx, "Train", s);
   Reply(res, s, &response);
 }
 

@@ -87,6 +87,12 @@ class LocalizerService {
   Status TrainDefaultSite(const std::string& site, const std::string& csv_path,
                           const v1::TrainOptions& options);
 
+  // Counts and logs a request an edge refused before it reached a method here (a body that is not
+  // JSON, a malformed Train stream), so metrics and the log see every answer.
+  void RecordRefused(const RequestContext& ctx, const char* method, const Status& status) const {
+    Finish(ctx, method, "", status);
+  }
+
   const ServiceCore& core() const { return core_; }
 
  private:

@@ -80,13 +80,10 @@ Status Server::StartGrpc() {
     return Status::Unavailable("--grpc-addr " + options_.grpc_addr +
                                ": cannot listen (address in use or not local?)");
   }
-  grpc::HealthCheckServiceInterface* health = grpc_server_->GetHealthCheckService();
-  health->SetServingStatus("", true);
-  health->SetServingStatus(v1::Localizer::service_full_name(), true);
   return Status::Ok();
 }
 
-Status Server::StartHttp() {
+Status Server::BindHttp() {
   StatusOr<std::pair<std::string, int>> hp = ParseHostPort(options_.http_addr, "--http-addr");
   if (!hp.ok()) return hp.status();
   HttpFacade::Options http_options;
@@ -100,7 +97,6 @@ Status Server::StartHttp() {
   StatusOr<int> port = http_->Bind(hp->first, hp->second);
   if (!port.ok()) return port.status();
   http_port_ = *port;
-  http_->Start();
   return Status::Ok();
 }
 
@@ -168,6 +164,13 @@ Status Server::Start() {
     watcher_->LoadAll();
     spdlog::info("model directory {}: {} sites", store_->dir(), registry_->List().size());
   }
+
+  // Both ports are bound before the default site's training is queued (a port in use must not
+  // wait for a training to fail the start), and serve only after it is queued (so no probe sees
+  // a server ready without its default site).
+  grpc_service_ = std::make_unique<GrpcService>(service_.get());
+  FABLOC_RETURN_IF_ERROR(StartGrpc());
+  FABLOC_RETURN_IF_ERROR(BindHttp());
   if (!options_.default_site.empty()) {
     v1::TrainOptions train_options;
     train_options.set_pzge(options_.default_site_pzge);
@@ -175,10 +178,10 @@ Status Server::Start() {
     FABLOC_RETURN_IF_ERROR(
         service_->TrainDefaultSite(options_.default_site, options_.default_site_csv, train_options));
   }
-
-  grpc_service_ = std::make_unique<GrpcService>(service_.get());
-  FABLOC_RETURN_IF_ERROR(StartGrpc());
-  FABLOC_RETURN_IF_ERROR(StartHttp());
+  http_->Start();
+  grpc::HealthCheckServiceInterface* health = grpc_server_->GetHealthCheckService();
+  health->SetServingStatus("", true);
+  health->SetServingStatus(v1::Localizer::service_full_name(), true);
   if (watcher_ && options_.watch_interval_ms > 0) {
     watcher_->Start(std::chrono::milliseconds(options_.watch_interval_ms));
   }

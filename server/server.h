@@ -64,7 +64,7 @@ class Server {
  private:
   Status StartAuth();
   Status StartGrpc();
-  Status StartHttp();
+  Status BindHttp();
   Status WriteReadyFile() const;
   std::string RenderMetrics() const;
 

@@ -5,6 +5,8 @@
 # New inputs go to BUILD_DIR/fuzz-corpus/<target>/ (the source tree is not touched); a crashing
 # input is saved as BUILD_DIR/fuzz-artifacts/<target>-crash-*; copy it to
 # tests/fuzz/regressions/<target>/ once fixed, and the ordinary suite replays it for good.
+# A single allocation above 128 MB counts as a crash: inputs are a few KB, so that much memory
+# means the input controls an allocation size (a memory amplification a client could use).
 # Prints the executions per target; exits non-zero when any target found a crash.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -38,7 +40,7 @@ for target in "${targets[@]}"; do
   log="$build_dir/fuzz-$target.log"
   echo "== $target: ${seconds} s (log: $log)"
   status=0
-  "$build_dir/bin/$target" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2560 \
+  "$build_dir/bin/$target" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2560 -malloc_limit_mb=128 \
     -print_final_stats=1 -artifact_prefix="$artifacts/$target-" \
     "$corpus" "tests/fuzz/corpus/$target" "tests/fuzz/regressions/$target" >"$log" 2>&1 || status=$?
   execs="$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)"

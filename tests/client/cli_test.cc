@@ -14,6 +14,7 @@
 #include "tests/testing/loopback_ports.h"
 #include "tests/testing/run_command.h"
 #include "tests/testing/server_process.h"
+#include "tests/testing/throwaway_tls.h"
 #include "tests/testing/uji_subset.h"
 
 namespace fabloc {
@@ -231,6 +232,32 @@ TEST(CliAuth, TokenFromFlagOrEnvironmentIsSentOverBothProtocols) {
                                         {{"FABLOC_TOKEN", "s3cret-admin"}});
     EXPECT_EQ(with_env.exit_code, 0) << with_env;
   }
+}
+
+TEST(CliTls, TlsCaTrustsTheServerOverBothProtocolsAndAnUntrustedServerExitsFour) {
+  testing::ScopedTempDir work("fabloc-cli-tls");
+  ASSERT_TRUE(testing::MakeSelfSignedCertificate(work.path(), "server"));
+  ASSERT_TRUE(testing::MakeSelfSignedCertificate(work.path(), "stranger"));
+  testing::ServerProcessOptions options;
+  options.args = {"--tls-cert", work.path() + "/server.crt", "--tls-key", work.path() + "/server.key"};
+  std::unique_ptr<ServerProcess> server = ServerProcess::Start(options);
+  ASSERT_NE(server, nullptr);
+  const std::string http = "127.0.0.1:" + std::to_string(server->http_port());
+
+  for (const auto& [flag, address] : {std::pair{std::string("--grpc"), server->grpc_target()},
+                                      std::pair{std::string("--http"), http}}) {
+    CommandResult trusted = RunCommand(
+        {FABLOC_CLI_BIN, "sites", flag, address, "--tls-ca", work.path() + "/server.crt"});
+    EXPECT_EQ(trusted.exit_code, 0) << flag << " " << trusted;
+    // A certificate signed by someone else: no answer is trusted.
+    CommandResult untrusted = RunCommand({FABLOC_CLI_BIN, "sites", flag, address, "--tls-ca",
+                                          work.path() + "/stranger.crt", "--timeout", "5"});
+    EXPECT_EQ(untrusted.exit_code, 4) << flag << " " << untrusted;
+  }
+  CommandResult missing_ca = RunCommand(
+      {FABLOC_CLI_BIN, "sites", "--grpc", server->grpc_target(), "--tls-ca", "/no/such/ca.pem"});
+  EXPECT_EQ(missing_ca.exit_code, 2) << missing_ca;
+  EXPECT_NE(missing_ca.err.find("/no/such/ca.pem"), std::string::npos) << missing_ca;
 }
 
 TEST(CliExitCodes, UnreachableServerExitsFour) {

@@ -464,9 +464,16 @@ TEST(ServerIntegrationTest, HealthReadinessMetricsAndRequestIds) {
   EXPECT_EQ(route->status, 404);
   EXPECT_THAT(route->body, HasSubstr("\"NOT_FOUND\""));
 
+  auto not_json = http.Post("/v1/sites/campus:localize", "{readings", "application/json");
+  ASSERT_TRUE(not_json);
+  EXPECT_EQ(not_json->status, 400);
+
   auto metrics = http.Get("/metrics");
   ASSERT_TRUE(metrics);
   EXPECT_EQ(metrics->status, 200);
+  // Refusals before the service (an unparseable body) are counted too.
+  EXPECT_THAT(metrics->body,
+              HasSubstr(R"(fabloc_requests_total{protocol="http",method="Localize",site="",code="INVALID_ARGUMENT"} 1)"));
   EXPECT_THAT(metrics->body,
               HasSubstr(R"(fabloc_requests_total{protocol="http",method="Localize",site="campus",code="OK"} 1)"));
   EXPECT_THAT(metrics->body, HasSubstr("fabloc_site_model_bytes{site=\"campus\""));

@@ -4,17 +4,20 @@
 # measures localize over HTTP with wrk and over gRPC with `fabloc bench`, and samples the server's
 # resident memory before and after each run. Client and server share the machine's cores.
 #
-# usage: tools/wrk/measure.sh [BUILD_DIR] [MODEL_DIR] [SECONDS] [CONNECTIONS]
+# usage: tools/wrk/measure.sh [BUILD_DIR] [MODEL_DIR] [SECONDS] [CONNECTIONS] [SERVER FLAGS...]
+#   e.g. ... build /tmp/models 20 16 --default-site-pzge 0.57 --default-site-pzgne 0.0032
+#   (fixed detector parameters skip the tuning of the first start)
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 build=${1:-build}
 models=${2:-/tmp/fabloc-measure-models}
 seconds=${3:-20}
 connections=${4:-16}
+shift $(( $# < 4 ? $# : 4 ))
 work=$(mktemp -d /tmp/fabloc-measure-XXXXXX)
 
 "$build/bin/fabloc-server" --grpc-addr 127.0.0.1:0 --http-addr 127.0.0.1:0 --model-dir "$models" \
-  --http-threads $((connections + 8)) --ready-file "$work/ready.json" >"$work/server.log" 2>&1 &
+  --http-threads $((connections + 8)) --ready-file "$work/ready.json" "$@" >"$work/server.log" 2>&1 &
 pid=$!
 trap 'kill "$pid" 2>/dev/null; wait "$pid" 2>/dev/null; rm -rf "$work"' EXIT
 
@@ -27,7 +30,7 @@ until [ "$(curl -s -o /dev/null -w '%{http_code}' "http://127.0.0.1:$http/readyz
   kill -0 "$pid"
 done
 echo "ready after $(( $(date +%s) - start )) s: $(curl -s "http://127.0.0.1:$http/v1/sites/ujiindoorloc")"
-rss() { echo "server RSS $1: $(awk '/VmRSS/ {print $2, $3}' "/proc/$pid/status")"; }
+rss() { echo "server $1: $(grep -E 'VmRSS|VmHWM' "/proc/$pid/status" | tr -s ' \t' ' ' | tr '\n' ' ')"; }
 rss "idle"
 
 python3 "$here/make_localize_bodies.py" "$(dirname "$here")/../data/ujiindoorloc-training.csv.gz" 1000 \
