@@ -16,6 +16,8 @@ namespace {
 
 constexpr double kHeldOutFraction = 0.2;
 constexpr size_t kMaxValidationScans = 2000;
+// The posterior answer's temperature while the detector is tuned.
+constexpr double kDetectorTuningTemperature = 0.1;
 constexpr double kLatticeStep = 0.05;
 // The paper's grid, in steps of the lattice: ln PzGe in [-4, -0.01], ln PzGne in [-8, -2].
 constexpr double kPzgeLogMax = -0.01, kPzgeLogMin = -4.0, kPzgneLogMax = -2.0, kPzgneLogMin = -8.0;
@@ -25,24 +27,15 @@ struct Query {
   Location truth;
 };
 
-// Lattice indices: ln = max - index * step. Beyond the paper's grid, the fast tuner also goes where
-// the paper's axes do not reach: gne > kGneSteps continues ln PzGne below -8, and ge < 0 halves
-// 1 - PzGe per step (0.995, 0.9975, ...), the natural scale that close to 1.
 struct GridPoint {
-  int ge = 0, gne = 0;
-  double LnPzge() const {
-    return ge >= 0 ? kPzgeLogMax - ge * kLatticeStep : std::log1p(std::expm1(kPzgeLogMax) * std::ldexp(1.0, ge));
-  }
+  int ge = 0, gne = 0;  // lattice indices: ln = max - index * step
+  double LnPzge() const { return kPzgeLogMax - ge * kLatticeStep; }
   double LnPzgne() const { return kPzgneLogMax - gne * kLatticeStep; }
   bool operator<(const GridPoint& o) const { return ge != o.ge ? ge < o.ge : gne < o.gne; }
-  bool operator==(const GridPoint& o) const { return ge == o.ge && gne == o.gne; }
 };
 
 const int kGeSteps = static_cast<int>(std::lround((kPzgeLogMax - kPzgeLogMin) / kLatticeStep));
 const int kGneSteps = static_cast<int>(std::lround((kPzgneLogMax - kPzgneLogMin) / kLatticeStep));
-// The fast tuner's wider range: PzGe up to 1 - 0.00995 / 16 (about 0.9994), ln PzGne down to -10.
-constexpr int kWideGeMin = -4;
-const int kWideGneMax = kGneSteps + 40;
 
 bool Better(const EvalMetrics& a, const EvalMetrics& b) {
   if (a.score != b.score) return a.score > b.score;
@@ -221,7 +214,14 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   result.held_out_scans = queries.size();
 
   const int threads = options.threads > 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());
-  GridEvaluator grid(model, queries, options.tune_answer, model.answer, threads, options.progress);
+  // The detector is FAB-MAP's own: it is chosen by FAB-MAP's answer alone (for the posterior, the
+  // tempered posterior without fingerprint evidence), as the paper chose it. Scored with the
+  // fingerprint evidence the score surface is nearly flat in the detector, and its maximum on one
+  // fold of users says little about users never seen.
+  AnswerOptions fabmap_only = model.answer;
+  fabmap_only.temperature = kDetectorTuningTemperature;
+  fabmap_only.fingerprint_weight = 0.0;
+  GridEvaluator grid(model, queries, options.tune_answer, fabmap_only, threads, options.progress);
   if (options.tune == TuneMode::kGrid) {
     auto all = Lattice(0, kGeSteps, 0, kGneSteps, 1);
     grid.set_expected_total(all.size());
@@ -232,16 +232,6 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
     for (int stride : {5, 2, 1}) {
       const GridPoint c = grid.best();
       grid.Score(Lattice(c.ge - 2 * stride, c.ge + 2 * stride, c.gne - 2 * stride, c.gne + 2 * stride, stride));
-    }
-    // Then climb out of the paper's grid while a neighbour beyond its edges scores better (an
-    // interior best has its neighbours scored already, so this costs nothing there).
-    for (int walk = 0; walk < 12; ++walk) {
-      const GridPoint c = grid.best();
-      std::vector<GridPoint> around;
-      for (int ge = std::max(kWideGeMin, c.ge - 1); ge <= std::min(kGeSteps, c.ge + 1); ++ge)
-        for (int gne = std::max(0, c.gne - 2); gne <= std::min(kWideGneMax, c.gne + 2); ++gne) around.push_back({ge, gne});
-      grid.Score(around);
-      if (grid.best() == c) break;
     }
   }
   result.detector = DetectorParams{std::exp(grid.best().LnPzge()), std::exp(grid.best().LnPzgne())};
