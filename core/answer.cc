@@ -69,6 +69,22 @@ int32_t VoteBuilding(const PlaceDatabase& places, const std::vector<double>& dis
   return tally[best].first;
 }
 
+// The posterior answer's log-weights t * (ll - top) - lambda * distance into `out` (no distance
+// term without `distances`; -inf outside `*building` when one is given), and the largest of them.
+// Branch-free, so the loop stays in registers whatever order the buildings' places come in.
+double LogWeights(const double* ll, double top, double t, const double* distances, double lambda,
+                  const Location* location, const int32_t* building, uint32_t n, double* out) {
+  constexpr double kNone = -std::numeric_limits<double>::infinity();
+  double heaviest = kNone;
+  for (uint32_t p = 0; p < n; ++p) {
+    double lw = t * (ll[p] - top) - (distances ? lambda * distances[p] : 0.0);
+    lw = !building || location[p].building == *building ? lw : kNone;
+    out[p] = lw;
+    heaviest = std::max(heaviest, lw);
+  }
+  return heaviest;
+}
+
 }  // namespace
 
 LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
@@ -104,7 +120,7 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
     thread_local std::vector<double> log_weights;
     log_weights.resize(n);
     double* log_weight = log_weights.data();
-    for (uint32_t p = 0; p < n; ++p) log_weight[p] = t * (known[p] - top) - (fused ? lambda * distances[p] : 0.0);
+    const Location* location = places.locations().data();
 
     // With fingerprint evidence the building is the kNN baseline's vote among the places nearest in
     // fingerprint distance: a low temperature spreads the weight over many places, and a big
@@ -112,6 +128,8 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
     int32_t building = 0;
     double building_share = 1.0;
     if (fused) building = VoteBuilding(places, distances, &building_share);
+    const double heaviest = LogWeights(known, top, t, fused ? distances.data() : nullptr, lambda, location,
+                                       fused ? &building : nullptr, n, log_weight);
 
     // The places that carry weight (in the voted building, or anywhere without a vote), and the
     // mass of each (building, floor). A site has a handful of floors and neighbouring places share
@@ -122,17 +140,12 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
     heavy.clear();
     floors.clear();
     floor_mass.clear();
-    double heaviest = -std::numeric_limits<double>::infinity();
-    for (uint32_t p = 0; p < n; ++p) {
-      if (!fused || places.location(p).building == building) heaviest = std::max(heaviest, log_weight[p]);
-    }
     const double cutoff = heaviest - kTemperedCutoff;
     size_t guess = 0;
     double total = 0.0;
     for (uint32_t p = 0; p < n; ++p) {
       if (log_weight[p] <= cutoff) continue;
-      const Location& loc = places.location(p);
-      if (fused && loc.building != building) continue;
+      const Location& loc = location[p];
       const double w = std::exp(log_weight[p] - heaviest);
       const std::pair<int32_t, int32_t> key{loc.building, loc.floor};
       if (guess >= floors.size() || floors[guess] != key) {

@@ -9,7 +9,7 @@
 // fingerprint distance (the most robust building decision); the floor is the one with the most
 // weight w within that building, and the position the w-weighted mean of that floor's
 // `position_places` heaviest places. fingerprint_weight = 0 is the tempered FAB-MAP posterior
-// alone, building included. All three settings are tuned on held-out users (tuning.h).
+// alone, building included.
 #pragma once
 
 #include <vector>
@@ -19,9 +19,11 @@
 
 namespace fabloc {
 
+// The defaults were chosen on three held-out splits of the UJIIndoorLoc training set (two by
+// user, one by phone); tuning sets position_places on held-out training users (tuning.h).
 struct AnswerOptions {
-  double temperature = 0.05;
-  int position_places = 5;
+  double temperature = 0.02;
+  int position_places = 8;
   double new_place_prior = 0.1;
   double fingerprint_weight = 20.0;
 };

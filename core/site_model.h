@@ -31,7 +31,8 @@ struct DetectorParams {
 // How the answer is drawn from the posterior over places.
 enum class AnswerMode {
   kTop1,       // the paper's answer: the single most probable place
-  kPosterior,  // the floor with the most posterior mass; position averaged over its best places
+  kPosterior,  // tempered posterior x fingerprint evidence: building by fingerprint vote, then the
+               // floor with the most weight, position averaged over its best places (answer.h)
 };
 
 // Which inference engine evaluates the likelihoods. Both compute the same numbers.

@@ -156,29 +156,28 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
   return fold;
 }
 
-// Chooses the posterior answer's temperature, averaging and fingerprint weight at a fixed detector
-// setting, scoring every candidate on the held-out scans of all `folds` together (more held-out
-// users than one fold has, so the choice transfers better to users never seen). The candidates are
-// split over `threads` workers, each scoring its share on every query.
+// Chooses how many places the posterior answer averages, at a fixed detector setting, scoring every
+// candidate on the held-out scans of all `folds` together (more held-out users than one fold has).
+// The temperature and the fingerprint weight stay at `start`: tuned on folds of training users
+// they chased noise (a fold's users are often easy, and the choice between settings came down to
+// a few scans), and the defaults in answer.h won on three users- and phones-held-out splits.
+// The candidates are split over `threads` workers, each scoring its share on every query.
 AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOptions& start, int threads,
                          EvalMetrics* metrics) {
-  const double temperatures[] = {0.2, 0.1, 0.05, 0.02, 0.01, 0.005};
-  const int averaged[] = {1, 3, 5, 8, 12};
-  const double fingerprint_weights[] = {0.0, 10.0, 20.0, 40.0, 80.0, 160.0};
   std::vector<AnswerOptions> options;
-  for (double t : temperatures)
-    for (int n : averaged)
-      for (double w : fingerprint_weights) options.push_back(AnswerOptions{t, n, start.new_place_prior, w});
+  for (int n : {1, 3, 5, 8, 12}) {
+    AnswerOptions o = start;
+    o.position_places = n;
+    options.push_back(o);
+  }
   std::vector<MetricsAccumulator> acc(options.size());
   auto worker = [&](size_t first, size_t last) {
     std::vector<double> ll, distances;
-    AnswerOptions with_distances = start;
-    with_distances.fingerprint_weight = 1.0;
     for (const Fold* fold : folds) {
       const SiteModel::Impl& model = *fold->model;
       for (const Query& q : fold->queries) {
         FastLogLikelihoods(model, q.scan, &ll);
-        model.AnswerDistances(q.scan, AnswerMode::kPosterior, with_distances, &distances);
+        model.AnswerDistances(q.scan, AnswerMode::kPosterior, start, &distances);
         for (size_t o = first; o < last; ++o) {
           acc[o].Add(q.truth, MakeAnswer(model.places, ll, distances, AnswerMode::kPosterior, options[o], 0).location);
         }

@@ -1,10 +1,10 @@
-// Choosing PzGe and PzGne (and the posterior answer's temperature, averaging and fingerprint weight)
-// on held-out data.
+// Choosing PzGe and PzGne (and how many places the posterior answer averages) on held-out data.
 //
 // Training users are held out whole (by USERID, else PHONEID; evaluation.h), a model is built from
 // the rest, and detector settings are scored on the held-out scans: building-and-floor accuracy
-// first, then the mean error of the right answers. The posterior answer's own settings are then
-// scored at the chosen detector on that fold and on a second one holding out other users. The
+// first, then the mean error of the right answers, with FAB-MAP's own answer (the posterior
+// without fingerprint evidence, or top-1). The posterior answer's averaging is then chosen at that
+// detector on that fold and on a second one holding out other users (answer.h, tuning.cc). The
 // paper's full grid spans ln PzGe -0.01..-4 and ln PzGne -2..-8 in steps of 0.05; the fast default
 // searches that lattice coarse-to-fine.
 #pragma once

@@ -463,6 +463,12 @@ StatusOr<std::unique_ptr<HttpFacade>> HttpFacade::Create(LocalizerService* servi
   http.set_write_timeout(options.write_timeout_seconds, 0);
   http.set_keep_alive_timeout(options.idle_timeout_seconds);
   http.set_keep_alive_max_count(100000);
+  // httplib's default is SO_REUSEPORT, which lets a second server bind a port already in use and
+  // silently share its traffic; SO_REUSEADDR alone still allows a quick restart on the same port.
+  http.set_socket_options([](int sock) {
+    int yes = 1;
+    setsockopt(sock, SOL_SOCKET, SO_REUSEADDR, &yes, sizeof yes);
+  });
   // Headers and body go out in separate writes; without this, Nagle holds the body back until the
   // client's delayed ACK of the headers (~40 ms per keep-alive request).
   http.set_tcp_nodelay(true);

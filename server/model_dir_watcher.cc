@@ -33,12 +33,14 @@ void ModelDirWatcher::SyncSite(const std::string& site) {
   if (snap && (snap->retraining || snap->state == SiteState::kTraining)) return;
   const std::string loaded = snap && snap->served ? snap->served->version : "";
   std::vector<StoredVersion> versions = store_->ListVersions(site);
+  std::string refused;  // the newer versions this pass refused, kept as the site's error
   for (const StoredVersion& v : versions) {
     if (v.version == loaded) return;
     if (IsKnownBad(v.path)) continue;
     StatusOr<std::shared_ptr<const SiteModel>> model = LoadModelFile(v.path);
     if (model.ok()) {
       registry_->Install(site, *model, v.version);
+      if (!refused.empty()) registry_->RecordFailure(site, refused);
       const ModelInfo& info = (*model)->info();
       spdlog::info("site '{}': loaded version {} from {} ({} places, {} access points, {} bytes)",
                    site, v.version, v.path, info.places, info.access_points,
@@ -47,7 +49,8 @@ void ModelDirWatcher::SyncSite(const std::string& site) {
     }
     bad_files_[v.path] = InodeOf(v.path);
     spdlog::error("site '{}': skipping model file {}: {}", site, v.path, model.status().ToString());
-    registry_->RecordFailure(site, v.path + ": " + model.status().ToString());
+    if (refused.empty()) refused = v.path + ": " + model.status().ToString();
+    registry_->RecordFailure(site, refused);
     failed_sites_.insert(site);
   }
 }

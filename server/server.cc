@@ -73,6 +73,9 @@ Status Server::StartGrpc() {
       tls_ ? tls_->GrpcCredentials() : grpc::InsecureServerCredentials();
   builder.AddListeningPort(options_.grpc_addr, credentials, &grpc_port_);
   builder.SetMaxReceiveMessageSize(kMaxGrpcMessageBytes);
+  // Without this gRPC binds with SO_REUSEPORT, and a second server on a port in use would start
+  // and share its traffic instead of failing.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.RegisterService(grpc_service_.get());
   grpc_server_ = builder.BuildAndStart();
   if (grpc_server_ == nullptr || grpc_port_ == 0) {

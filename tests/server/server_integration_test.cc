@@ -354,6 +354,7 @@ TEST(ServerIntegrationTest, CorruptNewestVersionIsSkippedAndTheOlderOneServes) {
   ASSERT_TRUE(site.ok());
   EXPECT_EQ(site->model_version(), "000001");
   EXPECT_EQ(site->state(), v1::Site::SERVING);
+  EXPECT_THAT(site->error(), HasSubstr("000002.fabloc")) << "the refused version is reported";
   auto bad = grpc->GetSite("only-bad");
   ASSERT_TRUE(bad.ok());
   EXPECT_EQ(bad->state(), v1::Site::FAILED);
@@ -570,6 +571,69 @@ TEST(ServerIntegrationTest, DefaultSiteTrainsFromItsCsvOnlyWhenNothingIsStored) 
   EXPECT_FALSE(fs::exists(models.path() + "/lobby/000002.fabloc"));
 }
 
+TEST(ServerIntegrationTest, AFullQueueAnswersAtOnce503AndResourceExhausted) {
+  ScopedTempDir models;
+  InstallModel(models.path(), "campus", "000001");
+  // One localize thread and no waiting room: any overlap of two requests is refused.
+  auto server = ServerProcess::Start({.args = {"--threads", "1", "--queue", "0"},
+                                      .model_dir = models.path()});
+  ASSERT_NE(server, nullptr);
+  const std::vector<LabelledScan> queries = Queries();
+  std::atomic<bool> stop{false};
+  std::atomic<int> ok{0}, http_refused{0}, grpc_refused{0}, unexpected{0};
+  std::mutex mu;
+  std::string first_unexpected;  // guarded by mu
+  auto note_unexpected = [&](const std::string& what) {
+    unexpected.fetch_add(1);
+    std::lock_guard<std::mutex> lock(mu);
+    if (first_unexpected.empty()) first_unexpected = what;
+  };
+  std::string body;
+  google::protobuf::util::MessageToJsonString(RequestFor("campus", queries[0]), &body);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&] {
+      httplib::Client http("127.0.0.1", server->http_port());
+      http.set_keep_alive(true);
+      while (!stop.load()) {
+        auto res = http.Post("/v1/sites/campus:localize", body, "application/json");
+        if (!res) return note_unexpected("HTTP transport: " + httplib::to_string(res.error()));
+        if (res->status == 200) {
+          ok.fetch_add(1);
+        } else if (res->status == 503 && res->get_header_value("Retry-After") == "1" &&
+                   res->body.find("\"RESOURCE_EXHAUSTED\"") != std::string::npos) {
+          http_refused.fetch_add(1);
+        } else {
+          note_unexpected(std::to_string(res->status) + " " + res->body);
+        }
+      }
+    });
+    threads.emplace_back([&, t] {
+      auto grpc = GrpcClientFor(*server);
+      for (size_t i = t; !stop.load(); ++i) {
+        auto r = grpc->Localize(RequestFor("campus", queries[i % queries.size()]));
+        if (r.ok()) {
+          ok.fetch_add(1);
+        } else if (r.status().code() == StatusCode::kResourceExhausted) {
+          grpc_refused.fetch_add(1);
+        } else {
+          note_unexpected(r.status().ToString());
+        }
+      }
+    });
+  }
+  EXPECT_TRUE(testing::WaitFor(
+      [&] { return http_refused.load() > 0 && grpc_refused.load() > 0 && ok.load() > 0; },
+      std::chrono::seconds(120)));
+  stop.store(true);
+  for (std::thread& t : threads) t.join();
+  EXPECT_EQ(unexpected.load(), 0) << first_unexpected;
+  httplib::Client http("127.0.0.1", server->http_port());
+  auto metrics = http.Get("/metrics");
+  ASSERT_TRUE(metrics);
+  EXPECT_THAT(metrics->body, ::testing::ContainsRegex(R"(fabloc_rejected_total\{pool="localize"\} [1-9])"));
+}
+
 TEST(ServerIntegrationTest, ReadyFileAndFlagsFromTheEnvironment) {
   // The environment fills flags the command line does not give; the queue shows in /metrics as
   // the localize pool's capacity.
@@ -582,6 +646,25 @@ TEST(ServerIntegrationTest, ReadyFileAndFlagsFromTheEnvironment) {
   ASSERT_TRUE(metrics);
   EXPECT_THAT(metrics->body, HasSubstr("fabloc_queue_capacity{pool=\"localize\"} 7"));
   EXPECT_EQ(server->Stop(SIGINT), 0);
+}
+
+TEST(ServerIntegrationTest, APortInUseFailsTheStartInsteadOfSharingIt) {
+  auto first = ServerProcess::Start({});
+  ASSERT_NE(first, nullptr);
+  for (const std::vector<std::string>& args :
+       {std::vector<std::string>{"--http-addr", "127.0.0.1:" + std::to_string(first->http_port())},
+        std::vector<std::string>{"--grpc-addr", first->grpc_target()}}) {
+    auto second = ServerProcess::Start({.args = args, .wait_ready = false});
+    ASSERT_NE(second, nullptr);
+    ASSERT_TRUE(testing::WaitFor([&] { return second->Exited(); }, std::chrono::seconds(60)))
+        << args[0] << "\n" << second->Log();
+    EXPECT_EQ(second->Stop(), 1);
+    EXPECT_THAT(second->Log(), HasSubstr(args[0] + " " + args[1] + ": cannot listen"));
+  }
+  httplib::Client http("127.0.0.1", first->http_port());
+  auto health = http.Get("/healthz");
+  ASSERT_TRUE(health);
+  EXPECT_EQ(health->status, 200);
 }
 
 TEST(ServerIntegrationTest, RefusesToServeWithoutAuthOnANonLoopbackAddress) {
