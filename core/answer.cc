@@ -26,32 +26,39 @@ double LogMeanExp(const double* begin, const double* end) {
   return m + std::log(sum / static_cast<double>(end - begin));
 }
 
+// Keeps `best` (at most k entries) the k largest (key, place) pairs seen so far, largest first; ties
+// go to the smaller place. Most candidates lose to the current last and cost one comparison.
+void KeepLargest(std::vector<std::pair<double, uint32_t>>* best, size_t k, double key, uint32_t place) {
+  auto before = [](const std::pair<double, uint32_t>& a, const std::pair<double, uint32_t>& b) {
+    return a.first > b.first || (a.first == b.first && a.second < b.second);
+  };
+  const std::pair<double, uint32_t> candidate{key, place};
+  if (best->size() == k && !before(candidate, best->back())) return;
+  if (best->size() < k) best->push_back(candidate);
+  size_t slot = best->size() - 1;
+  while (slot > 0 && before(candidate, (*best)[slot - 1])) {
+    (*best)[slot] = (*best)[slot - 1];
+    --slot;
+  }
+  (*best)[slot] = candidate;
+}
+
 // The building of the kBuildingVoters places nearest in fingerprint distance, each voting with
 // weight 1 / (distance + 1e-6) as in the kNN baseline (knn.h); ties go to the smaller id. `share`
 // receives the winner's fraction of the vote.
 constexpr size_t kBuildingVoters = 11;
 
 int32_t VoteBuilding(const PlaceDatabase& places, const std::vector<double>& distances, double* share) {
-  // The nearest voters, kept sorted by (distance, place) in a small array: most places are farther
-  // than the current farthest voter and cost one comparison.
-  std::pair<double, uint32_t> voters[kBuildingVoters];
-  size_t count = 0;
-  for (uint32_t p = 0; p < distances.size(); ++p) {
-    const std::pair<double, uint32_t> candidate{distances[p], p};
-    if (count == kBuildingVoters && !(candidate < voters[count - 1])) continue;
-    size_t slot = count < kBuildingVoters ? count++ : count - 1;
-    while (slot > 0 && candidate < voters[slot - 1]) {
-      voters[slot] = voters[slot - 1];
-      --slot;
-    }
-    voters[slot] = candidate;
-  }
+  thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
+  voters.clear();
+  for (uint32_t p = 0; p < distances.size(); ++p) KeepLargest(&voters, kBuildingVoters, -distances[p], p);
+  const size_t count = voters.size();
   std::pair<int32_t, double> tally[kBuildingVoters];
   size_t buildings = 0;
   double all = 0.0;
   for (size_t v = 0; v < count; ++v) {
     const int32_t b = places.location(voters[v].second).building;
-    const double w = 1.0 / (voters[v].first + 1e-6);
+    const double w = 1.0 / (-voters[v].first + 1e-6);
     size_t i = 0;
     while (i < buildings && tally[i].first != b) ++i;
     if (i == buildings) tally[buildings++] = {b, 0.0};
@@ -80,7 +87,7 @@ double LogWeights(const double* ll, double top, double t, const double* distance
     double lw = t * (ll[p] - top) - (distances ? lambda * distances[p] : 0.0);
     lw = !building || location[p].building == *building ? lw : kNone;
     out[p] = lw;
-    heaviest = std::max(heaviest, lw);
+    heaviest = lw > heaviest ? lw : heaviest;  // not std::max: its reference kept this in memory
   }
   return heaviest;
 }
@@ -131,13 +138,11 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
     const double heaviest = LogWeights(known, top, t, fused ? distances.data() : nullptr, lambda, location,
                                        fused ? &building : nullptr, n, log_weight);
 
-    // The places that carry weight (in the voted building, or anywhere without a vote), and the
-    // mass of each (building, floor). A site has a handful of floors and neighbouring places share
+    // The mass of each (building, floor) over the places that carry weight (in the voted building,
+    // or anywhere without a vote). A site has a handful of floors and neighbouring places share
     // one, so a flat list with a last-hit guess beats a map.
-    thread_local std::vector<std::pair<double, uint32_t>> heavy;  // (weight, place)
     thread_local std::vector<std::pair<int32_t, int32_t>> floors;
     thread_local std::vector<double> floor_mass;
-    heavy.clear();
     floors.clear();
     floor_mass.clear();
     const double cutoff = heaviest - kTemperedCutoff;
@@ -153,7 +158,6 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
         if (guess == floors.size()) floors.push_back(key), floor_mass.push_back(0.0);
       }
       floor_mass[guess] += w;
-      heavy.emplace_back(w, p);
       total += w;
     }
     // Without a vote: the building with the most mass. Ties go to the smaller id, so the answer
@@ -186,21 +190,23 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
       }
     }
     result.confidence = building_share * floor_weight / total;
-    auto off_floor = [&](const std::pair<double, uint32_t>& h) {
-      const Location& loc = places.location(h.second);
-      return loc.building != building || loc.floor != floor;
-    };
-    heavy.erase(std::remove_if(heavy.begin(), heavy.end(), off_floor), heavy.end());
-    const size_t keep = std::min<size_t>(heavy.size(), std::max(1, options.position_places));
-    std::partial_sort(heavy.begin(), heavy.begin() + keep, heavy.end(), [](const auto& a, const auto& b) {
-      return a.first > b.first || (a.first == b.first && a.second < b.second);
-    });
+    // The position: the mean of that floor's position_places heaviest places, weighted with the
+    // position temperature (sharper than the decision's: the floor is a vote over many places, the
+    // position should follow the few best).
+    thread_local std::vector<std::pair<double, uint32_t>> nearest;  // (log-weight, place)
+    nearest.clear();
+    const size_t keep = static_cast<size_t>(std::max(1, options.position_places));
+    const double tp = options.position_temperature;
+    for (uint32_t p = 0; p < n; ++p) {
+      if (location[p].building != building || location[p].floor != floor) continue;
+      KeepLargest(&nearest, keep, tp * (known[p] - top) - (fused ? lambda * distances[p] : 0.0), p);
+    }
     double wx = 0.0, wy = 0.0, wsum = 0.0;
-    for (size_t k = 0; k < keep; ++k) {
-      const Location& loc = places.location(heavy[k].second);
-      wx += heavy[k].first * loc.x;
-      wy += heavy[k].first * loc.y;
-      wsum += heavy[k].first;
+    for (const auto& [lw, p] : nearest) {
+      const double w = std::exp(lw - nearest.front().first);
+      wx += w * location[p].x;
+      wy += w * location[p].y;
+      wsum += w;
     }
     result.location = Location{building, floor, wx / wsum, wy / wsum};
   }

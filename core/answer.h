@@ -7,9 +7,9 @@
 //   w(L) = exp(temperature * log p(Z|L) - fingerprint_weight * sorensen(Z, L)).
 // With fingerprint_weight > 0 the building is the kNN-style vote of the 11 places nearest in
 // fingerprint distance (the most robust building decision); the floor is the one with the most
-// weight w within that building, and the position the w-weighted mean of that floor's
-// `position_places` heaviest places. fingerprint_weight = 0 is the tempered FAB-MAP posterior
-// alone, building included.
+// weight w within that building. The position is the mean of that floor's `position_places`
+// heaviest places, weighted alike but with the sharper `position_temperature` in place of
+// `temperature`. fingerprint_weight = 0 is the tempered FAB-MAP posterior alone, building included.
 #pragma once
 
 #include <vector>
@@ -22,10 +22,11 @@ namespace fabloc {
 // The defaults were chosen on three held-out splits of the UJIIndoorLoc training set (two by
 // user, one by phone); tuning sets position_places on held-out training users (tuning.h).
 struct AnswerOptions {
-  double temperature = 0.02;
+  double temperature = 0.005;  // of the building (without a vote) and floor decision
   int position_places = 8;
   double new_place_prior = 0.1;
   double fingerprint_weight = 20.0;
+  double position_temperature = 0.05;
 };
 
 // `log_likelihoods` has one entry per database entry (places, then samples); `distances` one per

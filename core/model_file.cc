@@ -17,8 +17,8 @@ namespace fabloc {
 namespace {
 
 constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
-// Version 2 added the posterior answer's fingerprint weight; version 1 files load with weight 0
-// (the FAB-MAP posterior alone, as they were tuned).
+// Version 2 added the posterior answer's fingerprint weight and position temperature; version 1
+// files load with weight 0 and one temperature for both (the FAB-MAP posterior they were tuned with).
 constexpr uint32_t kFormatVersion = 2;
 constexpr uint32_t kOldestReadableVersion = 1;
 constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
@@ -134,6 +134,7 @@ std::string SiteModel::Serialize() const {
   w.Put<int32_t>(m.answer.position_places);
   w.Put(m.answer.new_place_prior);
   w.Put(m.answer.fingerprint_weight);
+  w.Put(m.answer.position_temperature);
   w.Put<uint8_t>(info.tuned ? 1 : 0);
   w.Put<uint64_t>(info.seed);
   w.Put<int64_t>(info.trained_at_unix_ms);
@@ -199,14 +200,19 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   bool ok = r.Get(&info.bins.lower_dbm) && r.Get(&info.bins.width_dbm) && r.Get(&info.bins.count) &&
             r.Get(&impl->detector.pzge) && r.Get(&impl->detector.pzgne) && r.Get(&impl->answer.temperature) &&
             r.Get(&impl->answer.position_places) && r.Get(&impl->answer.new_place_prior) &&
-            (version < 2 || r.Get(&impl->answer.fingerprint_weight)) && r.Get(&tuned) &&
+            (version < 2 || (r.Get(&impl->answer.fingerprint_weight) && r.Get(&impl->answer.position_temperature))) &&
+            r.Get(&tuned) &&
             r.Get(&info.seed) && r.Get(&info.trained_at_unix_ms) &&
             r.Get(&info.training_scans) && r.Get(&vocab_size);
   if (!ok) return r.error();
-  if (version < 2) impl->answer.fingerprint_weight = 0.0;
+  if (version < 2) {
+    impl->answer.fingerprint_weight = 0.0;
+    impl->answer.position_temperature = impl->answer.temperature;
+  }
   if (!info.bins.Validate().ok() || !impl->detector.Validate().ok() || !(impl->answer.temperature > 0.0) ||
       impl->answer.position_places < 1 || !(impl->answer.fingerprint_weight >= 0.0) ||
-      !std::isfinite(impl->answer.fingerprint_weight) || vocab_size > (1u << 24) ||
+      !std::isfinite(impl->answer.fingerprint_weight) || !(impl->answer.position_temperature > 0.0) ||
+      !std::isfinite(impl->answer.position_temperature) || vocab_size > (1u << 24) ||
       vocab_size > r.remaining() / sizeof(uint32_t)) {  // each BSSID takes a length at least
     return Status::DataLoss(name + ": corrupt model file: options out of range");
   }

@@ -26,7 +26,11 @@ fi
 
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFABLOC_SANITIZE="$sanitize" \
   -DFABLOC_BUILD_BENCH=OFF -DFABLOC_BUILD_TESTS=ON "${launcher[@]}" >/dev/null
-cmake --build "$build_dir" -j"$jobs"
+targets=()
+if [[ "$mode" == "thread" ]]; then
+  targets=(--target server_tests fabloc-server fabloc)  # where the concurrency tests live
+fi
+cmake --build "$build_dir" -j"$jobs" "${targets[@]}"
 
 supp="$PWD/tools/sanitizers"
 export ASAN_OPTIONS="abort_on_error=1:detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1"

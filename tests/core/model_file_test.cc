@@ -82,7 +82,7 @@ void Reseal(std::string* bytes) {
 // Byte offset of the tree's parent array (its element count, then the elements): after the header,
 // the fixed options block and the vocabulary strings.
 size_t ParentArrayOffset(const SiteModel& model) {
-  size_t offset = kFingerprintWeightOffset + 8 + 1 + 8 + 8 + 4;
+  size_t offset = kFingerprintWeightOffset + 8 + 8 + 1 + 8 + 8 + 4;  // + position_temperature
   offset += 4;  // vocabulary count
   for (const std::string& b : model.encoder().vocabulary().bssids()) offset += 4 + b.size();
   return offset + 4;  // Chow-Liu sample count
@@ -232,7 +232,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   std::memcpy(&version, current.data() + 8, sizeof(version));
   ASSERT_EQ(version, 2u) << "the layout in docs/model-format.md changed";
   std::string old = current;
-  old.erase(kFingerprintWeightOffset, sizeof(double));
+  old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
   std::memcpy(old.data() + 8, &version, sizeof(version));
   Reseal(&old);
