@@ -51,7 +51,12 @@ constexpr size_t kBuildingVoters = 11;
 int32_t VoteBuilding(const PlaceDatabase& places, const std::vector<double>& distances, double* share) {
   thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
   voters.clear();
-  for (uint32_t p = 0; p < distances.size(); ++p) KeepLargest(&voters, kBuildingVoters, -distances[p], p);
+  for (uint32_t p = 0; p < distances.size(); ++p) {
+    // Places come in increasing order, so a tie with the last voter loses anyway.
+    if (voters.size() < kBuildingVoters || -distances[p] > voters.back().first) {
+      KeepLargest(&voters, kBuildingVoters, -distances[p], p);
+    }
+  }
   const size_t count = voters.size();
   std::pair<int32_t, double> tally[kBuildingVoters];
   size_t buildings = 0;
@@ -82,14 +87,12 @@ int32_t VoteBuilding(const PlaceDatabase& places, const std::vector<double>& dis
 double LogWeights(const double* ll, double top, double t, const double* distances, double lambda,
                   const Location* location, const int32_t* building, uint32_t n, double* out) {
   constexpr double kNone = -std::numeric_limits<double>::infinity();
-  double heaviest = kNone;
   for (uint32_t p = 0; p < n; ++p) {
-    double lw = t * (ll[p] - top) - (distances ? lambda * distances[p] : 0.0);
-    lw = !building || location[p].building == *building ? lw : kNone;
-    out[p] = lw;
-    heaviest = lw > heaviest ? lw : heaviest;  // not std::max: its reference kept this in memory
+    const double lw = t * (ll[p] - top) - (distances ? lambda * distances[p] : 0.0);
+    out[p] = !building || location[p].building == *building ? lw : kNone;
   }
-  return heaviest;
+  // A separate reduction: folded into the loop above, the running maximum lived in memory.
+  return *std::max_element(out, out + n);
 }
 
 }  // namespace
@@ -199,7 +202,8 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
     const double tp = options.position_temperature;
     for (uint32_t p = 0; p < n; ++p) {
       if (location[p].building != building || location[p].floor != floor) continue;
-      KeepLargest(&nearest, keep, tp * (known[p] - top) - (fused ? lambda * distances[p] : 0.0), p);
+      const double lw = tp * (known[p] - top) - (fused ? lambda * distances[p] : 0.0);
+      if (nearest.size() < keep || lw > nearest.back().first) KeepLargest(&nearest, keep, lw, p);
     }
     double wx = 0.0, wy = 0.0, wsum = 0.0;
     for (const auto& [lw, p] : nearest) {
