@@ -48,15 +48,10 @@ void KeepLargest(std::vector<std::pair<double, uint32_t>>* best, size_t k, doubl
 // receives the winner's fraction of the vote.
 constexpr size_t kBuildingVoters = 11;
 
-int32_t VoteBuilding(const PlaceDatabase& places, const std::vector<double>& distances, double* share) {
-  thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
-  voters.clear();
-  for (uint32_t p = 0; p < distances.size(); ++p) {
-    // Places come in increasing order, so a tie with the last voter loses anyway.
-    if (voters.size() < kBuildingVoters || -distances[p] > voters.back().first) {
-      KeepLargest(&voters, kBuildingVoters, -distances[p], p);
-    }
-  }
+// The building of `voters` (the nearest places, as (-distance, place)), each voting with weight
+// 1 / (distance + 1e-6). Ties go to the smaller id; `share` receives the winner's fraction.
+int32_t TallyVote(const PlaceDatabase& places, const std::vector<std::pair<double, uint32_t>>& voters,
+                  double* share) {
   const size_t count = voters.size();
   std::pair<int32_t, double> tally[kBuildingVoters];
   size_t buildings = 0;
@@ -81,6 +76,18 @@ int32_t VoteBuilding(const PlaceDatabase& places, const std::vector<double>& dis
   return tally[best].first;
 }
 
+int32_t VoteBuilding(const PlaceDatabase& places, const std::vector<double>& distances, double* share) {
+  thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
+  voters.clear();
+  for (uint32_t p = 0; p < distances.size(); ++p) {
+    // Places come in increasing order, so a tie with the last voter loses anyway.
+    if (voters.size() < kBuildingVoters || -distances[p] > voters.back().first) {
+      KeepLargest(&voters, kBuildingVoters, -distances[p], p);
+    }
+  }
+  return TallyVote(places, voters, share);
+}
+
 // The posterior answer's log-weights t * (ll - top) - lambda * distance into `out` (no distance
 // term without `distances`; -inf outside `*building` when one is given), and the largest of them.
 // Branch-free, so the loop stays in registers whatever order the buildings' places come in.
@@ -95,6 +102,151 @@ double LogWeights(const double* ll, double top, double t, const double* distance
   return *std::max_element(out, out + n);
 }
 
+// The first largest of x[0, n) (n > 0), as std::max_element finds it, with the maximum reduced in
+// independent lanes per block: one dependent max per element would cost its full latency.
+uint32_t FirstLargest(const double* x, uint32_t n) {
+  constexpr uint32_t kBlock = 256;
+  double best = x[0];
+  uint32_t best_block = 0;
+  for (uint32_t begin = 0; begin < n; begin += kBlock) {
+    const uint32_t end = std::min(n, begin + kBlock);
+    double lane[4] = {x[begin], x[begin], x[begin], x[begin]};
+    uint32_t i = begin;
+    for (; i + 4 <= end; i += 4) {
+      for (int j = 0; j < 4; ++j) lane[j] = x[i + j] > lane[j] ? x[i + j] : lane[j];
+    }
+    for (; i < end; ++i) lane[0] = x[i] > lane[0] ? x[i] : lane[0];
+    const double m = std::max(std::max(lane[0], lane[1]), std::max(lane[2], lane[3]));
+    if (m > best) best = m, best_block = begin;
+  }
+  uint32_t p = best_block;
+  while (p + 1 < n && !(x[p] == best)) ++p;  // bounded: a NaN maximum must not run off the end
+  return p;
+}
+
+// The part every answer shares: the best place, the posterior over known places and the new-place
+// probability.
+struct KnownPosterior {
+  uint32_t best = 0;
+  double top = 0.0;
+  double sum = 0.0;  // sum of exp(ll - top) over the places within kCutoffNats of the best
+};
+
+KnownPosterior PosteriorOverKnown(const std::vector<double>& ll, uint32_t n, const AnswerOptions& options,
+                                  LocalizeResult* result) {
+  KnownPosterior post;
+  const double* known = ll.data();
+  post.best = FirstLargest(known, n);
+  post.top = known[post.best];
+  for (uint32_t p = 0; p < n; ++p) {
+    if (known[p] > post.top - kCutoffNats) post.sum += std::exp(known[p] - post.top);
+  }
+  const double log_known_mean = post.top + std::log(post.sum) - std::log(static_cast<double>(n));
+  const double log_new = LogMeanExp(ll.data() + n, ll.data() + ll.size());
+  if (std::isfinite(log_new) && options.new_place_prior > 0.0) {
+    const double a = std::log(options.new_place_prior) + log_new;
+    const double b = std::log1p(-options.new_place_prior) + log_known_mean;
+    result->new_place_probability = 1.0 / (1.0 + std::exp(b - a));
+  }
+  return post;
+}
+
+// The mass of each (building, floor) over the places that carry weight. A site has a handful of
+// floors and neighbouring places share one, so a flat list with a last-hit guess beats a map.
+class FloorMass {
+ public:
+  FloorMass() {
+    floors_.clear();
+    mass_.clear();
+  }
+  void Add(const Location& loc, double w) {
+    const std::pair<int32_t, int32_t> key{loc.building, loc.floor};
+    if (guess_ >= floors_.size() || floors_[guess_] != key) {
+      guess_ = static_cast<size_t>(std::find(floors_.begin(), floors_.end(), key) - floors_.begin());
+      if (guess_ == floors_.size()) floors_.push_back(key), mass_.push_back(0.0);
+    }
+    mass_[guess_] += w;
+    total_ += w;
+  }
+  double total() const { return total_; }
+
+  // The building with the most mass; ties go to the smaller id, so the answer does not depend on
+  // the order places were met in.
+  int32_t HeaviestBuilding() const {
+    std::vector<std::pair<int32_t, double>> building_mass;
+    for (size_t f = 0; f < floors_.size(); ++f) {
+      auto it = std::find_if(building_mass.begin(), building_mass.end(),
+                             [&](const auto& b) { return b.first == floors_[f].first; });
+      if (it == building_mass.end()) {
+        building_mass.emplace_back(floors_[f].first, mass_[f]);
+      } else {
+        it->second += mass_[f];
+      }
+    }
+    std::sort(building_mass.begin(), building_mass.end());
+    int32_t building = building_mass.front().first;
+    double building_weight = building_mass.front().second;
+    for (const auto& [id, mass] : building_mass) {
+      if (mass > building_weight) building = id, building_weight = mass;
+    }
+    return building;
+  }
+
+  // The floor with the most mass within `building` (ties to the smaller id), and that mass.
+  int32_t HeaviestFloor(int32_t building, double* weight) const {
+    int32_t floor = 0;
+    *weight = -1.0;
+    for (size_t f = 0; f < floors_.size(); ++f) {
+      if (floors_[f].first != building) continue;
+      if (mass_[f] > *weight || (mass_[f] == *weight && floors_[f].second < floor)) {
+        floor = floors_[f].second, *weight = mass_[f];
+      }
+    }
+    return floor;
+  }
+
+ private:
+  // Per-thread storage, reused across answers; one FloorMass lives at a time per thread.
+  static thread_local std::vector<std::pair<int32_t, int32_t>> floors_;
+  static thread_local std::vector<double> mass_;
+  size_t guess_ = 0;
+  double total_ = 0.0;
+};
+
+thread_local std::vector<std::pair<int32_t, int32_t>> FloorMass::floors_;
+thread_local std::vector<double> FloorMass::mass_;
+
+// The weighted mean position of `nearest` ((log-weight, place), heaviest first).
+Location MeanPosition(const std::vector<std::pair<double, uint32_t>>& nearest, const Location* location,
+                      int32_t building, int32_t floor) {
+  double wx = 0.0, wy = 0.0, wsum = 0.0;
+  for (const auto& [lw, p] : nearest) {
+    const double w = std::exp(lw - nearest.front().first);
+    wx += w * location[p].x;
+    wy += w * location[p].y;
+    wsum += w;
+  }
+  return Location{building, floor, wx / wsum, wy / wsum};
+}
+
+void AddTopMatches(const PlaceDatabase& places, const std::vector<double>& ll, const KnownPosterior& post,
+                   int top_k, LocalizeResult* result) {
+  if (top_k <= 0) return;
+  const uint32_t n = places.num_places();
+  const double* known = ll.data();
+  const uint32_t k = std::min<uint32_t>(static_cast<uint32_t>(top_k), n);
+  std::vector<uint32_t> order(n);
+  std::iota(order.begin(), order.end(), 0u);
+  std::partial_sort(order.begin(), order.begin() + k, order.end(), [&](uint32_t a, uint32_t b) {
+    return known[a] > known[b] || (known[a] == known[b] && a < b);
+  });
+  for (uint32_t r = 0; r < k; ++r) {
+    const uint32_t p = order[r];
+    const double prob = known[p] > post.top - kCutoffNats ? std::exp(known[p] - post.top) / post.sum : 0.0;
+    result->matches.push_back(PlaceMatch{p, prob, known[p], places.location(p)});
+  }
+}
+
 }  // namespace
 
 LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
@@ -103,26 +255,13 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
   LocalizeResult result;
   const uint32_t n = places.num_places();
   if (n == 0) return result;
+  const KnownPosterior post = PosteriorOverKnown(ll, n, options, &result);
   const double* known = ll.data();
-  const uint32_t best = static_cast<uint32_t>(std::max_element(known, known + n) - known);
-  const double top = known[best];
-
-  // Posterior over known places (exact), and the new-place hypothesis against their mean.
-  double posterior_sum = 0.0;
-  for (uint32_t p = 0; p < n; ++p) {
-    if (known[p] > top - kCutoffNats) posterior_sum += std::exp(known[p] - top);
-  }
-  const double log_known_mean = top + std::log(posterior_sum) - std::log(static_cast<double>(n));
-  const double log_new = LogMeanExp(ll.data() + n, ll.data() + ll.size());
-  if (std::isfinite(log_new) && options.new_place_prior > 0.0) {
-    const double a = std::log(options.new_place_prior) + log_new;
-    const double b = std::log1p(-options.new_place_prior) + log_known_mean;
-    result.new_place_probability = 1.0 / (1.0 + std::exp(b - a));
-  }
+  const double top = post.top;
 
   if (mode == AnswerMode::kTop1) {
-    result.location = places.location(best);
-    result.confidence = 1.0 / posterior_sum;
+    result.location = places.location(post.best);
+    result.confidence = 1.0 / post.sum;
   } else {
     const double t = options.temperature;
     const bool fused = distances.size() == n && options.fingerprint_weight > 0.0;
@@ -142,57 +281,17 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
                                        fused ? &building : nullptr, n, log_weight);
 
     // The mass of each (building, floor) over the places that carry weight (in the voted building,
-    // or anywhere without a vote). A site has a handful of floors and neighbouring places share
-    // one, so a flat list with a last-hit guess beats a map.
-    thread_local std::vector<std::pair<int32_t, int32_t>> floors;
-    thread_local std::vector<double> floor_mass;
-    floors.clear();
-    floor_mass.clear();
+    // or anywhere without a vote).
+    FloorMass mass;
     const double cutoff = heaviest - kTemperedCutoff;
-    size_t guess = 0;
-    double total = 0.0;
     for (uint32_t p = 0; p < n; ++p) {
-      if (log_weight[p] <= cutoff) continue;
-      const Location& loc = location[p];
-      const double w = std::exp(log_weight[p] - heaviest);
-      const std::pair<int32_t, int32_t> key{loc.building, loc.floor};
-      if (guess >= floors.size() || floors[guess] != key) {
-        guess = static_cast<size_t>(std::find(floors.begin(), floors.end(), key) - floors.begin());
-        if (guess == floors.size()) floors.push_back(key), floor_mass.push_back(0.0);
-      }
-      floor_mass[guess] += w;
-      total += w;
+      if (log_weight[p] > cutoff) mass.Add(location[p], std::exp(log_weight[p] - heaviest));
     }
-    // Without a vote: the building with the most mass. Ties go to the smaller id, so the answer
-    // does not depend on the order places were met in.
-    if (!fused) {
-      std::vector<std::pair<int32_t, double>> building_mass;
-      for (size_t f = 0; f < floors.size(); ++f) {
-        auto it = std::find_if(building_mass.begin(), building_mass.end(),
-                               [&](const auto& b) { return b.first == floors[f].first; });
-        if (it == building_mass.end()) {
-          building_mass.emplace_back(floors[f].first, floor_mass[f]);
-        } else {
-          it->second += floor_mass[f];
-        }
-      }
-      std::sort(building_mass.begin(), building_mass.end());
-      building = building_mass.front().first;
-      double building_weight = building_mass.front().second;
-      for (const auto& [id, mass] : building_mass) {
-        if (mass > building_weight) building = id, building_weight = mass;
-      }
-    }
-    // Then the floor with the most mass within the building.
-    int32_t floor = 0;
-    double floor_weight = -1.0;
-    for (size_t f = 0; f < floors.size(); ++f) {
-      if (floors[f].first != building) continue;
-      if (floor_mass[f] > floor_weight || (floor_mass[f] == floor_weight && floors[f].second < floor)) {
-        floor = floors[f].second, floor_weight = floor_mass[f];
-      }
-    }
-    result.confidence = building_share * floor_weight / total;
+    // Without a vote: the building with the most mass; then the floor with the most mass in it.
+    if (!fused) building = mass.HeaviestBuilding();
+    double floor_weight = 0.0;
+    const int32_t floor = mass.HeaviestFloor(building, &floor_weight);
+    result.confidence = building_share * floor_weight / mass.total();
     // The position: the mean of that floor's position_places heaviest places, weighted with the
     // position temperature (sharper than the decision's: the floor is a vote over many places, the
     // position should follow the few best).
@@ -205,29 +304,100 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
       const double lw = tp * (known[p] - top) - (fused ? lambda * distances[p] : 0.0);
       if (nearest.size() < keep || lw > nearest.back().first) KeepLargest(&nearest, keep, lw, p);
     }
-    double wx = 0.0, wy = 0.0, wsum = 0.0;
-    for (const auto& [lw, p] : nearest) {
-      const double w = std::exp(lw - nearest.front().first);
-      wx += w * location[p].x;
-      wy += w * location[p].y;
-      wsum += w;
-    }
-    result.location = Location{building, floor, wx / wsum, wy / wsum};
+    result.location = MeanPosition(nearest, location, building, floor);
   }
+  AddTopMatches(places, ll, post, top_k, &result);
+  return result;
+}
 
-  if (top_k > 0) {
-    const uint32_t k = std::min<uint32_t>(static_cast<uint32_t>(top_k), n);
-    std::vector<uint32_t> order(n);
-    std::iota(order.begin(), order.end(), 0u);
-    std::partial_sort(order.begin(), order.begin() + k, order.end(), [&](uint32_t a, uint32_t b) {
-      return known[a] > known[b] || (known[a] == known[b] && a < b);
-    });
-    for (uint32_t r = 0; r < k; ++r) {
-      const uint32_t p = order[r];
-      const double prob = known[p] > top - kCutoffNats ? std::exp(known[p] - top) / posterior_sum : 0.0;
-      result.matches.push_back(PlaceMatch{p, prob, known[p], places.location(p)});
+// The fused posterior over the places sharing an access point with the query. Every other place is
+// at distance 1, so its log-weight t * (ll - top) - lambda is at most -lambda (ll <= top), and its
+// position log-weight at most -lambda too: when the places visited prove that bound too light to
+// count (below the cutoff, or below the position's last kept place), the answer is the one
+// MakeAnswer gives over all places, term for term in the same order. Otherwise it is MakeAnswer's.
+LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
+                              const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
+                              int top_k) {
+  const uint32_t n = places.num_places();
+  const bool fused = mode == AnswerMode::kPosterior && matches != nullptr && options.fingerprint_weight > 0.0 &&
+                     options.temperature > 0.0 && options.position_temperature > 0.0;
+  if (!fused || n == 0) return MakeAnswer(places, ll, {}, mode, options, top_k);
+  auto everywhere = [&] {
+    thread_local std::vector<double> distances;
+    distances.assign(n, 1.0);
+    for (size_t i = 0; i < matches->places.size(); ++i) distances[matches->places[i]] = matches->distances[i];
+    return MakeAnswer(places, ll, distances, mode, options, top_k);
+  };
+
+  LocalizeResult result;
+  const KnownPosterior post = PosteriorOverKnown(ll, n, options, &result);
+  const double* known = ll.data();
+  const double top = post.top;
+  const double t = options.temperature, tp = options.position_temperature, lambda = options.fingerprint_weight;
+  const uint32_t* visited = matches->places.data();
+  const double* distance = matches->distances.data();
+  const size_t m = matches->places.size();
+  const Location* location = places.locations().data();
+
+  // The vote: the nearest visited places, then unvisited ones (distance 1) in increasing order
+  // while they can still enter.
+  thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
+  voters.clear();
+  for (size_t i = 0; i < m; ++i) {
+    // Visited places come in increasing order, so a tie with the last voter loses anyway.
+    if (voters.size() < kBuildingVoters || -distance[i] > voters.back().first) {
+      KeepLargest(&voters, kBuildingVoters, -distance[i], visited[i]);
     }
   }
+  if (voters.size() < kBuildingVoters || voters.back().first <= -1.0) {
+    size_t i = 0;
+    for (uint32_t p = 0; p < n; ++p) {
+      if (i < m && visited[i] == p) {
+        ++i;
+        continue;
+      }
+      if (voters.size() == kBuildingVoters &&
+          !(-1.0 > voters.back().first || (-1.0 == voters.back().first && p < voters.back().second))) {
+        break;
+      }
+      KeepLargest(&voters, kBuildingVoters, -1.0, p);
+    }
+  }
+  double building_share = 1.0;
+  const int32_t building = TallyVote(places, voters, &building_share);
+
+  double heaviest = -std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < m; ++i) {
+    const uint32_t p = visited[i];
+    const double lw = t * (known[p] - top) - lambda * distance[i];
+    if (location[p].building == building && lw > heaviest) heaviest = lw;
+  }
+  const double cutoff = heaviest - kTemperedCutoff;
+  if (!(-lambda <= cutoff)) return everywhere();
+
+  FloorMass mass;
+  for (size_t i = 0; i < m; ++i) {
+    const uint32_t p = visited[i];
+    if (location[p].building != building) continue;
+    const double lw = t * (known[p] - top) - lambda * distance[i];
+    if (lw > cutoff) mass.Add(location[p], std::exp(lw - heaviest));
+  }
+  double floor_weight = 0.0;
+  const int32_t floor = mass.HeaviestFloor(building, &floor_weight);
+  result.confidence = building_share * floor_weight / mass.total();
+
+  thread_local std::vector<std::pair<double, uint32_t>> nearest;  // (log-weight, place)
+  nearest.clear();
+  const size_t keep = static_cast<size_t>(std::max(1, options.position_places));
+  for (size_t i = 0; i < m; ++i) {
+    const uint32_t p = visited[i];
+    if (location[p].building != building || location[p].floor != floor) continue;
+    const double lw = tp * (known[p] - top) - lambda * distance[i];
+    if (nearest.size() < keep || lw > nearest.back().first) KeepLargest(&nearest, keep, lw, p);
+  }
+  if (nearest.size() < keep || !(nearest.back().first > -lambda)) return everywhere();
+  result.location = MeanPosition(nearest, location, building, floor);
+  AddTopMatches(places, ll, post, top_k, &result);
   return result;
 }
 

@@ -14,6 +14,7 @@
 
 #include <vector>
 
+#include "core/fingerprint_distance.h"
 #include "core/place_database.h"
 #include "core/site_model.h"
 
@@ -34,5 +35,13 @@ struct AnswerOptions {
 LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& log_likelihoods,
                           const std::vector<double>& distances, AnswerMode mode, const AnswerOptions& options,
                           int top_k);
+
+// The same answer (bit for bit) from the fingerprint distances of only the places sharing an
+// access point with the query (`matches`; null when the answer should use FAB-MAP alone). Visits
+// those places instead of all of them when they prove the others too light to matter, which is
+// the usual case; otherwise it is MakeAnswer over all places. MakeAnswer stays the plain reference.
+LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<double>& log_likelihoods,
+                              const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
+                              int top_k);
 
 }  // namespace fabloc

@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 
 #include "core/knn.h"
 
@@ -27,28 +28,53 @@ PlaceFingerprints::PlaceFingerprints(const PlaceDatabase& places, const BinOptio
   }
 }
 
-void PlaceFingerprints::Distances(const PlaceDatabase& places, const EncodedScan& query,
-                                  std::vector<double>* out) const {
+void PlaceFingerprints::Matches(const PlaceDatabase& places, const EncodedScan& query,
+                                FingerprintMatches* out) const {
   const uint32_t n = places.num_places();
-  out->assign(n, 0.0);
-  double* overlap = out->data();
+  // Per-thread scratch, all zero between calls: each call clears what it touched.
+  thread_local std::vector<double> overlap;
+  thread_local std::vector<uint8_t> touched;  // a plain store per posting: bits would chain on one word
+  thread_local std::vector<double> term;       // the overlap term of each place level, for one query level
+  if (overlap.size() < n) overlap.assign(n, 0.0), touched.assign((n + 7) / 8 * 8, 0);
+  term.resize(level_value_.size());
   const uint32_t* entry = places.posting_entry();
   const uint8_t* level = places.posting_level();
   double query_sum = 0.0;
   for (const ApLevel& l : query.levels) {
     const double q = level_value_[l.level];
     query_sum += q;
+    for (size_t b = 0; b < term.size(); ++b) term[b] = std::abs(q - level_value_[b]) - q - level_value_[b];
     const uint32_t end = places.posting_end(l.ap);
     for (uint32_t j = places.posting_begin(l.ap); j < end; ++j) {
       // Postings are sorted by entry, and the sample entries (never answered) come last.
-      if (entry[j] >= n) break;
-      const double b = level_value_[level[j]];
-      overlap[entry[j]] += std::abs(q - b) - q - b;
+      const uint32_t e = entry[j];
+      if (e >= n) break;
+      overlap[e] += term[level[j]];
+      touched[e] = 1;
     }
   }
-  // Branch-free: a place sharing nothing has overlap 0 and so distance 1, even when both are empty.
-  const double* place_sum = place_sum_.data();
-  for (uint32_t p = 0; p < n; ++p) overlap[p] = 1.0 + overlap[p] / std::max(query_sum + place_sum[p], 1e-300);
+  out->places.clear();
+  out->distances.clear();
+  for (uint32_t w = 0; w < touched.size(); w += 8) {
+    uint64_t bytes;
+    std::memcpy(&bytes, touched.data() + w, sizeof(bytes));
+    if (bytes == 0) continue;
+    for (uint32_t p = w; p < w + 8; ++p) {
+      if (!touched[p]) continue;
+      out->places.push_back(p);
+      out->distances.push_back(1.0 + overlap[p] / std::max(query_sum + place_sum_[p], 1e-300));
+      overlap[p] = 0.0;
+      touched[p] = 0;
+    }
+  }
+}
+
+void PlaceFingerprints::Distances(const PlaceDatabase& places, const EncodedScan& query,
+                                  std::vector<double>* out) const {
+  thread_local FingerprintMatches matches;
+  Matches(places, query, &matches);
+  out->assign(places.num_places(), 1.0);
+  for (size_t i = 0; i < matches.places.size(); ++i) (*out)[matches.places[i]] = matches.distances[i];
 }
 
 size_t PlaceFingerprints::MemoryBytes() const {

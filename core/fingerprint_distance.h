@@ -7,12 +7,20 @@
 // points it hears; a place that shares none of them is at distance exactly 1.
 #pragma once
 
+#include <cstdint>
 #include <vector>
 
 #include "core/features.h"
 #include "core/place_database.h"
 
 namespace fabloc {
+
+// The places that share at least one access point with a query, in increasing order, with their
+// distances. Every other place is at distance exactly 1 (Sorensen over disjoint supports).
+struct FingerprintMatches {
+  std::vector<uint32_t> places;
+  std::vector<double> distances;
+};
 
 class PlaceFingerprints {
  public:
@@ -21,6 +29,9 @@ class PlaceFingerprints {
 
   // Sorensen distance in [0, 1] from `query` to each place (entries [0, num_places)), into `out`.
   void Distances(const PlaceDatabase& places, const EncodedScan& query, std::vector<double>* out) const;
+  // The same distances, only for the places sharing an access point with `query`. Bit for bit the
+  // values Distances gives them. Uses per-thread scratch; thread-safe.
+  void Matches(const PlaceDatabase& places, const EncodedScan& query, FingerprintMatches* out) const;
 
   size_t MemoryBytes() const;
 

@@ -49,6 +49,14 @@ void SiteModel::Impl::AnswerDistances(const EncodedScan& query, AnswerMode mode,
   fingerprints.Distances(places, query, out);
 }
 
+const FingerprintMatches* SiteModel::Impl::AnswerMatches(const EncodedScan& query, AnswerMode mode,
+                                                         const AnswerOptions& options,
+                                                         FingerprintMatches* out) const {
+  if (mode != AnswerMode::kPosterior || !(options.fingerprint_weight > 0.0)) return nullptr;
+  fingerprints.Matches(places, query, out);
+  return out;
+}
+
 StatusOr<std::vector<EncodedScan>> EncodeScans(const FeatureEncoder& encoder,
                                                const std::vector<LabelledScan>& scans) {
   std::vector<EncodedScan> encoded;
@@ -164,15 +172,20 @@ StatusOr<LocalizeResult> SiteModel::Localize(const std::vector<Reading>& reading
   auto query = impl_->encoder.Encode(readings);
   if (!query.ok()) return query.status();
   thread_local std::vector<double> log_likelihoods;
-  thread_local std::vector<double> distances;
+  LocalizeResult result;
+  // The reference engine answers with the plain MakeAnswer over every place, the fast one with its
+  // sparse twin: two independent paths that tests and benchmarks hold to the same answers.
   if (options.engine == EngineKind::kReference) {
+    thread_local std::vector<double> distances;
     ReferenceLogLikelihoods(*impl_, *query, &log_likelihoods);
+    impl_->AnswerDistances(*query, options.answer, impl_->answer, &distances);
+    result = MakeAnswer(impl_->places, log_likelihoods, distances, options.answer, impl_->answer, options.top_k);
   } else {
+    thread_local FingerprintMatches matches;
     FastLogLikelihoods(*impl_, *query, &log_likelihoods);
+    const FingerprintMatches* used = impl_->AnswerMatches(*query, options.answer, impl_->answer, &matches);
+    result = MakeFastAnswer(impl_->places, log_likelihoods, used, options.answer, impl_->answer, options.top_k);
   }
-  impl_->AnswerDistances(*query, options.answer, impl_->answer, &distances);
-  LocalizeResult result =
-      MakeAnswer(impl_->places, log_likelihoods, distances, options.answer, impl_->answer, options.top_k);
   result.unknown_bssids = query->unknown_bssids;
   result.known_readings = query->known_readings;
   return result;

@@ -37,6 +37,9 @@ struct SiteModel::Impl {
   // when `mode` and `options` do not use them.
   void AnswerDistances(const EncodedScan& query, AnswerMode mode, const AnswerOptions& options,
                        std::vector<double>* out) const;
+  // The sparse form of the same evidence for MakeFastAnswer: null when not used, else `out`.
+  const FingerprintMatches* AnswerMatches(const EncodedScan& query, AnswerMode mode, const AnswerOptions& options,
+                                          FingerprintMatches* out) const;
 };
 
 // log p(Z | entry) for every database entry (places then samples), into `out` (resized).

@@ -108,7 +108,7 @@ TEST(ReadinessTest, ReadyzAndGrpcHealthStayServingWhileASiteRetrains) {
   trainer.join();
   RecordProperty("probe_rounds", probes.rounds);
   RecordProperty("probe_rounds_while_retraining", probes.while_retraining);
-  ASSERT_TRUE(retrained.ok()) << retrained.ToString();
+  ASSERT_TRUE(retrained.ok()) << retrained.ToString() << "\n" << server->Log();
   EXPECT_THAT(probes.failures, ::testing::IsEmpty());
   EXPECT_GT(probes.while_retraining, 0) << "the probes never saw the retrain (" << probes.rounds
                                         << " rounds)";
