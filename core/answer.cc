@@ -102,6 +102,32 @@ double LogWeights(const double* ll, double top, double t, const double* distance
   return *std::max_element(out, out + n);
 }
 
+// The largest of x[0, n) (n > 0), reduced in independent lanes: one dependent max per element
+// would pay its full latency. Out of line, so the lanes stay in registers (inlined into a caller
+// that calls exp(), GCC kept the running maximum in memory).
+[[gnu::noinline]] double Largest(const double* x, size_t n) {
+  double lane[4] = {x[0], x[0], x[0], x[0]};
+  size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    for (int j = 0; j < 4; ++j) lane[j] = x[i + j] > lane[j] ? x[i + j] : lane[j];
+  }
+  for (; i < n; ++i) lane[0] = x[i] > lane[0] ? x[i] : lane[0];
+  return std::max(std::max(lane[0], lane[1]), std::max(lane[2], lane[3]));
+}
+
+// LogWeights over the visited places only: out[i] for place visited[i] at distance[i].
+double VisitedLogWeights(const double* ll, double top, double t, const uint32_t* visited, const double* distance,
+                         double lambda, const Location* location, int32_t building, size_t m, double* out) {
+  constexpr double kNone = -std::numeric_limits<double>::infinity();
+  if (m == 0) return kNone;
+  for (size_t i = 0; i < m; ++i) {
+    const uint32_t p = visited[i];
+    const double lw = t * (ll[p] - top) - lambda * distance[i];
+    out[i] = location[p].building == building ? lw : kNone;
+  }
+  return Largest(out, m);
+}
+
 // The first largest of x[0, n) (n > 0), as std::max_element finds it, with the maximum reduced in
 // independent lanes per block: one dependent max per element would cost its full latency.
 uint32_t FirstLargest(const double* x, uint32_t n) {
@@ -109,14 +135,7 @@ uint32_t FirstLargest(const double* x, uint32_t n) {
   double best = x[0];
   uint32_t best_block = 0;
   for (uint32_t begin = 0; begin < n; begin += kBlock) {
-    const uint32_t end = std::min(n, begin + kBlock);
-    double lane[4] = {x[begin], x[begin], x[begin], x[begin]};
-    uint32_t i = begin;
-    for (; i + 4 <= end; i += 4) {
-      for (int j = 0; j < 4; ++j) lane[j] = x[i + j] > lane[j] ? x[i + j] : lane[j];
-    }
-    for (; i < end; ++i) lane[0] = x[i] > lane[0] ? x[i] : lane[0];
-    const double m = std::max(std::max(lane[0], lane[1]), std::max(lane[2], lane[3]));
+    const double m = Largest(x + begin, std::min(n - begin, kBlock));
     if (m > best) best = m, best_block = begin;
   }
   uint32_t p = best_block;
@@ -366,21 +385,17 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
   double building_share = 1.0;
   const int32_t building = TallyVote(places, voters, &building_share);
 
-  double heaviest = -std::numeric_limits<double>::infinity();
-  for (size_t i = 0; i < m; ++i) {
-    const uint32_t p = visited[i];
-    const double lw = t * (known[p] - top) - lambda * distance[i];
-    if (location[p].building == building && lw > heaviest) heaviest = lw;
-  }
+  thread_local std::vector<double> log_weights;
+  log_weights.resize(m);
+  const double* log_weight = log_weights.data();
+  const double heaviest =
+      VisitedLogWeights(known, top, t, visited, distance, lambda, location, building, m, log_weights.data());
   const double cutoff = heaviest - kTemperedCutoff;
   if (!(-lambda <= cutoff)) return everywhere();
 
   FloorMass mass;
   for (size_t i = 0; i < m; ++i) {
-    const uint32_t p = visited[i];
-    if (location[p].building != building) continue;
-    const double lw = t * (known[p] - top) - lambda * distance[i];
-    if (lw > cutoff) mass.Add(location[p], std::exp(lw - heaviest));
+    if (log_weight[i] > cutoff) mass.Add(location[visited[i]], std::exp(log_weight[i] - heaviest));
   }
   double floor_weight = 0.0;
   const int32_t floor = mass.HeaviestFloor(building, &floor_weight);

@@ -37,34 +37,41 @@ void PlaceFingerprints::Matches(const PlaceDatabase& places, const EncodedScan& 
   thread_local std::vector<double> term;       // the overlap term of each place level, for one query level
   if (overlap.size() < n) overlap.assign(n, 0.0), touched.assign((n + 7) / 8 * 8, 0);
   term.resize(level_value_.size());
+  // Raw pointers: through the vectors, every byte stored to `touched` could alias their insides.
   const uint32_t* entry = places.posting_entry();
   const uint8_t* level = places.posting_level();
+  double* sum_diff = overlap.data();
+  uint8_t* seen = touched.data();
+  double* level_term = term.data();
+  const double* value = level_value_.data();
+  const size_t levels = level_value_.size();
   double query_sum = 0.0;
   for (const ApLevel& l : query.levels) {
-    const double q = level_value_[l.level];
+    const double q = value[l.level];
     query_sum += q;
-    for (size_t b = 0; b < term.size(); ++b) term[b] = std::abs(q - level_value_[b]) - q - level_value_[b];
+    for (size_t b = 0; b < levels; ++b) level_term[b] = std::abs(q - value[b]) - q - value[b];
     const uint32_t end = places.posting_end(l.ap);
     for (uint32_t j = places.posting_begin(l.ap); j < end; ++j) {
       // Postings are sorted by entry, and the sample entries (never answered) come last.
       const uint32_t e = entry[j];
       if (e >= n) break;
-      overlap[e] += term[level[j]];
-      touched[e] = 1;
+      sum_diff[e] += level_term[level[j]];
+      seen[e] = 1;
     }
   }
   out->places.clear();
   out->distances.clear();
-  for (uint32_t w = 0; w < touched.size(); w += 8) {
+  const double* place_sum = place_sum_.data();
+  for (uint32_t w = 0; w < n; w += 8) {
     uint64_t bytes;
-    std::memcpy(&bytes, touched.data() + w, sizeof(bytes));
+    std::memcpy(&bytes, seen + w, sizeof(bytes));
     if (bytes == 0) continue;
     for (uint32_t p = w; p < w + 8; ++p) {
-      if (!touched[p]) continue;
+      if (!seen[p]) continue;
       out->places.push_back(p);
-      out->distances.push_back(1.0 + overlap[p] / std::max(query_sum + place_sum_[p], 1e-300));
-      overlap[p] = 0.0;
-      touched[p] = 0;
+      out->distances.push_back(1.0 + sum_diff[p] / std::max(query_sum + place_sum[p], 1e-300));
+      sum_diff[p] = 0.0;
+      seen[p] = 0;
     }
   }
 }
