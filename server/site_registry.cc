@@ -1,6 +1,8 @@
 // SiteRegistry: the map from a site to its serving model and state.
 #include "server/site_registry.h"
 
+#include <malloc.h>
+
 #include <utility>
 
 namespace fabloc::server {
@@ -34,6 +36,10 @@ void SiteRegistry::Install(const std::string& site, std::shared_ptr<const SiteMo
     entry.served = std::move(served);
     entry.error.clear();
   }
+  previous.reset();  // frees the replaced model now, unless a request in flight still holds it
+  // glibc keeps freed heap mapped (a replaced model, a training's scratch); Install runs on training
+  // and watcher threads only, so handing it back to the OS here costs no request any latency.
+  malloc_trim(0);
 }
 
 Status SiteRegistry::BeginTraining(const std::string& site) {
