@@ -7,6 +7,10 @@
 #include <numeric>
 #include <utility>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace fabloc {
 namespace {
 
@@ -106,8 +110,21 @@ double LogWeights(const double* ll, double top, double t, const double* distance
 // would pay its full latency. Out of line, so the lanes stay in registers (inlined into a caller
 // that calls exp(), GCC kept the running maximum in memory).
 [[gnu::noinline]] double Largest(const double* x, size_t n) {
-  double lane[4] = {x[0], x[0], x[0], x[0]};
   size_t i = 0;
+  double best = x[0];
+#if defined(__SSE2__)
+  // maxpd(a, b) is exactly a > b ? a : b, lane by lane; GCC does not vectorize that reduction itself.
+  if (n >= 8) {
+    __m128d lane[4];
+    for (int j = 0; j < 4; ++j) lane[j] = _mm_loadu_pd(x + 2 * j);
+    for (i = 8; i + 8 <= n; i += 8) {
+      for (int j = 0; j < 4; ++j) lane[j] = _mm_max_pd(_mm_loadu_pd(x + i + 2 * j), lane[j]);
+    }
+    const __m128d m = _mm_max_pd(_mm_max_pd(lane[0], lane[1]), _mm_max_pd(lane[2], lane[3]));
+    best = std::max(_mm_cvtsd_f64(m), _mm_cvtsd_f64(_mm_unpackhi_pd(m, m)));
+  }
+#endif
+  double lane[4] = {best, best, best, best};
   for (; i + 4 <= n; i += 4) {
     for (int j = 0; j < 4; ++j) lane[j] = x[i + j] > lane[j] ? x[i + j] : lane[j];
   }
@@ -128,14 +145,19 @@ double VisitedLogWeights(const double* ll, double top, double t, const uint32_t*
   return Largest(out, m);
 }
 
-// The first largest of x[0, n) (n > 0), as std::max_element finds it, with the maximum reduced in
-// independent lanes per block: one dependent max per element would cost its full latency.
-uint32_t FirstLargest(const double* x, uint32_t n) {
-  constexpr uint32_t kBlock = 256;
+// Blocks of this many places: their maxima find the best place, then let the posterior sum skip
+// the blocks that hold no place near it (places come grouped by floor, so most blocks).
+constexpr uint32_t kBlock = 256;
+
+// The first largest of x[0, n) (n > 0), as std::max_element finds it; `block_max` receives the
+// largest of each block.
+uint32_t FirstLargest(const double* x, uint32_t n, std::vector<double>* block_max) {
+  block_max->clear();
   double best = x[0];
   uint32_t best_block = 0;
   for (uint32_t begin = 0; begin < n; begin += kBlock) {
     const double m = Largest(x + begin, std::min(n - begin, kBlock));
+    block_max->push_back(m);
     if (m > best) best = m, best_block = begin;
   }
   uint32_t p = best_block;
@@ -155,11 +177,24 @@ KnownPosterior PosteriorOverKnown(const std::vector<double>& ll, uint32_t n, con
                                   LocalizeResult* result) {
   KnownPosterior post;
   const double* known = ll.data();
-  post.best = FirstLargest(known, n);
+  thread_local std::vector<double> block_max;
+  post.best = FirstLargest(known, n, &block_max);
   post.top = known[post.best];
-  for (uint32_t p = 0; p < n; ++p) {
-    if (known[p] > post.top - kCutoffNats) post.sum += std::exp(known[p] - post.top);
+  // The few places near the best first, without a branch per place, then their terms in order.
+  thread_local std::vector<uint32_t> near;
+  near.resize(n);
+  uint32_t* near_place = near.data();
+  uint32_t count = 0;
+  const double floor = post.top - kCutoffNats;
+  for (uint32_t b = 0; b < block_max.size(); ++b) {
+    if (!(block_max[b] > floor)) continue;
+    const uint32_t end = std::min(n, (b + 1) * kBlock);
+    for (uint32_t p = b * kBlock; p < end; ++p) {
+      near_place[count] = p;
+      count += known[p] > floor ? 1 : 0;
+    }
   }
+  for (uint32_t i = 0; i < count; ++i) post.sum += std::exp(known[near_place[i]] - post.top);
   const double log_known_mean = post.top + std::log(post.sum) - std::log(static_cast<double>(n));
   const double log_new = LogMeanExp(ll.data() + n, ll.data() + ll.size());
   if (std::isfinite(log_new) && options.new_place_prior > 0.0) {
@@ -174,7 +209,7 @@ KnownPosterior PosteriorOverKnown(const std::vector<double>& ll, uint32_t n, con
 // floors and neighbouring places share one, so a flat list with a last-hit guess beats a map.
 class FloorMass {
  public:
-  FloorMass() {
+  FloorMass() : floors_(Floors()), mass_(Masses()) {
     floors_.clear();
     mass_.clear();
   }
@@ -225,15 +260,21 @@ class FloorMass {
   }
 
  private:
-  // Per-thread storage, reused across answers; one FloorMass lives at a time per thread.
-  static thread_local std::vector<std::pair<int32_t, int32_t>> floors_;
-  static thread_local std::vector<double> mass_;
+  // Per-thread storage, reused across answers; one FloorMass lives at a time per thread. Held by
+  // reference: each access to a thread_local object goes through its initialization check.
+  static std::vector<std::pair<int32_t, int32_t>>& Floors() {
+    thread_local std::vector<std::pair<int32_t, int32_t>> floors;
+    return floors;
+  }
+  static std::vector<double>& Masses() {
+    thread_local std::vector<double> mass;
+    return mass;
+  }
+  std::vector<std::pair<int32_t, int32_t>>& floors_;
+  std::vector<double>& mass_;
   size_t guess_ = 0;
   double total_ = 0.0;
 };
-
-thread_local std::vector<std::pair<int32_t, int32_t>> FloorMass::floors_;
-thread_local std::vector<double> FloorMass::mass_;
 
 // The weighted mean position of `nearest` ((log-weight, place), heaviest first).
 Location MeanPosition(const std::vector<std::pair<double, uint32_t>>& nearest, const Location* location,
@@ -338,8 +379,7 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
                               const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
                               int top_k) {
   const uint32_t n = places.num_places();
-  const bool fused = mode == AnswerMode::kPosterior && matches != nullptr && options.fingerprint_weight > 0.0 &&
-                     options.temperature > 0.0 && options.position_temperature > 0.0;
+  const bool fused = mode == AnswerMode::kPosterior && matches != nullptr && options.fingerprint_weight > 0.0;
   if (!fused || n == 0) return MakeAnswer(places, ll, {}, mode, options, top_k);
   auto everywhere = [&] {
     thread_local std::vector<double> distances;
@@ -347,6 +387,8 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
     for (size_t i = 0; i < matches->places.size(); ++i) distances[matches->places[i]] = matches->distances[i];
     return MakeAnswer(places, ll, distances, mode, options, top_k);
   };
+  // The bounds on unvisited places below need positive temperatures.
+  if (!(options.temperature > 0.0 && options.position_temperature > 0.0)) return everywhere();
 
   LocalizeResult result;
   const KnownPosterior post = PosteriorOverKnown(ll, n, options, &result);
@@ -362,10 +404,12 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
   // while they can still enter.
   thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
   voters.clear();
+  double last_voter = std::numeric_limits<double>::infinity();  // the farthest voter's distance once full
   for (size_t i = 0; i < m; ++i) {
     // Visited places come in increasing order, so a tie with the last voter loses anyway.
-    if (voters.size() < kBuildingVoters || -distance[i] > voters.back().first) {
+    if (distance[i] < last_voter) {
       KeepLargest(&voters, kBuildingVoters, -distance[i], visited[i]);
+      if (voters.size() == kBuildingVoters) last_voter = -voters.back().first;
     }
   }
   if (voters.size() < kBuildingVoters || voters.back().first <= -1.0) {
@@ -393,9 +437,19 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
   const double cutoff = heaviest - kTemperedCutoff;
   if (!(-lambda <= cutoff)) return everywhere();
 
-  FloorMass mass;
+  // The places that carry weight first, without a branch per place, then their weights in order.
+  thread_local std::vector<uint32_t> heavy;
+  heavy.resize(m);
+  uint32_t* heavy_index = heavy.data();
+  size_t count = 0;
   for (size_t i = 0; i < m; ++i) {
-    if (log_weight[i] > cutoff) mass.Add(location[visited[i]], std::exp(log_weight[i] - heaviest));
+    heavy_index[count] = static_cast<uint32_t>(i);
+    count += log_weight[i] > cutoff ? 1 : 0;
+  }
+  FloorMass mass;
+  for (size_t c = 0; c < count; ++c) {
+    const uint32_t i = heavy_index[c];
+    mass.Add(location[visited[i]], std::exp(log_weight[i] - heaviest));
   }
   double floor_weight = 0.0;
   const int32_t floor = mass.HeaviestFloor(building, &floor_weight);
@@ -404,11 +458,15 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
   thread_local std::vector<std::pair<double, uint32_t>> nearest;  // (log-weight, place)
   nearest.clear();
   const size_t keep = static_cast<size_t>(std::max(1, options.position_places));
+  double last_kept = -std::numeric_limits<double>::infinity();  // once `keep` are kept
   for (size_t i = 0; i < m; ++i) {
     const uint32_t p = visited[i];
     if (location[p].building != building || location[p].floor != floor) continue;
     const double lw = tp * (known[p] - top) - lambda * distance[i];
-    if (nearest.size() < keep || lw > nearest.back().first) KeepLargest(&nearest, keep, lw, p);
+    if (nearest.size() < keep || lw > last_kept) {
+      KeepLargest(&nearest, keep, lw, p);
+      if (nearest.size() == keep) last_kept = nearest.back().first;
+    }
   }
   if (nearest.size() < keep || !(nearest.back().first > -lambda)) return everywhere();
   result.location = MeanPosition(nearest, location, building, floor);

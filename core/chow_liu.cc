@@ -2,6 +2,7 @@
 #include "core/chow_liu.h"
 
 #include <algorithm>
+#include <barrier>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -114,43 +115,63 @@ StatusOr<ChowLiuTree> LearnChowLiuTree(const std::vector<std::vector<uint32_t>>&
 
   uint32_t current = 0;
   in_tree[0] = 1;
+  uint32_t cu = 0;
+  double cu_term = 0.0;
+  // Updates the keys of [begin, end) against `current` and finds the heaviest among them.
+  auto update = [&](uint32_t begin, uint32_t end, uint32_t* best_v, double* best_key) {
+    *best_v = UINT32_MAX;
+    *best_key = kNone;
+    for (uint32_t v = begin; v < end; ++v) {
+      if (in_tree[v]) continue;
+      const uint32_t n11 = row[v], cv = var_count[v];
+      double w = tables.joint[n11] + tables.joint[cu - n11] + tables.joint[cv - n11] +
+                 tables.joint[n - cu - cv + n11] - cu_term - var_entropy_term[v];
+      if (w > key[v]) {
+        key[v] = w;
+        best_parent[v] = static_cast<int32_t>(current);
+      }
+      if (key[v] > *best_key) {
+        *best_key = key[v];
+        *best_v = v;
+      }
+    }
+  };
+  // With several threads, each Prim step splits the variables into fixed chunks. The workers live
+  // for the whole tree and meet the main thread at a barrier before and after every step (starting
+  // threads per step cost one start per feature); the chunks and the reduction do not depend on
+  // timing, so the tree is the same bit for bit.
+  const bool parallel = threads > 1 && v_count >= 4096;
+  const uint32_t chunk = (v_count + threads - 1) / threads;
+  std::vector<uint32_t> part_v(threads);
+  std::vector<double> part_key(threads);
+  bool finished = false;
+  std::barrier step_barrier(parallel ? threads : 1);
+  std::vector<std::thread> pool;
+  if (parallel) {
+    for (int t = 1; t < threads; ++t) {
+      const uint32_t begin = std::min(v_count, t * chunk), end = std::min(v_count, (t + 1) * chunk);
+      pool.emplace_back([&, t, begin, end] {
+        while (true) {
+          step_barrier.arrive_and_wait();
+          if (finished) return;
+          update(begin, end, &part_v[t], &part_key[t]);
+          step_barrier.arrive_and_wait();
+        }
+      });
+    }
+  }
   for (uint32_t step = 1; step < v_count; ++step) {
     for (uint32_t s : postings[current]) {
       for (uint32_t v : sample_vars[s]) ++row[v];
     }
-    const uint32_t cu = var_count[current];
-    const double cu_term = var_entropy_term[current];
-    auto update = [&](uint32_t begin, uint32_t end, uint32_t* best_v, double* best_key) {
-      *best_v = UINT32_MAX;
-      *best_key = kNone;
-      for (uint32_t v = begin; v < end; ++v) {
-        if (in_tree[v]) continue;
-        const uint32_t n11 = row[v], cv = var_count[v];
-        double w = tables.joint[n11] + tables.joint[cu - n11] + tables.joint[cv - n11] +
-                   tables.joint[n - cu - cv + n11] - cu_term - var_entropy_term[v];
-        if (w > key[v]) {
-          key[v] = w;
-          best_parent[v] = static_cast<int32_t>(current);
-        }
-        if (key[v] > *best_key) {
-          *best_key = key[v];
-          *best_v = v;
-        }
-      }
-    };
+    cu = var_count[current];
+    cu_term = var_entropy_term[current];
     uint32_t next = UINT32_MAX;
     double next_key = kNone;
-    if (threads > 1 && v_count >= 4096) {
-      std::vector<uint32_t> part_v(threads);
-      std::vector<double> part_key(threads);
-      std::vector<std::thread> pool;
-      const uint32_t chunk = (v_count + threads - 1) / threads;
-      for (int t = 1; t < threads; ++t) {
-        uint32_t begin = std::min(v_count, t * chunk), end = std::min(v_count, (t + 1) * chunk);
-        pool.emplace_back(update, begin, end, &part_v[t], &part_key[t]);
-      }
+    if (parallel) {
+      step_barrier.arrive_and_wait();
       update(0, std::min(v_count, chunk), &part_v[0], &part_key[0]);
-      for (auto& th : pool) th.join();
+      step_barrier.arrive_and_wait();
       for (int t = 0; t < threads; ++t) {
         if (part_v[t] != UINT32_MAX && (next == UINT32_MAX || part_key[t] > next_key ||
                                         (part_key[t] == next_key && part_v[t] < next))) {
@@ -166,6 +187,11 @@ StatusOr<ChowLiuTree> LearnChowLiuTree(const std::vector<std::vector<uint32_t>>&
     }
     in_tree[next] = 1;
     current = next;
+  }
+  if (parallel) {
+    finished = true;
+    step_barrier.arrive_and_wait();
+    for (std::thread& worker : pool) worker.join();
   }
 
   // Conditional tables from the joint counts of each edge.

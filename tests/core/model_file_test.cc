@@ -25,6 +25,8 @@ constexpr size_t kHeaderBytes = 24;  // magic 8, version 4, reserved 4, payload 
 constexpr size_t kTrailerBytes = 4;  // CRC-32
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
 constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
+// The answer's temperature: after the bins (lower edge, width, count) and the detector.
+constexpr size_t kTemperatureOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8;
 
 std::shared_ptr<const SiteModel> TrainSmallSite(double width_dbm = 5.0) {
   testing::SyntheticSiteOptions site;
@@ -245,6 +247,12 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);
+  // The position follows the decision's temperature, as version 1 answered.
+  double temperature = -1.0, position_temperature = -2.0;
+  std::memcpy(&temperature, rewritten.data() + kTemperatureOffset, sizeof(temperature));
+  std::memcpy(&position_temperature, rewritten.data() + kFingerprintWeightOffset + sizeof(double),
+              sizeof(position_temperature));
+  EXPECT_EQ(position_temperature, temperature);
   LocalizeOptions top1;
   top1.answer = AnswerMode::kTop1;
   top1.top_k = 3;

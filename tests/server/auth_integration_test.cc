@@ -23,6 +23,7 @@
 #include "fabloc/v1/localizer.grpc.pb.h"
 #include "tests/testing/api_keys.h"
 #include "tests/testing/http_call.h"
+#include "tests/testing/server_clients.h"
 #include "tests/testing/server_process.h"
 #include "tests/testing/synthetic_site.h"
 #include "tests/testing/throwaway_tls.h"
@@ -107,13 +108,7 @@ class ApiKeyTest : public ::testing::Test {
   }
 
   static std::unique_ptr<client::Client> Client(client::Protocol protocol, const std::string& token) {
-    client::ClientOptions options;
-    options.address = protocol == client::Protocol::kGrpc ? server_->grpc_target() : server_->http_base();
-    options.token = token;
-    options.timeout = std::chrono::seconds(60);
-    auto c = client::NewClient(protocol, options);
-    EXPECT_TRUE(c.ok()) << c.status().ToString();
-    return c.ok() ? std::move(c).value() : nullptr;
+    return testing::ClientFor(*server_, protocol, token);
   }
 
   static Status Localize(client::Protocol protocol, const std::string& token, const std::string& site) {

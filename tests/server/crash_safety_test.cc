@@ -33,6 +33,7 @@
 #include "core/site_model.h"
 #include "server/proto_convert.h"
 #include "tests/testing/http_call.h"
+#include "tests/testing/server_clients.h"
 #include "tests/testing/server_process.h"
 #include "tests/testing/synthetic_site.h"
 
@@ -60,13 +61,7 @@ std::unique_ptr<testing::ServerProcess> StartOn(const std::string& model_dir,
 }
 
 std::unique_ptr<client::Client> Grpc(const testing::ServerProcess& server) {
-  client::ClientOptions options;
-  options.address = server.grpc_target();
-  options.timeout = std::chrono::seconds(60);
-  options.train_timeout = std::chrono::minutes(10);
-  auto c = client::NewClient(client::Protocol::kGrpc, options);
-  EXPECT_TRUE(c.ok()) << c.status().ToString();
-  return c.ok() ? std::move(c).value() : nullptr;
+  return testing::ClientFor(server);
 }
 
 Status Train(const testing::ServerProcess& server, const std::string& site,

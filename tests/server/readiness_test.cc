@@ -19,6 +19,7 @@
 #include "client/proto_convert.h"
 #include "tests/testing/grpc_health.h"
 #include "tests/testing/http_call.h"
+#include "tests/testing/server_clients.h"
 #include "tests/testing/server_process.h"
 #include "tests/testing/synthetic_site.h"
 
@@ -30,13 +31,7 @@ using testing::HealthStatus;
 constexpr char kSite[] = "campus";
 
 std::unique_ptr<client::Client> Grpc(const testing::ServerProcess& server) {
-  client::ClientOptions options;
-  options.address = server.grpc_target();
-  options.timeout = std::chrono::seconds(60);
-  options.train_timeout = std::chrono::minutes(10);
-  auto c = client::NewClient(client::Protocol::kGrpc, options);
-  EXPECT_TRUE(c.ok()) << c.status().ToString();
-  return c.ok() ? std::move(c).value() : nullptr;
+  return testing::ClientFor(server);
 }
 
 // What the probes saw during a retrain.

@@ -1,0 +1,297 @@
+// Tests of the posterior answer (core/answer.h) and the fingerprint distances it weighs
+// (core/fingerprint_distance.h): the engine's distances against a brute-force Sorensen over powed
+// RSSI, the sparse MakeFastAnswer against the plain MakeAnswer bit for bit on UJIIndoorLoc and on
+// random sites, and hand-made cases of the building vote and of the FAB-MAP-only posterior.
+// These reach into the model's inside (site_model_impl.h): the pieces under test live there.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdint>
+#include <random>
+#include <vector>
+
+#include "core/answer.h"
+#include "core/csv_dataset.h"
+#include "core/fingerprint_distance.h"
+#include "core/knn.h"
+#include "core/site_model.h"
+#include "core/site_model_impl.h"
+#include "tests/testing/synthetic_site.h"
+
+namespace fabloc {
+namespace {
+
+// Sorensen distance between the powed RSSI of two encoded scans, each level standing for the RSSI
+// at the middle of its bin, computed over the union of their access points.
+double BruteSorensen(const std::vector<ApLevel>& a, const std::vector<ApLevel>& b, const BinOptions& bins) {
+  const KnnOptions knn;
+  auto powed = [&](int level) {
+    return PowedRssi(bins.lower_dbm + (level - 0.5) * bins.width_dbm, knn.min_rssi_dbm, knn.beta);
+  };
+  std::vector<double> va, vb;
+  uint32_t aps = 0;
+  for (const ApLevel& l : a) aps = std::max(aps, l.ap + 1);
+  for (const ApLevel& l : b) aps = std::max(aps, l.ap + 1);
+  va.assign(aps, 0.0);
+  vb.assign(aps, 0.0);
+  for (const ApLevel& l : a) va[l.ap] = powed(l.level);
+  for (const ApLevel& l : b) vb[l.ap] = powed(l.level);
+  double diff = 0.0, sum = 0.0;
+  for (uint32_t i = 0; i < aps; ++i) diff += std::abs(va[i] - vb[i]), sum += va[i] + vb[i];
+  return sum > 0.0 ? diff / sum : 1.0;
+}
+
+std::vector<ApLevel> PlaceLevels(const PlaceDatabase& places, uint32_t p) {
+  return std::vector<ApLevel>(places.levels_begin(p), places.levels_end(p));
+}
+
+// Each RSSI moved by a seeded -4..+4 dB, so a query is like a training scan but not a copy of one.
+std::vector<Reading> Jitter(std::vector<Reading> readings, std::mt19937_64* rng) {
+  std::uniform_int_distribution<int> shift(-4, 4);
+  for (Reading& r : readings) r.rssi_dbm += shift(*rng);
+  return readings;
+}
+
+void ExpectSameResult(const LocalizeResult& a, const LocalizeResult& b) {
+  EXPECT_EQ(a.location.building, b.location.building);
+  EXPECT_EQ(a.location.floor, b.location.floor);
+  EXPECT_EQ(a.location.x, b.location.x);
+  EXPECT_EQ(a.location.y, b.location.y);
+  EXPECT_EQ(a.confidence, b.confidence);
+  EXPECT_EQ(a.new_place_probability, b.new_place_probability);
+  ASSERT_EQ(a.matches.size(), b.matches.size());
+  for (size_t m = 0; m < a.matches.size(); ++m) {
+    EXPECT_EQ(a.matches[m].place_id, b.matches[m].place_id);
+    EXPECT_EQ(a.matches[m].probability, b.matches[m].probability);
+  }
+}
+
+// MakeFastAnswer over the sparse matches against MakeAnswer over brute-force dense distances, on
+// the same log-likelihoods, for every query; and the public Localize of both engines within
+// rounding of each other (every 10th query: the reference engine is slow by design).
+void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<std::vector<Reading>>& queries) {
+  const SiteModel::Impl& impl = model.impl();
+  const PlaceDatabase& places = impl.places;
+  const BinOptions& bins = impl.encoder.bins();
+  std::vector<double> ll, distances;
+  FingerprintMatches matches;
+  for (size_t q = 0; q < queries.size(); ++q) {
+    const std::vector<Reading>& readings = queries[q];
+    auto query = impl.encoder.Encode(readings);
+    ASSERT_TRUE(query.ok()) << query.status().ToString();
+    FastLogLikelihoods(impl, *query, &ll);
+    impl.fingerprints.Distances(places, *query, &distances);
+    impl.fingerprints.Matches(places, *query, &matches);
+    for (uint32_t p = 0; p < places.num_places(); p += 7) {
+      ASSERT_NEAR(distances[p], BruteSorensen(query->levels, PlaceLevels(places, p), bins), 1e-12);
+    }
+    AnswerOptions options = impl.answer;
+    options.fingerprint_weight = 20.0;
+    options.position_temperature = 0.05;
+    const LocalizeResult plain = MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 3);
+    const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 3);
+    ExpectSameResult(plain, fast);
+
+    if (q % 10 != 0) continue;  // the reference engine is slow by design
+    LocalizeOptions fast_engine, reference_engine;
+    reference_engine.engine = EngineKind::kReference;
+    auto a = model.Localize(readings, fast_engine);
+    auto b = model.Localize(readings, reference_engine);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->location.building, b->location.building);
+    EXPECT_EQ(a->location.floor, b->location.floor);
+    EXPECT_NEAR(a->location.x, b->location.x, 1e-6);
+    EXPECT_NEAR(a->location.y, b->location.y, 1e-6);
+    EXPECT_NEAR(a->confidence, b->confidence, 1e-9);
+  }
+}
+
+TEST(FingerprintDistanceTest, EqualsBruteForceSorensenOverPowedRssi) {
+  auto scans = testing::MakeSyntheticSite({});
+  TrainOptions options;
+  options.detector = DetectorParams{0.61, 0.003};
+  auto model = SiteModel::Train(scans, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const SiteModel::Impl& impl = (*model)->impl();
+  std::mt19937_64 rng(3);
+  std::vector<double> distances;
+  FingerprintMatches matches;
+  for (size_t i = 0; i < scans.size(); i += 5) {
+    auto query = impl.encoder.Encode(Jitter(scans[i].readings, &rng));
+    ASSERT_TRUE(query.ok());
+    impl.fingerprints.Distances(impl.places, *query, &distances);
+    impl.fingerprints.Matches(impl.places, *query, &matches);
+    ASSERT_EQ(distances.size(), impl.places.num_places());
+    std::vector<bool> listed(distances.size(), false);
+    for (size_t m = 0; m < matches.places.size(); ++m) {
+      if (m > 0) {
+        ASSERT_LT(matches.places[m - 1], matches.places[m]);
+      }
+      listed[matches.places[m]] = true;
+      EXPECT_EQ(matches.distances[m], distances[matches.places[m]]);
+    }
+    for (uint32_t p = 0; p < distances.size(); ++p) {
+      EXPECT_NEAR(distances[p], BruteSorensen(query->levels, PlaceLevels(impl.places, p), impl.encoder.bins()), 1e-12)
+          << "place " << p;
+      if (!listed[p]) {
+        EXPECT_EQ(distances[p], 1.0) << "unlisted place " << p;
+      }
+    }
+  }
+}
+
+TEST(AnswerTest, FastAnswerEqualsPlainAnswerOnUjiIndoorLoc) {
+  auto all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
+  ASSERT_TRUE(all.ok()) << all.status().ToString();
+  // Every 8th scan trains (all three buildings); scans in between are the queries.
+  std::vector<LabelledScan> training;
+  std::vector<std::vector<Reading>> queries;
+  std::mt19937_64 rng(11);
+  for (size_t i = 0; i < all->size(); ++i) {
+    if (i % 8 == 0) training.push_back((*all)[i]);
+    if (i % 97 == 5) queries.push_back(Jitter((*all)[i].readings, &rng));
+  }
+  queries.push_back({});                             // hears nothing: every place at distance 1
+  queries.push_back({(*all)[0].readings.front()});  // one access point only
+  TrainOptions options;
+  options.detector = DetectorParams{0.3135, 0.0004};
+  auto model = SiteModel::Train(training, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  ExpectFastAnswersEqualReference(**model, queries);
+}
+
+TEST(AnswerTest, FastAnswerEqualsPlainAnswerOnRandomSites) {
+  for (uint64_t seed = 1; seed <= 4; ++seed) {
+    testing::SyntheticSiteOptions site;
+    site.seed = seed;
+    site.buildings = 1 + static_cast<int>(seed % 3);
+    site.floors = 1 + static_cast<int>(seed % 2) * 2;
+    site.aps_per_floor = 3 + static_cast<int>(seed);
+    auto scans = testing::MakeSyntheticSite(site);
+    TrainOptions options;
+    options.detector = DetectorParams{0.61, 0.003};
+    options.split.seed = seed;
+    auto model = SiteModel::Train(scans, options);
+    ASSERT_TRUE(model.ok()) << model.status().ToString();
+    std::mt19937_64 rng(seed);
+    std::vector<std::vector<Reading>> queries;
+    for (size_t i = 0; i < scans.size(); i += 3) queries.push_back(Jitter(scans[i].readings, &rng));
+    // Weak, partial scans: the few access points heard make the unvisited places count.
+    for (size_t i = 1; i < scans.size(); i += 9) {
+      queries.push_back(std::vector<Reading>(scans[i].readings.begin(),
+                                             scans[i].readings.begin() + std::min<size_t>(1, scans[i].readings.size())));
+    }
+    SCOPED_TRACE("seed " + std::to_string(seed));
+    ExpectFastAnswersEqualReference(**model, queries);
+  }
+}
+
+// Random small sites where only some places are visited (distance below 1), sometimes fewer than the
+// vote or a floor's position needs, so that both the sparse path and its fall-backs answer.
+TEST(AnswerTest, FastAnswerEqualsPlainAnswerWhenFewPlacesAreVisited) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> unit(0.0, 1.0);
+  for (int trial = 0; trial < 400; ++trial) {
+    const uint32_t n = 20 + static_cast<uint32_t>(rng() % 60);
+    std::vector<EncodedScan> scans(n);
+    std::vector<Location> locations;
+    std::vector<double> ll(n), distances(n, 1.0);
+    FingerprintMatches matches;
+    const bool few = trial % 4 == 0;  // fewer visited places than the vote takes
+    const double visit = few ? 0.1 : unit(rng);  // share of places visited
+    for (uint32_t p = 0; p < n; ++p) {
+      scans[p].levels.push_back(ApLevel{0, 3});
+      locations.push_back(Location{static_cast<int32_t>(p * 3 / n), static_cast<int32_t>(rng() % 3),
+                                   100.0 * unit(rng), 100.0 * unit(rng)});
+      ll[p] = -50.0 - 400.0 * unit(rng);
+      if (unit(rng) < visit) {
+        distances[p] = unit(rng) * unit(rng);
+        matches.places.push_back(p);
+        matches.distances.push_back(distances[p]);
+      }
+    }
+    const PlaceDatabase places = PlaceDatabase::Build(scans, locations, {}, 1);
+    AnswerOptions options;
+    options.temperature = trial % 3 == 0 ? 0.005 : 0.2 * unit(rng) + 1e-3;
+    options.position_temperature = 0.5 * unit(rng) + 1e-3;
+    options.fingerprint_weight = trial % 5 == 0 ? 4.0 : 20.0;
+    options.position_places = 1 + static_cast<int>(rng() % (few ? 2 : 10));
+    SCOPED_TRACE("trial " + std::to_string(trial));
+    ExpectSameResult(MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 2),
+                     MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 2));
+  }
+}
+
+// A hand-made site: building 0 holds many places of middling fingerprint distance, building 1 a
+// few very near ones. Levels are only there to give each place an access point.
+struct HandMadeSite {
+  PlaceDatabase places;
+  std::vector<double> ll;
+  std::vector<double> distances;
+};
+
+HandMadeSite MakeHandMadeSite() {
+  HandMadeSite site;
+  std::vector<EncodedScan> scans;
+  std::vector<Location> locations;
+  for (int i = 0; i < 30; ++i) {
+    EncodedScan s;
+    s.levels.push_back(ApLevel{0, 5});
+    scans.push_back(s);
+    locations.push_back(Location{0, i % 2, 1.0 * i, 0.0});
+    site.ll.push_back(-100.0);  // FAB-MAP favours building 0
+    site.distances.push_back(0.5);
+  }
+  for (int i = 0; i < 3; ++i) {
+    EncodedScan s;
+    s.levels.push_back(ApLevel{1, 5});
+    scans.push_back(s);
+    locations.push_back(Location{1, 2, 100.0 + i, 50.0});
+    site.ll.push_back(-110.0);
+    site.distances.push_back(0.05);
+  }
+  site.places = PlaceDatabase::Build(scans, locations, {}, 2);
+  return site;
+}
+
+TEST(AnswerTest, BuildingVoteFollowsTheNearestFingerprints) {
+  const HandMadeSite site = MakeHandMadeSite();
+  AnswerOptions options;
+  options.temperature = 1.0;
+  options.position_temperature = 1.0;
+  options.fingerprint_weight = 20.0;
+  // The 11 nearest: building 1's three (1/0.05 each) outvote eight of building 0 (1/0.5 each),
+  // although building 0 holds almost all FAB-MAP mass.
+  const LocalizeResult answer = MakeAnswer(site.places, site.ll, site.distances, AnswerMode::kPosterior, options, 0);
+  EXPECT_EQ(answer.location.building, 1);
+  EXPECT_EQ(answer.location.floor, 2);
+  EXPECT_NEAR(answer.location.x, 101.0, 1e-9);
+  EXPECT_NEAR(answer.confidence, 3 / 0.05 / (3 / 0.05 + 8 / 0.5), 1e-4);
+}
+
+TEST(AnswerTest, ZeroFingerprintWeightIsTheFabMapOnlyPosterior) {
+  const HandMadeSite site = MakeHandMadeSite();
+  AnswerOptions options;
+  options.temperature = 1.0;
+  options.position_temperature = 1.0;
+  options.fingerprint_weight = 0.0;
+  const LocalizeResult with = MakeAnswer(site.places, site.ll, site.distances, AnswerMode::kPosterior, options, 2);
+  const LocalizeResult without = MakeAnswer(site.places, site.ll, {}, AnswerMode::kPosterior, options, 2);
+  ExpectSameResult(with, without);
+  FingerprintMatches matches;
+  for (uint32_t p = 0; p < site.places.num_places(); ++p) {
+    matches.places.push_back(p);
+    matches.distances.push_back(site.distances[p]);
+  }
+  ExpectSameResult(MakeFastAnswer(site.places, site.ll, &matches, AnswerMode::kPosterior, options, 2), without);
+  // FAB-MAP alone: building 0 (30 places at e^-100 against 3 at e^-110), its floors split 15/15 and
+  // the tie goes to floor 0, whose places are x = 0, 2, .., 28 with equal weight.
+  EXPECT_EQ(without.location.building, 0);
+  EXPECT_EQ(without.location.floor, 0);
+  EXPECT_NEAR(without.confidence, 0.5, 1e-3);
+  // The 8 heaviest of floor 0 tie; the smaller place ids win: x = 0, 2, .., 14.
+  EXPECT_NEAR(without.location.x, 7.0, 1e-9);
+}
+
+}  // namespace
+}  // namespace fabloc
