@@ -8,6 +8,10 @@
 #include <cmath>
 #include <cstring>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "core/knn.h"
 
 namespace fabloc {
@@ -61,19 +65,34 @@ void PlaceFingerprints::Matches(const PlaceDatabase& places, const EncodedScan& 
   }
   out->places.clear();
   out->distances.clear();
-  const double* place_sum = place_sum_.data();
   for (uint32_t w = 0; w < n; w += 8) {
     uint64_t bytes;
     std::memcpy(&bytes, seen + w, sizeof(bytes));
     if (bytes == 0) continue;
     for (uint32_t p = w; p < w + 8; ++p) {
-      if (!seen[p]) continue;
-      out->places.push_back(p);
-      out->distances.push_back(1.0 + sum_diff[p] / std::max(query_sum + place_sum[p], 1e-300));
-      sum_diff[p] = 0.0;
+      if (seen[p]) out->places.push_back(p);
       seen[p] = 0;
     }
   }
+  // Divisions dominate here: two per instruction where the target has them (IEEE division is
+  // exact-rounded either way, so the values are the same).
+  const double* place_sum = place_sum_.data();
+  const size_t m = out->places.size();
+  out->distances.resize(m);
+  const uint32_t* visited = out->places.data();
+  double* distance = out->distances.data();
+  size_t i = 0;
+#if defined(__SSE2__)
+  const __m128d one = _mm_set1_pd(1.0), tiny = _mm_set1_pd(1e-300), qs = _mm_set1_pd(query_sum);
+  for (; i + 2 <= m; i += 2) {
+    const uint32_t a = visited[i], b = visited[i + 1];
+    // max(tiny, x) is x < tiny ? tiny : x, as std::max(x, tiny).
+    const __m128d sum = _mm_max_pd(tiny, _mm_add_pd(qs, _mm_set_pd(place_sum[b], place_sum[a])));
+    _mm_storeu_pd(distance + i, _mm_add_pd(one, _mm_div_pd(_mm_set_pd(sum_diff[b], sum_diff[a]), sum)));
+  }
+#endif
+  for (; i < m; ++i) distance[i] = 1.0 + sum_diff[visited[i]] / std::max(query_sum + place_sum[visited[i]], 1e-300);
+  for (size_t j = 0; j < m; ++j) sum_diff[visited[j]] = 0.0;
 }
 
 void PlaceFingerprints::Distances(const PlaceDatabase& places, const EncodedScan& query,

@@ -228,7 +228,25 @@ struct HandMadeSite {
   PlaceDatabase places;
   std::vector<double> ll;
   std::vector<double> distances;
+
+  // Every place is visited (all are nearer than distance 1).
+  FingerprintMatches Matches() const {
+    FingerprintMatches matches;
+    for (uint32_t p = 0; p < places.num_places(); ++p) {
+      matches.places.push_back(p);
+      matches.distances.push_back(distances[p]);
+    }
+    return matches;
+  }
 };
+
+AnswerOptions HandMadeOptions(double fingerprint_weight) {
+  AnswerOptions options;
+  options.temperature = 1.0;
+  options.position_temperature = 1.0;
+  options.fingerprint_weight = fingerprint_weight;
+  return options;
+}
 
 HandMadeSite MakeHandMadeSite() {
   HandMadeSite site;
@@ -256,10 +274,7 @@ HandMadeSite MakeHandMadeSite() {
 
 TEST(AnswerTest, BuildingVoteFollowsTheNearestFingerprints) {
   const HandMadeSite site = MakeHandMadeSite();
-  AnswerOptions options;
-  options.temperature = 1.0;
-  options.position_temperature = 1.0;
-  options.fingerprint_weight = 20.0;
+  const AnswerOptions options = HandMadeOptions(20.0);
   // The 11 nearest: building 1's three (1/0.05 each) outvote eight of building 0 (1/0.5 each),
   // although building 0 holds almost all FAB-MAP mass.
   const LocalizeResult answer = MakeAnswer(site.places, site.ll, site.distances, AnswerMode::kPosterior, options, 0);
@@ -267,22 +282,17 @@ TEST(AnswerTest, BuildingVoteFollowsTheNearestFingerprints) {
   EXPECT_EQ(answer.location.floor, 2);
   EXPECT_NEAR(answer.location.x, 101.0, 1e-9);
   EXPECT_NEAR(answer.confidence, 3 / 0.05 / (3 / 0.05 + 8 / 0.5), 1e-4);
+  const FingerprintMatches matches = site.Matches();
+  ExpectSameResult(MakeFastAnswer(site.places, site.ll, &matches, AnswerMode::kPosterior, options, 0), answer);
 }
 
 TEST(AnswerTest, ZeroFingerprintWeightIsTheFabMapOnlyPosterior) {
   const HandMadeSite site = MakeHandMadeSite();
-  AnswerOptions options;
-  options.temperature = 1.0;
-  options.position_temperature = 1.0;
-  options.fingerprint_weight = 0.0;
+  const AnswerOptions options = HandMadeOptions(0.0);
   const LocalizeResult with = MakeAnswer(site.places, site.ll, site.distances, AnswerMode::kPosterior, options, 2);
   const LocalizeResult without = MakeAnswer(site.places, site.ll, {}, AnswerMode::kPosterior, options, 2);
   ExpectSameResult(with, without);
-  FingerprintMatches matches;
-  for (uint32_t p = 0; p < site.places.num_places(); ++p) {
-    matches.places.push_back(p);
-    matches.distances.push_back(site.distances[p]);
-  }
+  const FingerprintMatches matches = site.Matches();
   ExpectSameResult(MakeFastAnswer(site.places, site.ll, &matches, AnswerMode::kPosterior, options, 2), without);
   // FAB-MAP alone: building 0 (30 places at e^-100 against 3 at e^-110), its floors split 15/15 and
   // the tie goes to floor 0, whose places are x = 0, 2, .., 28 with equal weight.
