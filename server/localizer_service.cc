@@ -170,6 +170,15 @@ void LocalizerService::Train(const RequestContext& ctx, TrainingInput input,
     job->done(checked);
     return;
   }
+  const Status busy = Status::ResourceExhausted("every training slot is busy (" +
+                                                std::to_string(core_.train_pool->threads()) +
+                                                " at once); retry later");
+  if (!TryTakeTrainingSlot()) {
+    core_.registry->EndTraining(site, Status::Ok(), false);
+    Finish(ctx, "Train", label, busy);
+    job->done(busy);
+    return;
+  }
   Status queued = core_.train_pool->Submit([this, job, site](const Status& admission) {
     Status s = admission;
     if (s.ok()) {
@@ -178,19 +187,28 @@ void LocalizerService::Train(const RequestContext& ctx, TrainingInput input,
     } else {
       core_.registry->EndTraining(site, Status::Ok(), false);
     }
+    ReleaseTrainingSlot();
     Finish(job->ctx, "Train", core_.registry->Find(site) ? site : "", s);
     job->done(s);
   });
   if (!queued.ok()) {
+    ReleaseTrainingSlot();
     core_.registry->EndTraining(site, Status::Ok(), false);
-    Status refused = queued.code() == StatusCode::kResourceExhausted
-                         ? Status::ResourceExhausted("every training slot is busy (" +
-                                                     std::to_string(core_.train_pool->threads()) +
-                                                     " at once); retry later")
-                         : queued;
+    const Status refused = queued.code() == StatusCode::kResourceExhausted ? busy : queued;
     Finish(ctx, "Train", label, refused);
     job->done(refused);
   }
+}
+
+bool LocalizerService::TryTakeTrainingSlot() {
+  int running = trainings_running_.load(std::memory_order_acquire);
+  while (running < core_.train_pool->threads()) {
+    if (trainings_running_.compare_exchange_weak(running, running + 1,
+                                                 std::memory_order_acq_rel)) {
+      return true;
+    }
+  }
+  return false;
 }
 
 Status LocalizerService::RunTraining(const RequestContext& ctx, const std::string& site,
@@ -308,6 +326,11 @@ Status LocalizerService::TrainDefaultSite(const std::string& site, const std::st
   ctx.request_id = "startup-" + site;
   ctx.protocol = "startup";
   TrainOptions train_options = *options;
+  if (!TryTakeTrainingSlot()) {
+    const Status busy = Status::ResourceExhausted("every training slot is busy");
+    core_.registry->EndTraining(site, busy, true);
+    return busy;
+  }
   Status queued = core_.train_pool->Submit([this, ctx, site, csv_path, train_options](
                                                const Status& admission) {
     Status s = admission;
@@ -323,9 +346,13 @@ Status LocalizerService::TrainDefaultSite(const std::string& site, const std::st
     } else {
       core_.registry->EndTraining(site, s, true);
     }
+    ReleaseTrainingSlot();
     if (!s.ok()) spdlog::error("[{}] site '{}': {}", ctx.request_id, site, s.ToString());
   });
-  if (!queued.ok()) core_.registry->EndTraining(site, queued, true);
+  if (!queued.ok()) {
+    ReleaseTrainingSlot();
+    core_.registry->EndTraining(site, queued, true);
+  }
   return queued;
 }
 

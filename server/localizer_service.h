@@ -11,6 +11,7 @@
 // at debug level only, so the log keeps up with 10,000 requests per second).
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <functional>
 #include <string>
@@ -102,7 +103,14 @@ class LocalizerService {
   void Finish(const RequestContext& ctx, const char* method, std::string_view site_label,
               const Status& status) const;
 
+  // Training slots are counted here, not by the training pool's idle threads: a pool thread is
+  // still busy for a moment after it answers, and a Train sent right after the previous one
+  // finished would be refused. At most train_pool->threads() are taken.
+  bool TryTakeTrainingSlot();
+  void ReleaseTrainingSlot() { trainings_running_.fetch_sub(1, std::memory_order_acq_rel); }
+
   const ServiceCore core_;
+  std::atomic<int> trainings_running_{0};
 };
 
 // A fresh request id ("5f3a9c1e-000042"), unique within the process and unlikely across replicas.

@@ -76,6 +76,11 @@ Status Server::StartGrpc() {
   // Without this gRPC binds with SO_REUSEPORT, and a second server on a port in use would start
   // and share its traffic instead of failing.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  // Idle or vanished clients must not hold connections for ever: close a connection idle for five
+  // minutes, and probe quiet ones so a peer that disappeared is noticed.
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS, 5 * 60 * 1000);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, 60 * 1000);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20 * 1000);
   builder.RegisterService(grpc_service_.get());
   grpc_server_ = builder.BuildAndStart();
   if (grpc_server_ == nullptr || grpc_port_ == 0) {
@@ -149,8 +154,10 @@ Status Server::Start() {
                           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   localize_pool_ = std::make_unique<Dispatcher>(
       Dispatcher::Options{"localize", threads, static_cast<size_t>(options_.queue)});
-  // No waiting room: a training beyond --train-threads is refused at once rather than queued.
-  train_pool_ = std::make_unique<Dispatcher>(Dispatcher::Options{"train", options_.train_threads, 0});
+  // A training beyond --train-threads is refused at once rather than queued: LocalizerService admits at most train_threads trainings; the queue only absorbs the moment a
+  // thread takes to finish the task after it answered.
+  train_pool_ = std::make_unique<Dispatcher>(Dispatcher::Options{
+      "train", options_.train_threads, static_cast<size_t>(options_.train_threads)});
 
   ServiceCore core;
   core.registry = registry_.get();

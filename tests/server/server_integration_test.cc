@@ -28,6 +28,7 @@
 #include "client/http_client.h"
 #include "core/csv_dataset.h"
 #include "core/site_model.h"
+#include "server/model_store.h"
 #include "tests/testing/server_process.h"
 
 namespace fabloc {
@@ -222,6 +223,25 @@ TEST(ServerIntegrationTest, TrainsOverGrpcStreamAndAnswersLikeTheEngine) {
   EXPECT_GT(trained->site().places(), 0u);
   EXPECT_DOUBLE_EQ(trained->site().pzge(), kPzge);
   ExpectServerMatchesStoredModel(*server, "grpc-site", "000001");
+  grpc.reset();
+  EXPECT_EQ(server->Stop(), 0) << server->Log();
+}
+
+// A Train sent the moment the previous one answered must get the freed slot, not "every training
+// slot is busy" (the pool thread that answered is still finishing its task then).
+TEST(ServerIntegrationTest, BackToBackTrainingsAreAllAdmitted) {
+  auto server = ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  auto grpc = GrpcClientFor(*server);
+  const std::vector<LabelledScan> scans = EveryNth(Building0(), 25, 3);
+  for (int round = 1; round <= 8; ++round) {
+    client::TrainCall call;
+    call.site = "back-to-back";
+    call.options = FixedOptions(static_cast<uint64_t>(round));
+    auto trained = grpc->Train(call, scans);
+    ASSERT_TRUE(trained.ok()) << "round " << round << ": " << trained.status().ToString();
+    EXPECT_EQ(trained->site().model_version(), server::ModelStore::FormatVersion(static_cast<uint64_t>(round)));
+  }
   grpc.reset();
   EXPECT_EQ(server->Stop(), 0) << server->Log();
 }
