@@ -9,24 +9,14 @@
 #include <gtest/gtest.h>
 
 #include "tests/testing/server_process.h"
-#include "tests/testing/synthetic_site.h"
+#include "tests/testing/small_model.h"
 
 namespace fabloc::server {
 namespace {
 
 namespace fs = std::filesystem;
 
-std::shared_ptr<const SiteModel> SmallModel(uint64_t seed) {
-  testing::SyntheticSiteOptions o;
-  o.buildings = 1;
-  o.seed = seed;
-  TrainOptions options;
-  options.detector = DetectorParams{};
-  options.threads = 1;
-  auto model = SiteModel::Train(testing::MakeSyntheticSite(o), options);
-  EXPECT_TRUE(model.ok()) << model.status().ToString();
-  return *model;
-}
+using testing::SmallModel;
 
 class ModelDirWatcherTest : public ::testing::Test {
  protected:
