@@ -348,7 +348,10 @@ void HttpFacade::Impl::Ready(const httplib::Request&, httplib::Response& res) {
   nlohmann::json sites = nlohmann::json::array();
   bool ready = true;
   for (const SiteSnapshot& snap : service->core().registry->List()) {
-    ready &= snap.state == SiteState::kServing;
+    // A site that failed, or the default site still in its first training, holds readiness back;
+    // a new site whose first training was asked for through the API does not.
+    ready &= snap.state == SiteState::kServing ||
+             (snap.state == SiteState::kTraining && !snap.blocks_readiness);
     nlohmann::json site = {{"name", snap.name}, {"state", SiteStateName(snap.state)}};
     if (snap.served) site["modelVersion"] = snap.served->version;
     if (snap.retraining) site["retraining"] = true;

@@ -321,7 +321,7 @@ Status LocalizerService::TrainDefaultSite(const std::string& site, const std::st
   }
   StatusOr<TrainOptions> options = TrainOptionsFromProto(proto_options);
   if (!options.ok()) return options.status().WithContext("--default-site " + site);
-  FABLOC_RETURN_IF_ERROR(core_.registry->BeginTraining(site));
+  FABLOC_RETURN_IF_ERROR(core_.registry->BeginTraining(site, /*blocks_readiness=*/true));
   RequestContext ctx;
   ctx.request_id = "startup-" + site;
   ctx.protocol = "startup";

@@ -42,7 +42,7 @@ void SiteRegistry::Install(const std::string& site, std::shared_ptr<const SiteMo
   malloc_trim(0);
 }
 
-Status SiteRegistry::BeginTraining(const std::string& site) {
+Status SiteRegistry::BeginTraining(const std::string& site, bool blocks_readiness) {
   std::lock_guard<std::mutex> lock(mu_);
   Entry& entry = sites_[site];
   if (entry.training) {
@@ -50,6 +50,7 @@ Status SiteRegistry::BeginTraining(const std::string& site) {
                   "site '" + site + "' is already training; retry when that training has finished");
   }
   entry.training = true;
+  entry.blocks_readiness = entry.blocks_readiness || blocks_readiness;
   return Status::Ok();
 }
 
@@ -92,6 +93,7 @@ SiteSnapshot SiteRegistry::Snapshot(const std::string& name, const Entry& entry)
   s.name = name;
   s.served = entry.served;
   s.error = entry.error;
+  s.blocks_readiness = entry.served == nullptr && entry.blocks_readiness;
   if (entry.served != nullptr) {
     s.state = SiteState::kServing;
     s.retraining = entry.training;

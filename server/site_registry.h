@@ -45,6 +45,9 @@ struct SiteSnapshot {
   std::string name;
   SiteState state = SiteState::kFailed;
   bool retraining = false;  // training while a model serves
+  // The server is not ready until this site serves: its first training runs at start (the
+  // default site). A new site trained through the API does not hold readiness back.
+  bool blocks_readiness = false;
   std::string error;        // the last load or training failure, empty when none
   ModelHandle served;       // null unless state == kServing
 };
@@ -60,9 +63,10 @@ class SiteRegistry {
   void Install(const std::string& site, std::shared_ptr<const SiteModel> model,
                const std::string& version);
 
-  // Marks `site` (created when new, in state TRAINING) as training.
+  // Marks `site` (created when new, in state TRAINING) as training. With `blocks_readiness`, the
+  // server reports not ready until the site serves (see SiteSnapshot::blocks_readiness).
   // Errors: ABORTED when a training of `site` is already running.
-  Status BeginTraining(const std::string& site);
+  Status BeginTraining(const std::string& site, bool blocks_readiness = false);
 
   // Ends the training BeginTraining started; an error `outcome` is recorded. A site left without
   // a model stays listed (FAILED) when `keep_failed` is set and is dropped otherwise.
@@ -82,6 +86,7 @@ class SiteRegistry {
   struct Entry {
     ModelHandle served;
     bool training = false;
+    bool blocks_readiness = false;
     std::string error;
   };
   static SiteSnapshot Snapshot(const std::string& name, const Entry& entry);

@@ -1,6 +1,6 @@
 // Readiness of the real server while sites retrain: /readyz and the gRPC health service stay
 // SERVING for the whole retrain (the old model answers meanwhile, then the new one), so a load
-// balancer never pulls a replica because it is learning. Per-site failures are reported by
+// balancer never pulls a replica because it is learning; nor does a new site's first training. Per-site failures are reported by
 // crash_safety_test.cc (a site whose files are all corrupt shows FAILED in /readyz).
 #include <grpcpp/grpcpp.h>
 
@@ -112,6 +112,50 @@ TEST(ReadinessTest, ReadyzAndGrpcHealthStayServingWhileASiteRetrains) {
   ASSERT_TRUE(after.ok());
   EXPECT_NE(after->model_version(), "000001") << "the retrained model serves once it is stored";
   EXPECT_EQ(testing::HttpCall(server->http_base(), "GET", "/readyz").status, 200);
+}
+
+// A new site's first training, asked for through the API, must not pull a replica that serves
+// every other site out of the balancer: /readyz stays 200 and lists the new site as TRAINING.
+TEST(ReadinessTest, ReadyzStaysReadyWhileANewSiteTrainsForTheFirstTime) {
+  auto server = testing::ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  const std::vector<LabelledScan> scans = testing::MakeSyntheticSite(
+      {.buildings = 2, .floors = 3, .aps_per_floor = 12, .locations_per_floor = 20,
+       .scans_per_location = 5, .users = 4, .seed = 9});
+  client::TrainCall quick;
+  quick.site = kSite;
+  quick.options.set_pzge(0.3135);
+  quick.options.set_pzgne(0.0004);
+  ASSERT_TRUE(Grpc(*server)->Train(quick, scans).ok()) << server->Log();
+
+  client::TrainCall fresh;
+  fresh.site = "annex";
+  fresh.options.set_tune(true);  // tuning: long enough to probe during it
+  std::atomic<bool> done{false};
+  Status trained;
+  std::thread trainer([&] {
+    trained = Grpc(*server)->Train(fresh, scans).status();
+    done.store(true);
+  });
+  int probes_while_training = 0;
+  std::vector<std::string> failures;
+  while (!done.load()) {
+    const testing::HttpAnswer ready = testing::HttpCall(server->http_base(), "GET", "/readyz");
+    if (ready.status != 200) failures.push_back(std::to_string(ready.status) + " " + ready.body);
+    const nlohmann::json body = nlohmann::json::parse(ready.body, nullptr, false);
+    if (body.is_object() && body["sites"].is_array()) {
+      for (const auto& site : body["sites"]) {
+        if (site["name"] == "annex" && site["state"] == "TRAINING") ++probes_while_training;
+      }
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  trainer.join();
+  ASSERT_TRUE(trained.ok()) << trained.ToString() << "\n" << server->Log();
+  EXPECT_THAT(failures, ::testing::IsEmpty());
+  EXPECT_GT(probes_while_training, 0) << "the probes never saw the first training";
+  EXPECT_EQ(testing::HttpCall(server->http_base(), "GET", "/readyz").status, 200);
+  EXPECT_EQ(server->Stop(), 0) << server->Log();
 }
 
 }  // namespace
