@@ -171,7 +171,7 @@ paths:
     get:
       tags: [operations]
       operationId: readyz
-      summary: Readiness; 200 when every known site is serving, else 503.
+      summary: Readiness; 503 while a stored site failed to load or the default site is still in its first training, else 200 (a new site training through the API does not count).
       security: [{}]
       responses:
         "200":

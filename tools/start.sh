@@ -19,4 +19,4 @@ When `curl -s 127.0.0.1:8080/readyz` says ready, try:
     -d '{"readings":[{"bssid":"WAP063","rssiDbm":-83},{"bssid":"WAP082","rssiDbm":-68},{"bssid":"WAP083","rssiDbm":-69},{"bssid":"WAP084","rssiDbm":-43},{"bssid":"WAP085","rssiDbm":-35},{"bssid":"WAP286","rssiDbm":-67},{"bssid":"WAP398","rssiDbm":-67}],"topK":3}'
 
 USAGE
-exec build/bin/fabloc-server --model-dir "$model_dir" --allow-unauthenticated "$@"
+exec build/bin/fabloc-server --model-dir "$model_dir" "$@"
