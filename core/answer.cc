@@ -237,6 +237,7 @@ class FloorMass {
         it->second += mass_[f];
       }
     }
+    if (building_mass.empty()) return 0;  // no place carries weight (e.g. every likelihood -inf)
     std::sort(building_mass.begin(), building_mass.end());
     int32_t building = building_mass.front().first;
     double building_weight = building_mass.front().second;

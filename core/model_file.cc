@@ -210,7 +210,8 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     impl->answer.position_temperature = impl->answer.temperature;
   }
   if (!info.bins.Validate().ok() || !impl->detector.Validate().ok() || !(impl->answer.temperature > 0.0) ||
-      impl->answer.position_places < 1 || !(impl->answer.fingerprint_weight >= 0.0) ||
+      !std::isfinite(impl->answer.temperature) || !(impl->answer.new_place_prior >= 0.0) ||
+      !(impl->answer.new_place_prior < 1.0) || impl->answer.position_places < 1 || !(impl->answer.fingerprint_weight >= 0.0) ||
       !std::isfinite(impl->answer.fingerprint_weight) || !(impl->answer.position_temperature > 0.0) ||
       !std::isfinite(impl->answer.position_temperature) || vocab_size > (1u << 24) ||
       vocab_size > r.remaining() / sizeof(uint32_t)) {  // each BSSID takes a length at least

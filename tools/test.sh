@@ -9,7 +9,7 @@ tools/install-deps.sh
 jobs="$(nproc)"
 
 echo "== Release build and tests"
-tools/build.sh
+tools/build.sh -DFABLOC_BUILD_TESTS=ON -DFABLOC_BUILD_BENCH=ON  # start.sh may have turned them off
 ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900
 
 if [[ "${FABLOC_QUICK:-0}" == "1" ]]; then
