@@ -34,6 +34,22 @@ std::unique_ptr<client::Client> Grpc(const testing::ServerProcess& server) {
   return testing::ClientFor(server);
 }
 
+// A few hundred scans: tuning PzGe/PzGne on them is long enough to probe many times during it.
+std::vector<LabelledScan> SiteScans() {
+  return testing::MakeSyntheticSite({.buildings = 2, .floors = 3, .aps_per_floor = 12,
+                                     .locations_per_floor = 20, .scans_per_location = 5,
+                                     .users = 4, .seed = 9});
+}
+
+// A quick training of `site` with the detector fixed (no tuning).
+client::TrainCall FixedDetectorTraining(const std::string& site) {
+  client::TrainCall call;
+  call.site = site;
+  call.options.set_pzge(0.3135);
+  call.options.set_pzgne(0.0004);
+  return call;
+}
+
 // What the probes saw during a retrain.
 struct Probes {
   int rounds = 0;
@@ -47,15 +63,8 @@ TEST(ReadinessTest, ReadyzAndGrpcHealthStayServingWhileASiteRetrains) {
   options.args = {"--threads", "2"};
   auto server = testing::ServerProcess::Start(options);
   ASSERT_NE(server, nullptr);
-  // Tuning PzGe/PzGne on a few hundred scans: long enough to probe many times during it.
-  const std::vector<LabelledScan> scans = testing::MakeSyntheticSite(
-      {.buildings = 2, .floors = 3, .aps_per_floor = 12, .locations_per_floor = 20,
-       .scans_per_location = 5, .users = 4, .seed = 9});
-  client::TrainCall quick;
-  quick.site = kSite;
-  quick.options.set_pzge(0.3135);
-  quick.options.set_pzgne(0.0004);
-  ASSERT_TRUE(Grpc(*server)->Train(quick, scans).ok()) << server->Log();
+  const std::vector<LabelledScan> scans = SiteScans();
+  ASSERT_TRUE(Grpc(*server)->Train(FixedDetectorTraining(kSite), scans).ok()) << server->Log();
 
   v1::LocalizeRequest request;
   request.set_site(kSite);
@@ -119,14 +128,8 @@ TEST(ReadinessTest, ReadyzAndGrpcHealthStayServingWhileASiteRetrains) {
 TEST(ReadinessTest, ReadyzStaysReadyWhileANewSiteTrainsForTheFirstTime) {
   auto server = testing::ServerProcess::Start({});
   ASSERT_NE(server, nullptr);
-  const std::vector<LabelledScan> scans = testing::MakeSyntheticSite(
-      {.buildings = 2, .floors = 3, .aps_per_floor = 12, .locations_per_floor = 20,
-       .scans_per_location = 5, .users = 4, .seed = 9});
-  client::TrainCall quick;
-  quick.site = kSite;
-  quick.options.set_pzge(0.3135);
-  quick.options.set_pzgne(0.0004);
-  ASSERT_TRUE(Grpc(*server)->Train(quick, scans).ok()) << server->Log();
+  const std::vector<LabelledScan> scans = SiteScans();
+  ASSERT_TRUE(Grpc(*server)->Train(FixedDetectorTraining(kSite), scans).ok()) << server->Log();
 
   client::TrainCall fresh;
   fresh.site = "annex";
