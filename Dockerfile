@@ -24,7 +24,7 @@ COPY core core
 COPY proto proto
 COPY server server
 COPY client client
-COPY tools tools
+COPY tools/CMakeLists.txt tools/build.sh tools/*.cc tools/
 COPY data/ujiindoorloc-training.csv.gz data/
 # The compiler cache outlives the layer: after a source edit only the changed files recompile.
 RUN --mount=type=cache,target=/root/.cache/ccache,id=fabloc-ccache \
@@ -35,17 +35,6 @@ RUN --mount=type=cache,target=/root/.cache/ccache,id=fabloc-ccache \
       /opt/fabloc/share/fabloc/ujiindoorloc-training.csv.gz
 
 FROM debian:bookworm-slim
-ARG FABLOC_VERSION=0.1.0
-ARG FABLOC_REVISION=unknown
-ARG FABLOC_SOURCE=unknown
-ARG FABLOC_LICENSES="LicenseRef-fabloc AND CC-BY-4.0"
-LABEL org.opencontainers.image.title="fabloc-server" \
-      org.opencontainers.image.description="Indoor localization from one WiFi scan (FAB-MAP on WiFi fingerprints), gRPC and HTTP/JSON" \
-      org.opencontainers.image.version="${FABLOC_VERSION}" \
-      org.opencontainers.image.revision="${FABLOC_REVISION}" \
-      org.opencontainers.image.source="${FABLOC_SOURCE}" \
-      org.opencontainers.image.licenses="${FABLOC_LICENSES}" \
-      org.opencontainers.image.base.name="docker.io/library/debian:bookworm-slim"
 # Exactly the packages of the libraries `ldd fabloc-server` and `ldd fabloc` resolve to (apt adds
 # gRPC's own: abseil, c-ares, re2, brotli); tools/container-test.sh checks every one resolves.
 # No curl, no CA bundle: the health check below needs only bash, which slim has.
@@ -72,4 +61,16 @@ EXPOSE 8080 50051
 HEALTHCHECK --interval=15s --timeout=3s --start-period=20s --retries=3 \
   CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/8080 && printf 'GET /healthz HTTP/1.0\\r\\nHost: localhost\\r\\n\\r\\n' >&3 && read -r _ status _ <&3 && [[ $status == 200 ]]"]
 STOPSIGNAL SIGTERM
+# Last, so that a new revision rebuilds no layer.
+ARG FABLOC_VERSION=0.1.0
+ARG FABLOC_REVISION=unknown
+ARG FABLOC_SOURCE=unknown
+ARG FABLOC_LICENSES="LicenseRef-fabloc AND CC-BY-4.0"
+LABEL org.opencontainers.image.title="fabloc-server" \
+      org.opencontainers.image.description="Indoor localization from one WiFi scan (FAB-MAP on WiFi fingerprints), gRPC and HTTP/JSON" \
+      org.opencontainers.image.version="${FABLOC_VERSION}" \
+      org.opencontainers.image.revision="${FABLOC_REVISION}" \
+      org.opencontainers.image.source="${FABLOC_SOURCE}" \
+      org.opencontainers.image.licenses="${FABLOC_LICENSES}" \
+      org.opencontainers.image.base.name="docker.io/library/debian:bookworm-slim"
 ENTRYPOINT ["/usr/local/bin/fabloc-server"]

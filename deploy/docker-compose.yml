@@ -2,8 +2,8 @@
 # volume, ports and API keys. Run from this directory:
 #
 #   cp api-keys.example.json api-keys.json     # then put your own key hashes in it (docs/deploy.md)
-#   docker compose up -d --build
-#   curl -s 127.0.0.1:8080/readyz
+#   docker compose up -d --build               # podman: build the image, then podman-compose up -d
+#   curl -s 127.0.0.1:8080/readyz              # (docs/deploy.md)
 #
 # `campus-a` serves the bundled UJIIndoorLoc data as its default site (trained on first start,
 # about a minute; /readyz answers 200 afterwards). `campus-b` starts empty: train it with
@@ -18,7 +18,13 @@ x-fabloc: &fabloc
   image: fabloc:latest
   restart: unless-stopped
   secrets: [fabloc-api-keys]
+  # SIGTERM drains requests in flight (--drain-seconds, 30 by default) before the process exits.
   stop_grace_period: 45s
+  # As the Kubernetes Deployment runs it: nothing but the model volume is writable, no capability,
+  # no privilege escalation.
+  read_only: true
+  cap_drop: [ALL]
+  security_opt: ["no-new-privileges:true"]
   environment: &fabloc-env
     FABLOC_API_KEYS: /run/secrets/fabloc-api-keys
     FABLOC_LOG_LEVEL: info
