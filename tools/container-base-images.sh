@@ -80,7 +80,7 @@ printf 'base-images: debootstrap took %ds\n' "$((SECONDS - started))"
 import_tree() {
   local image="$1"
   tar --numeric-owner --xattrs -C "$root" -c . |
-    podman import --change 'CMD ["bash"]' --change 'ENV LANG=C.UTF-8' - "$image" >/dev/null
+    podman import --quiet --change 'CMD ["bash"]' --change 'ENV LANG=C.UTF-8' - "$image" >/dev/null
   echo "base-images: imported $image ($(podman image inspect --format '{{.Size}}' "$image" | numfmt --to=iec))"
 }
 

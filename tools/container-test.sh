@@ -47,8 +47,9 @@ skip() {
 sudo_cmd=()
 if [[ $(id -u) -ne 0 ]]; then
   sudo_cmd=(sudo)
+  podman() { sudo podman "$@"; }
+  podman-compose() { sudo podman-compose "$@"; }
 fi
-podman() { "${sudo_cmd[@]}" podman "$@"; }
 
 # --- Installing podman and its tools ---------------------------------------------------------
 packages=(podman runc debootstrap podman-compose containernetworking-plugins
@@ -176,7 +177,7 @@ printf '{"keys": [{"name": "container-test", "sha256": "%s", "scope": "admin", "
 chmod 644 "$work_dir/api-keys.json"
 # A small site from the bundled data, so that the test trains for real (tuning included) in
 # seconds: the first 1500 scans of UJIIndoorLoc.
-zcat data/ujiindoorloc-training.csv.gz | head -n 1501 >"$work_dir/site.csv"
+zcat data/ujiindoorloc-training.csv.gz | awk 'NR <= 1501' >"$work_dir/site.csv"
 chmod 644 "$work_dir/site.csv"
 # One scan of it as readings: BSSID=RSSI for the access points it heard (100 = not heard).
 readings=()
@@ -239,7 +240,7 @@ health="$(podman inspect --format '{{.State.Health.Status}}' "$first" 2>/dev/nul
 wait_for_code "http://127.0.0.1:$http_port/readyz" 200 600 "$first"
 first_ready_seconds=$((SECONDS - started))
 pass "/readyz answers 200 once the default site has trained (${first_ready_seconds}s after start)"
-podman logs "$first" 2>&1 | grep -q "site 'ujiindoorloc': training on" || fail "$first did not log its training"
+grep -q "site 'ujiindoorloc': training on" <<<"$(podman logs "$first" 2>&1)" || fail "$first did not log its training"
 pass "the first container trained the default site from /srv/site.csv"
 
 auth=(-H "Authorization: Bearer $token")
@@ -276,7 +277,7 @@ exit_code="$(podman inspect --format '{{.State.ExitCode}}' "$first")"
 [[ "$exit_code" == 0 && $stop_seconds -lt $grace_seconds ]] &&
   pass "podman stop: the server drained and exited 0 in ${stop_seconds}s (grace ${grace_seconds}s)" ||
   fail "podman stop: exit code $exit_code after ${stop_seconds}s (grace ${grace_seconds}s)"
-podman logs "$first" 2>&1 | grep -q "fabloc-server stopped" || fail "$first did not log its orderly stop"
+grep -q "fabloc-server stopped" <<<"$(podman logs "$first" 2>&1)" || fail "$first did not log its orderly stop"
 
 # --- Second container: the same volume, the stored model --------------------------------------
 echo "== Container: second start on the same model volume"
@@ -286,10 +287,11 @@ start_server "$second"
 wait_for_code "http://127.0.0.1:$http_port/readyz" 200 120 "$second"
 second_ready_seconds=$((SECONDS - started))
 pass "/readyz answers 200 with the stored model (${second_ready_seconds}s after start)"
-if podman logs "$second" 2>&1 | grep -q "training on"; then
+second_logs="$(podman logs "$second" 2>&1)"
+if grep -q "training on" <<<"$second_logs"; then
   fail "the second container trained again instead of loading the stored model"
 fi
-podman logs "$second" 2>&1 | grep -q "site 'ujiindoorloc': serving its stored model" ||
+grep -q "site 'ujiindoorloc': serving its stored model" <<<"$second_logs" ||
   fail "the second container did not log that it serves the stored model"
 answer="$(curl -sf --max-time 10 "${auth[@]}" -H 'Content-Type: application/json' -d "$body" \
   "http://127.0.0.1:$http_port/v1/sites/ujiindoorloc:localize")" || fail "localize on the second container failed"
@@ -308,9 +310,11 @@ sed -e 's#^\( *- \)"[0-9]*:\(8080\|50051\)"#\1"127.0.0.1::\2"#' \
     -e "s#context: \.\.#context: $repo#" \
     deploy/docker-compose.yml >"$compose_file"
 cp "$work_dir/api-keys.json" "$work_dir/compose/api-keys.json"
-if diff -u deploy/docker-compose.yml "$compose_file" | grep '^[-+] ' | grep -qvE '127\.0\.0\.1::|context:'; then
-  fail "the compose copy differs from deploy/docker-compose.yml in more than ports and paths"
-fi
+compose_changes="$(diff deploy/docker-compose.yml "$compose_file" || true)"
+unexpected="$(grep -E '^[<>]' <<<"$compose_changes" |
+  grep -vE '^< +- "[0-9]+:(8080|50051)"$|^> +- "127\.0\.0\.1::(8080|50051)"$|^< +context: \.\.$|^> +context: /' || true)"
+[[ -n "$compose_changes" && -z "$unexpected" ]] ||
+  fail "the compose copy must differ from deploy/docker-compose.yml in ports and paths only: ${unexpected:-no change}"
 compose() { podman-compose -p "$run_id" -f "$compose_file" "$@"; }
 compose up -d >"$work_dir/compose.log" 2>&1 || { cat "$work_dir/compose.log" >&2; fail "podman-compose up failed"; }
 campus_a="$(podman ps --filter "label=io.podman.compose.project=$run_id" --filter "label=com.docker.compose.service=campus-a" -q | head -n1)"
