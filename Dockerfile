@@ -28,8 +28,10 @@ COPY tools/CMakeLists.txt tools/build.sh tools/*.cc tools/
 COPY data/ujiindoorloc-training.csv.gz data/
 # The compiler cache outlives the layer: after a source edit only the changed files recompile.
 RUN --mount=type=cache,target=/root/.cache/ccache,id=fabloc-ccache \
-    CCACHE_DIR=/root/.cache/ccache CCACHE_BASEDIR=/src CCACHE_MAXSIZE=2G \
-    BUILD_DIR=/src/build-image tools/build.sh -DFABLOC_BUILD_TESTS=OFF -DFABLOC_BUILD_BENCH=OFF \
+    export CCACHE_DIR=/root/.cache/ccache CCACHE_BASEDIR=/src CCACHE_MAXSIZE=2G \
+ && ccache --zero-stats >/dev/null \
+ && BUILD_DIR=/src/build-image tools/build.sh -DFABLOC_BUILD_TESTS=OFF -DFABLOC_BUILD_BENCH=OFF \
+ && ccache --print-stats | sed -n 's/^\(direct_cache_hit\|preprocessed_cache_hit\|cache_miss\)\t/ccache \1 /p' \
  && cmake --install /src/build-image --prefix /opt/fabloc --strip \
  && install -D -m 0644 data/ujiindoorloc-training.csv.gz \
       /opt/fabloc/share/fabloc/ujiindoorloc-training.csv.gz

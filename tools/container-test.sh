@@ -13,6 +13,8 @@
 #   - a second container on the same volume serves the stored model instead of training again;
 #   - deploy/docker-compose.yml under podman-compose: both services answer, campus-b trains
 #     through the API.
+# Timed health checks need systemd, so the containers run theirs on demand (`podman healthcheck
+# run`), with the image's own check.
 # It reports the image size and the times to first ready with and without a stored model.
 # Published ports are on 127.0.0.1 only. Containers, volumes and networks it made are removed on
 # any exit. Where podman cannot run a container at all, it says why and exits 0 (skipped).
@@ -130,13 +132,18 @@ revision="$(git rev-parse HEAD 2>/dev/null || echo unknown)"
 source_url="$(git remote get-url origin 2>/dev/null || echo "file://$repo")"
 echo "== Container: podman build --format docker -t $image (version $version, revision ${revision:0:12})"
 build_started=$SECONDS
-if ! podman build --format docker --pull=never "${run_options[@]}" -t "$image" -t "$compose_image" \
+# The build's steps, cache hits and links as they happen; the whole log when it fails.
+set +e
+podman build --format docker --pull=never "${run_options[@]}" -t "$image" -t "$compose_image" \
   --build-arg FABLOC_VERSION="$version" --build-arg FABLOC_REVISION="$revision" \
-  --build-arg FABLOC_SOURCE="$source_url" . >"$work_dir/build.log" 2>&1; then
+  --build-arg FABLOC_SOURCE="$source_url" . 2>&1 | tee "$work_dir/build.log" |
+  { grep --line-buffered -E '^(\[[0-9]/[0-9]\] )?STEP |^--> Using cache|^\[ *[0-9]+%\] Linking|^COMMIT|ccache' || true; }
+build_status=${PIPESTATUS[0]}
+set -e
+if [[ $build_status -ne 0 ]]; then
   tail -n 60 "$work_dir/build.log" >&2
-  fail "podman build failed (the last lines of its log are above)"
+  fail "podman build failed with status $build_status (the last lines of its log are above)"
 fi
-grep -E '^(\[[0-9]/[0-9]\] )?STEP |^--> Using cache|^\[ *[0-9]+%\] Linking|^COMMIT' "$work_dir/build.log" || true
 build_seconds=$((SECONDS - build_started))
 image_size="$(podman image inspect --format '{{.Size}}' "$image")"
 say "image built in ${build_seconds}s; size $(numfmt --to=iec "$image_size") ($image_size bytes)"
@@ -152,7 +159,7 @@ label() { inspect "{{index .Labels \"org.opencontainers.image.$1\"}}"; }
 healthcheck="$(inspect '{{json .HealthCheck}}')"
 [[ "$healthcheck" == *healthz* ]] && pass "the image keeps its HEALTHCHECK (on /healthz)" || fail "the image has no HEALTHCHECK on /healthz: $healthcheck"
 
-in_image() { podman run --rm "${run_options[@]}" --pull=never --network none --entrypoint "$1" "$image" "${@:2}"; }
+in_image() { podman run --rm "${run_options[@]}" --pull=never --network none --no-healthcheck --entrypoint "$1" "$image" "${@:2}"; }
 echo "== Container: shared libraries of the binaries, resolved inside the image"
 for binary in /usr/local/bin/fabloc-server /usr/local/bin/fabloc; do
   ldd_out="$(in_image ldd "$binary")" || fail "ldd $binary failed inside the image"
@@ -186,7 +193,7 @@ while IFS= read -r reading; do readings+=("$reading"); done < <(
            NR == 2 { for (i = 1; i <= NF; i++) if (name[i] ~ /^WAP/ && $i != 100) print name[i] "=" $i; exit }' \
     "$work_dir/site.csv")
 [[ ${#readings[@]} -gt 0 ]] || fail "no reading in the first scan of the test site"
-json_readings="$(printf '%s\n' "${readings[@]}" | awk -F= '{ printf "%s{\"bssid\":\"%s\",\"rssiDbm\":%s}", NR > 1 ? "," : "", $1, $2 }')"
+json_readings="$(printf '%s\n' "${readings[@]}" | awk -F= '{ printf "%s{\"bssid\":\"%s\",\"rssiDbm\":%s}", (NR > 1 ? "," : ""), $1, $2 }')"
 fabloc_cli="$repo/build/bin/fabloc"
 [[ -x "$fabloc_cli" ]] || fail "$fabloc_cli is missing: run tools/build.sh first"
 
@@ -212,7 +219,7 @@ podman volume create --label "fabloc-container-test=$run_id" "$volume" >/dev/nul
 start_server() {  # NAME: starts the image as Kubernetes runs it; sets http_port and grpc_port
   podman run -d --name "$1" --label "fabloc-container-test=$run_id" "${run_options[@]}" --pull=never \
     --read-only --read-only-tmpfs=false --cap-drop ALL --security-opt no-new-privileges \
-    --stop-timeout "$grace_seconds" \
+    --stop-timeout "$grace_seconds" --health-interval disable \
     -p 127.0.0.1::8080 -p 127.0.0.1::50051 \
     -v "$volume:/var/lib/fabloc/models" \
     -v "$work_dir/api-keys.json:/etc/fabloc/api-keys.json:ro" \
