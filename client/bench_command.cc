@@ -1,5 +1,5 @@
 // `fabloc bench --site S [--connections N] [--in-flight M] [--duration SEC | --requests N]
-// [--scans FILE]`: drives Localize in a closed loop with scans from a CSV and prints the figures.
+// [--scans FILE] [--call localize|health]`: drives Localize in a closed loop with scans from a CSV and prints the figures.
 #include "client/bench_command.h"
 
 #include <unistd.h>
@@ -32,6 +32,7 @@ struct BenchFlags {
   std::string scans_file;
   size_t scan_count = 1000;
   int top_k = 0;
+  std::string call = "localize";
 };
 
 // The bundled UJIIndoorLoc training file: $FABLOC_DATA, the source tree it was built from, or
@@ -108,6 +109,7 @@ int Run(const GlobalOptions& global, const BenchFlags& flags) {
   load.duration = std::chrono::milliseconds(static_cast<int64_t>(flags.duration_seconds * 1000));
   load.warmup = std::chrono::milliseconds(static_cast<int64_t>(flags.warmup_seconds * 1000));
   load.max_requests = flags.requests;
+  load.call = flags.call == "health" ? LoadCall::kHealthCheck : LoadCall::kLocalize;
   // A scan that heard nothing is a request the server must refuse: not load to measure.
   std::erase_if(*scans, [](const LabelledScan& scan) { return scan.readings.empty(); });
   if (scans->empty()) return UsageError("scan file " + file + " holds no scan with a reading");
@@ -168,6 +170,10 @@ void RegisterBenchCommand(CLI::App& app, const GlobalOptions& global, int& exit_
       ->check(CLI::PositiveNumber);
   command->add_option("--top-k", flags->top_k, "top_k of each request")
       ->check(CLI::NonNegativeNumber);
+  command->add_option("--call", flags->call,
+                      "What to send: localize, or health (gRPC Health/Check: the gRPC stack's "
+                      "ceiling on this server)")
+      ->check(CLI::IsMember({"localize", "health"}));
   command->callback([&global, &exit_code, flags] { exit_code = Run(global, *flags); });
 }
 

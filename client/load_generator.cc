@@ -9,6 +9,7 @@
 #include <thread>
 
 #include <google/protobuf/util/json_util.h>
+#include <grpcpp/generic/generic_stub.h>
 
 #include "client/grpc_client.h"
 #include "client/http_client.h"
@@ -71,6 +72,7 @@ class Latch {
 // One gRPC caller: one call in flight at a time, the next started from the previous one's callback.
 struct GrpcCaller {
   fabloc::v1::Localizer::Stub* stub = nullptr;
+  grpc::GenericStub* health = nullptr;  // set: send Health/Check instead of Localize
   const LoadOptions* options = nullptr;
   StopRule* stop = nullptr;
   Latch* latch = nullptr;
@@ -78,6 +80,8 @@ struct GrpcCaller {
   size_t next = 0;
   std::unique_ptr<grpc::ClientContext> context;
   fabloc::v1::LocalizeResponse response;
+  grpc::ByteBuffer health_request;  // HealthCheckRequest{service: ""}: no bytes
+  grpc::ByteBuffer health_response;
   Clock::time_point started;
 
   void Issue() {
@@ -89,6 +93,12 @@ struct GrpcCaller {
     context = std::make_unique<grpc::ClientContext>();
     client::PrepareContext(options->client, options->client.timeout, context.get());
     started = Clock::now();
+    if (health != nullptr) {
+      health->UnaryCall(context.get(), "/grpc.health.v1.Health/Check", grpc::StubOptions(),
+                        &health_request, &health_response,
+                        [this](grpc::Status status) { OnDone(status); });
+      return;
+    }
     stub->async()->Localize(context.get(), &request, &response,
                             [this](grpc::Status status) { OnDone(status); });
   }
@@ -110,17 +120,24 @@ StatusOr<std::vector<LatencyRecorder>> RunGrpc(const LoadOptions& options, int i
                                                StopRule* stop, Clock::time_point end) {
   std::vector<std::shared_ptr<grpc::Channel>> channels;
   std::vector<std::unique_ptr<fabloc::v1::Localizer::Stub>> stubs;
+  std::vector<std::unique_ptr<grpc::GenericStub>> generic_stubs;
   for (int i = 0; i < options.connections; ++i) {
     StatusOr<std::shared_ptr<grpc::Channel>> channel = client::NewGrpcChannel(options.client, i);
     if (!channel.ok()) return channel.status();
     channels.push_back(*channel);
     stubs.push_back(fabloc::v1::Localizer::NewStub(*channel));
+    generic_stubs.push_back(std::make_unique<grpc::GenericStub>(*channel));
   }
+  const grpc::Slice empty_slice;
   Latch latch(in_flight);
   std::vector<std::unique_ptr<GrpcCaller>> callers;
   for (int i = 0; i < in_flight; ++i) {
     auto caller = std::make_unique<GrpcCaller>();
     caller->stub = stubs[i % stubs.size()].get();
+    if (options.call == LoadCall::kHealthCheck) {
+      caller->health = generic_stubs[i % generic_stubs.size()].get();
+      caller->health_request = grpc::ByteBuffer(&empty_slice, 1);
+    }
     caller->options = &options;
     caller->stop = stop;
     caller->latch = &latch;
@@ -186,6 +203,10 @@ StatusOr<std::vector<LatencyRecorder>> RunHttp(const LoadOptions& options, StopR
 StatusOr<LoadResult> RunLoad(const LoadOptions& options) {
   if (options.requests.empty()) return Status::InvalidArgument("bench: no requests to send");
   if (options.connections <= 0) return Status::InvalidArgument("bench: connections must be > 0");
+  if (options.call == LoadCall::kHealthCheck && options.protocol != client::Protocol::kGrpc) {
+    return Status::InvalidArgument(
+        "bench: --call health is gRPC's Health/Check; over HTTP, load GET /healthz with wrk");
+  }
   int in_flight = options.protocol == client::Protocol::kHttp ? options.connections
                   : options.in_flight > 0                     ? options.in_flight
                                                               : 8 * options.connections;

@@ -19,8 +19,13 @@
 
 namespace fabloc::cli {
 
+// The call a load sends. kHealthCheck is gRPC's standard grpc.health.v1.Health/Check: the same
+// server's gRPC stack with no work behind it, the ceiling Localize is compared with.
+enum class LoadCall { kLocalize, kHealthCheck };
+
 struct LoadOptions {
   client::Protocol protocol = client::Protocol::kGrpc;
+  LoadCall call = LoadCall::kLocalize;  // kHealthCheck: gRPC only
   client::ClientOptions client;
   std::vector<fabloc::v1::LocalizeRequest> requests;  // cycled; must not be empty
   int connections = 4;
@@ -38,7 +43,8 @@ struct LoadResult {
   int in_flight = 0;
 };
 
-// Errors: INVALID_ARGUMENT for empty requests or non-positive counts, or a bad address.
+// Errors: INVALID_ARGUMENT for empty requests or non-positive counts, a bad address, or a health
+// check over HTTP.
 // Failed requests are not an error of the run: they are counted in LoadResult::latency.
 StatusOr<LoadResult> RunLoad(const LoadOptions& options);
 

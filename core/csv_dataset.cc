@@ -1,7 +1,7 @@
 // UJIIndoorLoc CSV loading; see csv_dataset.h.
 //
 // The parser walks the text once with memchr and parses numbers with std::from_chars, so the
-// bundled 42 MB file parses in a fraction of a second. Fields may be wrapped in double quotes (no
+// bundled 42 MB file parses in a fraction of a second. Files are streamed, a line at a time. Fields may be wrapped in double quotes (no
 // embedded commas) and surrounded by spaces; lines may end in CRLF.
 #include "core/csv_dataset.h"
 
@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <functional>
 #include <limits>
 #include <unordered_set>
 
@@ -88,16 +89,6 @@ ColumnKind KindOf(std::string_view name) {
   if (name == "PHONEID") return ColumnKind::kPhoneId;
   if (name == "TIMESTAMP") return ColumnKind::kTimestamp;
   return ColumnKind::kIgnored;
-}
-
-// Splits off the next line (without its terminator) from `rest`.
-std::string_view NextLine(std::string_view& rest) {
-  const void* nl = std::memchr(rest.data(), '\n', rest.size());
-  size_t len = nl ? static_cast<size_t>(static_cast<const char*>(nl) - rest.data()) : rest.size();
-  std::string_view line = rest.substr(0, len);
-  rest.remove_prefix(nl ? len + 1 : len);
-  if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
-  return line;
 }
 
 bool IsBlank(std::string_view line) { return Trim(line).empty() && line.find('"') == std::string_view::npos; }
@@ -199,30 +190,135 @@ Status ParseRow(std::string_view line, size_t line_no, const std::vector<Column>
   return Status::Ok();
 }
 
-Status Gunzip(const std::string& compressed, const std::string& path, std::string* out) {
+// The rows of a CSV, fed one line at a time (from text in memory or streamed from a file), so a
+// file is never held whole: the UJIIndoorLoc layout has a column per access point, and a site k
+// times the size has k times the rows of k times the width.
+class UjiCsvParser {
+ public:
+  explicit UjiCsvParser(std::string_view source) : source_(source) {}
+
+  // One line without its '\n' (a trailing '\r' is dropped here).
+  Status Line(std::string_view line) {
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    ++line_no_;
+    if (line_no_ == 1) {
+      if (line.size() >= 3 && line.substr(0, 3) == "\xEF\xBB\xBF") line.remove_prefix(3);
+      if (IsBlank(line)) return EmptyFile();
+      FABLOC_RETURN_IF_ERROR(ParseHeader(line, source_, &columns_));
+      for (const Column& c : columns_) wap_columns_ += c.kind == ColumnKind::kWap;
+      return Status::Ok();
+    }
+    // Blank lines may only end the file.
+    if (IsBlank(line)) {
+      if (first_blank_line_ == 0) first_blank_line_ = line_no_;
+      return Status::Ok();
+    }
+    if (first_blank_line_ != 0) {
+      return Status::InvalidArgument(std::string(source_) + " line " +
+                                     std::to_string(first_blank_line_) + " column " +
+                                     columns_[0].name + ": empty row");
+    }
+    LabelledScan& scan = scans_.emplace_back();
+    scan.readings.reserve(std::min<size_t>(wap_columns_, 64));
+    FABLOC_RETURN_IF_ERROR(ParseRow(line, line_no_, columns_, source_, &scan));
+    scan.readings.shrink_to_fit();
+    return Status::Ok();
+  }
+
+  StatusOr<std::vector<LabelledScan>> Finish() {
+    if (line_no_ == 0) return EmptyFile();
+    if (scans_.empty()) {
+      return Status::InvalidArgument(std::string(source_) + " line 2: no data rows after the header");
+    }
+    scans_.shrink_to_fit();
+    return std::move(scans_);
+  }
+
+ private:
+  Status EmptyFile() const {
+    return Status::InvalidArgument(std::string(source_) + " line 1: empty file (no header row)");
+  }
+
+  const std::string_view source_;
+  std::vector<Column> columns_;
+  size_t wap_columns_ = 0;
+  std::vector<LabelledScan> scans_;
+  size_t line_no_ = 0;
+  size_t first_blank_line_ = 0;
+};
+
+// Cuts a stream of chunks into lines for `parser`, carrying a line that spans chunks.
+class LineSplitter {
+ public:
+  explicit LineSplitter(UjiCsvParser* parser) : parser_(parser) {}
+
+  Status Add(std::string_view chunk) {
+    while (!chunk.empty()) {
+      const void* nl = std::memchr(chunk.data(), '\n', chunk.size());
+      if (nl == nullptr) {
+        carry_.append(chunk);
+        return Status::Ok();
+      }
+      const size_t len = static_cast<size_t>(static_cast<const char*>(nl) - chunk.data());
+      if (carry_.empty()) {
+        FABLOC_RETURN_IF_ERROR(parser_->Line(chunk.substr(0, len)));
+      } else {
+        carry_.append(chunk.substr(0, len));
+        FABLOC_RETURN_IF_ERROR(parser_->Line(carry_));
+        carry_.clear();
+      }
+      chunk.remove_prefix(len + 1);
+    }
+    return Status::Ok();
+  }
+
+  // The last line, when the input does not end in a newline.
+  Status End() {
+    if (carry_.empty()) return Status::Ok();
+    Status s = parser_->Line(carry_);
+    carry_.clear();
+    return s;
+  }
+
+ private:
+  UjiCsvParser* parser_;
+  std::string carry_;
+};
+
+// The next piece of compressed input (size 0: no more), and where each piece of text goes.
+using InflateInput = std::function<Status(const unsigned char** data, size_t* size)>;
+using InflateOutput = std::function<Status(std::string_view text)>;
+
+// Inflates gzip data (one member or several, as `cat a.gz b.gz` makes) piece by piece.
+Status Inflate(const InflateInput& input, const InflateOutput& output, const std::string& path) {
   z_stream zs{};
   if (inflateInit2(&zs, 16 + MAX_WBITS) != Z_OK) return Status::Internal(path + ": cannot initialise zlib");
-  zs.next_in = reinterpret_cast<Bytef*>(const_cast<char*>(compressed.data()));
-  zs.avail_in = static_cast<uInt>(compressed.size());
-  if (compressed.size() >= 4) {  // ISIZE trailer: the uncompressed size mod 2^32, a reservation hint.
-    const auto* t = reinterpret_cast<const unsigned char*>(compressed.data() + compressed.size() - 4);
-    uint32_t isize = t[0] | (t[1] << 8) | (t[2] << 16) | (static_cast<uint32_t>(t[3]) << 24);
-    // Deflate expands at most 1032:1; a larger claim is a corrupt (or hostile) trailer.
-    constexpr size_t kMaxDeflateRatio = 1032;
-    if (isize < (1u << 30) && isize / kMaxDeflateRatio <= compressed.size()) out->reserve(isize);
-  }
+  std::vector<char> out(1 << 20);
+  bool eof = false;
+  auto refill = [&]() -> Status {
+    if (zs.avail_in != 0 || eof) return Status::Ok();
+    const unsigned char* data = nullptr;
+    size_t size = 0;
+    FABLOC_RETURN_IF_ERROR(input(&data, &size));
+    eof = size == 0;
+    zs.next_in = const_cast<Bytef*>(data);
+    zs.avail_in = static_cast<uInt>(size);
+    return Status::Ok();
+  };
   Status status;
-  while (true) {
-    if (out->size() == out->capacity()) out->reserve(std::max<size_t>(out->capacity() * 2, 1 << 16));
-    size_t old = out->size();
-    out->resize(out->capacity());
-    zs.next_out = reinterpret_cast<Bytef*>(out->data() + old);
-    zs.avail_out = static_cast<uInt>(std::min<size_t>(out->size() - old, 1u << 30));
-    int rc = inflate(&zs, Z_NO_FLUSH);
-    out->resize(static_cast<size_t>(reinterpret_cast<char*>(zs.next_out) - out->data()));
+  while (status.ok()) {
+    status = refill();
+    if (!status.ok()) break;
+    zs.next_out = reinterpret_cast<Bytef*>(out.data());
+    zs.avail_out = static_cast<uInt>(out.size());
+    const int rc = inflate(&zs, Z_NO_FLUSH);
+    const size_t produced = out.size() - zs.avail_out;
+    if (produced > 0) status = output(std::string_view(out.data(), produced));
+    if (!status.ok()) break;
     if (rc == Z_STREAM_END) {
-      if (zs.avail_in == 0) break;
-      // Another gzip member follows (as `cat a.gz b.gz` makes).
+      status = refill();
+      if (!status.ok() || zs.avail_in == 0) break;
+      // Another gzip member follows.
       if (zs.avail_in < 2 || zs.next_in[0] != 0x1f || zs.next_in[1] != 0x8b) {
         status = Status::InvalidArgument(path + ": trailing garbage after the gzip data");
         break;
@@ -230,12 +326,13 @@ Status Gunzip(const std::string& compressed, const std::string& path, std::strin
       inflateReset(&zs);
       continue;
     }
-    if (rc == Z_BUF_ERROR && zs.avail_in == 0) {
+    if (rc == Z_BUF_ERROR && zs.avail_in == 0 && eof) {
       status = Status::InvalidArgument(path + ": truncated gzip data");
       break;
     }
     if (rc != Z_OK && rc != Z_BUF_ERROR) {
-      status = Status::InvalidArgument(path + ": corrupt gzip data (" + (zs.msg ? zs.msg : "zlib error " + std::to_string(rc)) + ")");
+      status = Status::InvalidArgument(path + ": corrupt gzip data (" +
+                                       (zs.msg ? zs.msg : "zlib error " + std::to_string(rc)) + ")");
       break;
     }
   }
@@ -243,43 +340,95 @@ Status Gunzip(const std::string& compressed, const std::string& path, std::strin
   return status;
 }
 
+Status Gunzip(const std::string& compressed, const std::string& path, std::string* out) {
+  if (compressed.size() >= 4) {  // ISIZE trailer: the uncompressed size mod 2^32, a reservation hint.
+    const auto* t = reinterpret_cast<const unsigned char*>(compressed.data() + compressed.size() - 4);
+    uint32_t isize = t[0] | (t[1] << 8) | (t[2] << 16) | (static_cast<uint32_t>(t[3]) << 24);
+    // Deflate expands at most 1032:1; a larger claim is a corrupt (or hostile) trailer.
+    constexpr size_t kMaxDeflateRatio = 1032;
+    if (isize < (1u << 30) && isize / kMaxDeflateRatio <= compressed.size()) out->reserve(isize);
+  }
+  bool given = false;
+  return Inflate(
+      [&](const unsigned char** data, size_t* size) {
+        *data = reinterpret_cast<const unsigned char*>(compressed.data());
+        *size = given ? 0 : compressed.size();
+        given = true;
+        return Status::Ok();
+      },
+      [&](std::string_view text) {
+        out->append(text);
+        return Status::Ok();
+      },
+      path);
+}
+
+// Streams the gzip file `f` (whose first bytes, `first`, were already read) to `lines`.
+Status StreamGunzip(std::FILE* f, std::string first, const std::string& path, LineSplitter* lines) {
+  std::vector<unsigned char> buffer(1 << 16);
+  bool first_given = false;
+  return Inflate(
+      [&](const unsigned char** data, size_t* size) -> Status {
+        if (!first_given) {
+          first_given = true;
+          *data = reinterpret_cast<const unsigned char*>(first.data());
+          *size = first.size();
+          return Status::Ok();
+        }
+        *size = std::fread(buffer.data(), 1, buffer.size(), f);
+        *data = buffer.data();
+        if (*size == 0 && std::ferror(f)) {
+          return Status::InvalidArgument(path + ": cannot read: " + std::strerror(errno));
+        }
+        return Status::Ok();
+      },
+      [&](std::string_view text) { return lines->Add(text); }, path);
+}
+
+Status OpenError(const std::string& path) {
+  const int err = errno;
+  std::string message = path + ": cannot open: " + std::strerror(err);
+  if (err == ENOENT) return Status::NotFound(message);
+  if (err == EACCES) return Status::PermissionDenied(message);
+  return Status::InvalidArgument(message);
+}
+
 }  // namespace
 
 StatusOr<std::vector<LabelledScan>> ParseUjiCsv(std::string_view text, std::string_view source_name) {
-  if (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);
-  std::string_view rest = text;
-  std::string_view header = NextLine(rest);
-  if (IsBlank(header)) {
-    return Status::InvalidArgument(std::string(source_name) + " line 1: empty file (no header row)");
-  }
-  std::vector<Column> columns;
-  FABLOC_RETURN_IF_ERROR(ParseHeader(header, source_name, &columns));
+  UjiCsvParser parser(source_name);
+  LineSplitter lines(&parser);
+  FABLOC_RETURN_IF_ERROR(lines.Add(text));
+  FABLOC_RETURN_IF_ERROR(lines.End());
+  return parser.Finish();
+}
 
-  size_t wap_columns = 0;
-  for (const Column& c : columns) wap_columns += c.kind == ColumnKind::kWap;
-  std::vector<LabelledScan> scans;
-  scans.reserve(text.size() / (columns.size() * 4 + 1) + 1);
-  size_t line_no = 1;
-  while (!rest.empty()) {
-    std::string_view line = NextLine(rest);
-    ++line_no;
-    if (IsBlank(line)) {
-      std::string_view after = rest;
-      bool only_blank_left = true;
-      while (!after.empty() && only_blank_left) only_blank_left = IsBlank(NextLine(after));
-      if (only_blank_left) break;
-      return Status::InvalidArgument(std::string(source_name) + " line " + std::to_string(line_no) + " column " +
-                                     columns[0].name + ": empty row");
+StatusOr<std::vector<LabelledScan>> LoadUjiCsvFile(const std::string& path) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return OpenError(path);
+  UjiCsvParser parser(path);
+  LineSplitter lines(&parser);
+  Status status;
+  std::string first(2, '\0');
+  first.resize(std::fread(first.data(), 1, 2, f));
+  if (first.size() == 2 && static_cast<unsigned char>(first[0]) == 0x1f &&
+      static_cast<unsigned char>(first[1]) == 0x8b) {
+    status = StreamGunzip(f, std::move(first), path, &lines);
+  } else {
+    status = lines.Add(first);
+    std::vector<char> buffer(1 << 20);
+    size_t n = 0;
+    while (status.ok() && (n = std::fread(buffer.data(), 1, buffer.size(), f)) > 0) {
+      status = lines.Add(std::string_view(buffer.data(), n));
     }
-    LabelledScan scan;
-    scan.readings.reserve(std::min<size_t>(wap_columns, 64));
-    FABLOC_RETURN_IF_ERROR(ParseRow(line, line_no, columns, source_name, &scan));
-    scans.push_back(std::move(scan));
+    if (status.ok() && std::ferror(f)) {
+      status = Status::InvalidArgument(path + ": cannot read: " + std::strerror(errno));
+    }
   }
-  if (scans.empty()) {
-    return Status::InvalidArgument(std::string(source_name) + " line 2: no data rows after the header");
-  }
-  return scans;
+  std::fclose(f);
+  FABLOC_RETURN_IF_ERROR(status);
+  FABLOC_RETURN_IF_ERROR(lines.End());
+  return parser.Finish();
 }
 
 StatusOr<std::string> ReadMaybeGzipFile(const std::string& path) {
@@ -307,12 +456,6 @@ StatusOr<std::string> ReadMaybeGzipFile(const std::string& path) {
   std::string text;
   FABLOC_RETURN_IF_ERROR(Gunzip(data, path, &text));
   return text;
-}
-
-StatusOr<std::vector<LabelledScan>> LoadUjiCsvFile(const std::string& path) {
-  StatusOr<std::string> text = ReadMaybeGzipFile(path);
-  if (!text.ok()) return text.status();
-  return ParseUjiCsv(*text, path);
 }
 
 }  // namespace fabloc

@@ -24,7 +24,8 @@ inline constexpr double kUjiNotHeard = 100.0;
 // Parses CSV text already in memory. `source_name` names it in error messages.
 StatusOr<std::vector<LabelledScan>> ParseUjiCsv(std::string_view text, std::string_view source_name);
 
-// Reads a file, gunzipping it when it is gzip-compressed (detected by content, not by name).
+// Reads a file, gunzipping it when it is gzip-compressed (detected by content, not by name). The
+// file is streamed: memory holds the scans, not the text.
 StatusOr<std::vector<LabelledScan>> LoadUjiCsvFile(const std::string& path);
 
 // Reads a whole file into memory, gunzipping it when it is gzip-compressed.

@@ -60,6 +60,7 @@ paths:
         "401": {$ref: "#/components/responses/Unauthenticated"}
         "403": {$ref: "#/components/responses/PermissionDenied"}
         "404": {$ref: "#/components/responses/NotFound"}
+        "413": {$ref: "#/components/responses/BadRequest"}
         "503": {$ref: "#/components/responses/Unavailable"}
   /v1/sites/{site}:train:
     post:
@@ -260,9 +261,13 @@ components:
               example: site 'campus-b' does not exist
     Reading:
       type: object
+      required: [bssid, rssiDbm]
       properties:
         bssid: {type: string, example: "00:11:22:33:44:55"}
-        rssiDbm: {type: number, example: -67}
+        rssiDbm:
+          type: number
+          example: -67
+          description: Required; a reading without it is refused (400 naming readings[i].rssi_dbm).
     Location:
       type: object
       properties:

@@ -41,7 +41,8 @@ Status Dispatcher::Submit(Clock::time_point deadline, Task task) {
 void Dispatcher::WorkerLoop() {
   std::unique_lock<std::mutex> lock(mu_);
   for (;;) {
-    cv_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
+    // A queued task waits for an idle place: a TryRunHere caller may hold one of the threads'.
+    cv_.wait(lock, [this] { return (stopping_ && queue_.empty()) || (!queue_.empty() && idle_ > 0); });
     if (queue_.empty()) return;  // stopping, and everything accepted has run
     --idle_;
     Item item = std::move(queue_.front());
@@ -61,6 +62,23 @@ void Dispatcher::WorkerLoop() {
     lock.lock();
     ++idle_;
   }
+}
+
+bool Dispatcher::TryTakeIdleThread() {
+  std::lock_guard<std::mutex> lock(mu_);
+  if (stopping_ || !queue_.empty() || idle_ <= 0) return false;
+  --idle_;
+  return true;
+}
+
+void Dispatcher::ReturnIdleThread() {
+  bool waiting;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    ++idle_;
+    waiting = !queue_.empty();
+  }
+  if (waiting) cv_.notify_one();
 }
 
 void Dispatcher::Shutdown() {

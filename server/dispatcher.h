@@ -50,6 +50,25 @@ class Dispatcher {
   Status Submit(Clock::time_point deadline, Task task);
   Status Submit(Task task) { return Submit(Clock::time_point::max(), std::move(task)); }
 
+  // Runs `work(admission)` on the calling thread, as a pool thread would, when a thread is idle
+  // and nothing waits: the request is not handed over to another thread only for the caller to
+  // wait for it. It takes that thread's place meanwhile, so the work running at once stays within
+  // threads() and admission counts it as usual. False (and `work` not called) when the pool is
+  // busy, has a queue, or is shutting down: Submit then.
+  template <typename Work>
+  bool TryRunHere(Clock::time_point deadline, Work&& work) {
+    if (!TryTakeIdleThread()) return false;
+    busy_.fetch_add(1, std::memory_order_relaxed);
+    if (Clock::now() > deadline) {
+      work(Status::DeadlineExceeded("deadline passed before the request could run"));
+    } else {
+      work(Status::Ok());
+    }
+    busy_.fetch_sub(1, std::memory_order_relaxed);
+    ReturnIdleThread();
+    return true;
+  }
+
   // Refuses new work, runs every task already accepted, then joins the threads. Idempotent.
   void Shutdown();
 
@@ -65,6 +84,8 @@ class Dispatcher {
     Task task;
   };
   void WorkerLoop();
+  bool TryTakeIdleThread();
+  void ReturnIdleThread();
 
   // Constant after construction.
   const Options options_;
@@ -72,7 +93,9 @@ class Dispatcher {
   std::mutex mu_;
   std::condition_variable cv_;
   std::deque<Item> queue_;  // guarded by mu_
-  int idle_ = 0;            // guarded by mu_: threads not running a task
+  // guarded by mu_: threads' places not running a task (a place runs a pool thread's task or a
+  // TryRunHere caller's work)
+  int idle_ = 0;
   bool stopping_ = false;   // guarded by mu_
 
   std::atomic<size_t> queued_{0};

@@ -5,7 +5,6 @@
 #ifndef CPPHTTPLIB_OPENSSL_SUPPORT
 #define CPPHTTPLIB_OPENSSL_SUPPORT
 #endif
-#include <google/protobuf/util/json_util.h>
 #include <httplib.h>
 #include <spdlog/spdlog.h>
 
@@ -25,8 +24,9 @@
 #include <nlohmann/json.hpp>
 #include <utility>
 
-#include "core/csv_dataset.h"
+#include "server/http_request_decoding.h"
 #include "server/http_status.h"
+#include "server/proto_json.h"
 
 namespace fabloc::server {
 namespace {
@@ -64,30 +64,10 @@ Status WaitFor(const std::function<void(LocalizerService::Done)>& start) {
   return pending->Wait();
 }
 
-std::string ToJson(const google::protobuf::Message& message) {
-  google::protobuf::util::JsonPrintOptions options;
-  options.always_print_primitive_fields = true;
-  std::string out;
-  // Printing a valid message cannot fail; an empty object is the safe answer if it ever did.
-  if (!google::protobuf::util::MessageToJsonString(message, &out, options).ok()) out = "{}";
-  return out;
-}
-
-Status FromJson(const std::string& body, const char* what, google::protobuf::Message* message) {
-  google::protobuf::util::JsonParseOptions options;
-  options.ignore_unknown_fields = false;
-  auto s = google::protobuf::util::JsonStringToMessage(body.empty() ? "{}" : body, message, options);
-  if (!s.ok()) {
-    return Status::InvalidArgument(std::string("request body: not a valid ") + what +
-                                   " JSON object: " + std::string(s.message()));
-  }
-  return Status::Ok();
-}
-
 void Reply(httplib::Response& res, const Status& status, const google::protobuf::Message* message) {
   if (status.ok()) {
     res.status = 200;
-    res.set_content(message != nullptr ? ToJson(*message) : "{}", kJson);
+    res.set_content(message != nullptr ? ProtoToJson(*message) : "{}", kJson);
     return;
   }
   res.status = HttpStatusCode(status.code());
@@ -104,84 +84,6 @@ RequestContext ContextOf(const httplib::Request& req, httplib::Response& res) {
   ctx.authorization = req.get_header_value("Authorization");
   res.set_header("X-Request-Id", ctx.request_id);
   return ctx;
-}
-
-// The body's site must be empty or the path's.
-Status CheckBodySite(const std::string& body_site, const std::string& path_site, const char* field) {
-  if (body_site.empty() || body_site == path_site) return Status::Ok();
-  return Status::InvalidArgument(std::string(field) + ": '" + body_site.substr(0, 64) +
-                                 "' differs from the site in the path, '" + path_site.substr(0, 64) +
-                                 "'");
-}
-
-// TrainOptions fields given as query parameters (?pzge=0.3&seed=7), by proto or JSON name.
-Status TrainOptionsFromQuery(const httplib::Params& params, v1::TrainOptions* options) {
-  const google::protobuf::Descriptor* descriptor = v1::TrainOptions::descriptor();
-  for (const auto& [key, value] : params) {
-    const google::protobuf::FieldDescriptor* field = descriptor->FindFieldByName(key);
-    if (field == nullptr) field = descriptor->FindFieldByCamelcaseName(key);
-    if (field == nullptr) {
-      return Status::InvalidArgument("query parameter '" + key.substr(0, 64) +
-                                     "': not a training option (see TrainOptions)");
-    }
-    nlohmann::json one = nlohmann::json::object();
-    if (field->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_BOOL) {
-      if (value != "true" && value != "false" && value != "1" && value != "0") {
-        return Status::InvalidArgument("query parameter '" + key + "': '" + value.substr(0, 64) +
-                                       "' is not a boolean (true or false)");
-      }
-      one[field->json_name()] = value == "true" || value == "1";
-    } else {
-      one[field->json_name()] = value;  // proto3 JSON takes numbers as strings too
-    }
-    v1::TrainOptions parsed;
-    google::protobuf::util::JsonParseOptions parse_options;
-    auto s = google::protobuf::util::JsonStringToMessage(
-        one.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace), &parsed, parse_options);
-    if (!s.ok()) {
-      return Status::InvalidArgument("query parameter '" + key + "': '" + value.substr(0, 64) +
-                                     "' is not a valid " + std::string(field->type_name()));
-    }
-    options->MergeFrom(parsed);
-  }
-  return Status::Ok();
-}
-
-// The TrainingInput of a POST /v1/sites/{site}:train.
-Status TrainingInputOf(const httplib::Request& req, const std::string& site, TrainingInput* input) {
-  const std::string content_type = req.get_header_value("Content-Type");
-  if (content_type.rfind("text/csv", 0) == 0) {
-    v1::TrainOptions options;
-    FABLOC_RETURN_IF_ERROR(TrainOptionsFromQuery(req.params, &options));
-    FABLOC_RETURN_IF_ERROR(input->SetHeader(site, options));
-    StatusOr<std::vector<LabelledScan>> scans = ParseUjiCsv(req.body, "request body (CSV)");
-    if (!scans.ok()) return scans.status();
-    return input->AddScans(std::move(*scans));
-  }
-  // A TrainBody {site, options, scans}, or the whole stream as one TrainRequest {header, scans}.
-  const bool stream_shaped = req.body.find("\"header\"") != std::string::npos;
-  v1::TrainBody body;
-  v1::TrainRequest stream;
-  Status parsed = stream_shaped ? FromJson(req.body, "TrainRequest", &stream)
-                                : FromJson(req.body, "TrainBody", &body);
-  if (!parsed.ok()) {
-    Status other = stream_shaped ? FromJson(req.body, "TrainBody", &body)
-                                 : FromJson(req.body, "TrainRequest", &stream);
-    if (!other.ok()) return parsed;
-    // The first parse may have half-filled its message; only the second one counts.
-    if (stream_shaped) {
-      stream.Clear();
-    } else {
-      body.Clear();
-    }
-  }
-  const bool is_stream = stream.has_header() || stream.scans_size() > 0;
-  v1::TrainOptions options = is_stream ? stream.header().options() : body.options();
-  FABLOC_RETURN_IF_ERROR(TrainOptionsFromQuery(req.params, &options));
-  FABLOC_RETURN_IF_ERROR(is_stream ? CheckBodySite(stream.header().site(), site, "header.site")
-                                   : CheckBodySite(body.site(), site, "site"));
-  FABLOC_RETURN_IF_ERROR(input->SetHeader(site, options));
-  return input->AddScans(is_stream ? stream.scans() : body.scans());
 }
 
 // The local port of socket `fd`, or 0 when it is not a connected TCP socket.
@@ -273,19 +175,21 @@ std::span<const HttpRoute> HttpFacadeRoutes() {
 
 void HttpFacade::Impl::Localize(const httplib::Request& req, httplib::Response& res) {
   RequestContext ctx = ContextOf(req, res);
-  const std::string site = req.matches[1];
-  v1::LocalizeRequest request;
-  v1::LocalizeResponse response;
+  // This thread waits for its answer, so one request and response per thread can be reused: their
+  // strings and readings keep their memory from one request to the next.
+  thread_local v1::LocalizeRequest request;
+  thread_local v1::LocalizeResponse response;
+  request.Clear();
+  response.Clear();
   bool reached_service = false;
+  const bool too_large = req.body.size() > options.max_localize_body_bytes;
   Status s = [&]() -> Status {
-    if (req.body.size() > options.max_localize_body_bytes) {
+    if (too_large) {
       return Status::InvalidArgument("request body: " + std::to_string(req.body.size()) +
                                      " bytes; a localize request may have at most " +
                                      std::to_string(options.max_localize_body_bytes));
     }
-    FABLOC_RETURN_IF_ERROR(FromJson(req.body, "LocalizeRequest", &request));
-    FABLOC_RETURN_IF_ERROR(CheckBodySite(request.site(), site, "site"));
-    request.set_site(site);
+    FABLOC_RETURN_IF_ERROR(DecodeLocalizeRequest(req.body, req.matches[1].str(), &request));
     reached_service = true;
     return WaitFor([&](LocalizerService::Done done) {
       service->Localize(ctx, &request, &response, std::move(done));
@@ -293,6 +197,7 @@ void HttpFacade::Impl::Localize(const httplib::Request& req, httplib::Response& 
   }();
   if (!reached_service) service->RecordRefused(ctx, "Localize", s);
   Reply(res, s, &response);
+  if (too_large) res.status = 413;  // Payload Too Large, as for a body over --max-body-bytes
 }
 
 void HttpFacade::Impl::Train(const httplib::Request& req, httplib::Response& res) {
@@ -304,7 +209,8 @@ void HttpFacade::Impl::Train(const httplib::Request& req, httplib::Response& res
     // Authorize before spending time on a large body.
     FABLOC_RETURN_IF_ERROR(service->AuthorizeTrain(ctx, site));
     TrainingInput input;
-    FABLOC_RETURN_IF_ERROR(TrainingInputOf(req, site, &input));
+    FABLOC_RETURN_IF_ERROR(DecodeTrainingInput(req.body, req.get_header_value("Content-Type"),
+                                               req.params, site, &input));
     reached_service = true;
     return WaitFor([&](LocalizerService::Done done) {
       service->Train(ctx, std::move(input), &response, std::move(done));

@@ -115,6 +115,19 @@ Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestConte
 
 void LocalizerService::Localize(const RequestContext& ctx, const v1::LocalizeRequest* request,
                                 v1::LocalizeResponse* response, Done done) {
+  auto run = [this](const RequestContext& ctx, const v1::LocalizeRequest& request,
+                    v1::LocalizeResponse* response, const Status& admission) {
+    Status s = admission.ok() ? RunLocalize(core_, ctx, request, response) : admission;
+    Finish(ctx, "Localize", response->site(), s);
+    return s;
+  };
+  // An idle pool runs the request on this thread: handing it to a pool thread only to wait for
+  // it costs more than the answer. Admission and deadline are the pool's as for Submit.
+  if (core_.localize_pool->TryRunHere(ctx.deadline, [&](const Status& admission) {
+        done(run(ctx, *request, response, admission));
+      })) {
+    return;
+  }
   struct Call {
     RequestContext ctx;
     const v1::LocalizeRequest* request;
@@ -122,11 +135,8 @@ void LocalizerService::Localize(const RequestContext& ctx, const v1::LocalizeReq
     Done done;
   };
   auto call = std::make_shared<Call>(Call{ctx, request, response, std::move(done)});
-  Status queued = core_.localize_pool->Submit(ctx.deadline, [this, call](const Status& admission) {
-    Status s = admission.ok() ? RunLocalize(core_, call->ctx, *call->request, call->response)
-                              : admission;
-    Finish(call->ctx, "Localize", call->response->site(), s);
-    call->done(s);
+  Status queued = core_.localize_pool->Submit(ctx.deadline, [run, call](const Status& admission) {
+    call->done(run(call->ctx, *call->request, call->response, admission));
   });
   if (!queued.ok()) {
     Finish(call->ctx, "Localize", "", queued);

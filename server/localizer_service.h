@@ -55,8 +55,9 @@ class LocalizerService {
 
   explicit LocalizerService(ServiceCore core) : core_(core) {}
 
-  // Queues the request on the localize pool. `request` and `response` must stay valid until `done`
-  // runs. Errors: RESOURCE_EXHAUSTED (queue full), DEADLINE_EXCEEDED (expired while queued),
+  // Runs the request on the calling thread when the localize pool has an idle thread and no
+  // queue (`done` is then called before Localize returns), else queues it on the pool. `request`
+  // and `response` must stay valid until `done` runs. Errors: RESOURCE_EXHAUSTED (queue full), DEADLINE_EXCEEDED (expired while queued),
   // NOT_FOUND (unknown site), UNAVAILABLE (site has no model yet), INVALID_ARGUMENT (bad field).
   void Localize(const RequestContext& ctx, const v1::LocalizeRequest* request,
                 v1::LocalizeResponse* response, Done done);

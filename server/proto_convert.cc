@@ -50,6 +50,10 @@ StatusOr<std::vector<Reading>> ReadingsFromProto(
   out.reserve(n);
   for (size_t i = 0; i < n; ++i) {
     const v1::Reading& r = readings[static_cast<int>(i)];
+    if (!r.has_rssi_dbm()) {
+      return Status::InvalidArgument(Indexed(path, "readings", i) +
+                                     ".rssi_dbm: missing; every reading needs its RSSI in dBm");
+    }
     if (Status s = ValidateReading(r.bssid(), r.rssi_dbm(), Indexed(path, "readings", i)); !s.ok()) {
       return s;
     }

@@ -1,15 +1,15 @@
-# The libFuzzer targets: the UJIIndoorLoc CSV loader, the model-file loader and the JSON request
-# decoder of the HTTP facade. Seed corpora live in corpus/<target>/, inputs that once crashed in
+# The libFuzzer targets: the UJIIndoorLoc CSV loader, the model-file loader and the HTTP request
+# decoding (server/http_request_decoding.h: JSON, CSV and query parameters into service input). Seed corpora live in corpus/<target>/, inputs that once crashed in
 # regressions/<target>/.
 #
 # With FABLOC_BUILD_FUZZERS=ON (clang; the top-level CMakeLists instruments every library with
 # -fsanitize=fuzzer-no-link plus ASan/UBSan) each target links libFuzzer; tools/fuzz.sh runs them.
 # Otherwise each target is built with replay_main.cc instead and ctest replays the seed corpus and
 # every regression input through it, so a fixed crash stays fixed in the ordinary suite.
-set(FABLOC_FUZZ_TARGETS fuzz_csv fuzz_model_file fuzz_localize_json)
+set(FABLOC_FUZZ_TARGETS fuzz_csv fuzz_model_file fuzz_http_request_decoding)
 set(fuzz_csv_LIBS fabloc_core)
 set(fuzz_model_file_LIBS fabloc_core ZLIB::ZLIB)
-set(fuzz_localize_json_LIBS fabloc_server_lib)
+set(fuzz_http_request_decoding_LIBS fabloc_server_lib)
 
 foreach(target IN LISTS FABLOC_FUZZ_TARGETS)
   if(FABLOC_BUILD_FUZZERS)

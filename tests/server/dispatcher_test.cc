@@ -1,9 +1,11 @@
 // Tests of Dispatcher: every accepted task runs once, a full pool refuses at once, an expired
-// deadline is reported instead of running the work, and Shutdown drains what was accepted.
+// deadline is reported instead of running the work, Shutdown drains what was accepted, and
+// TryRunHere runs work on the caller's thread only in an idle thread's place.
 #include "server/dispatcher.h"
 
 #include <atomic>
 #include <future>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -76,6 +78,67 @@ TEST(DispatcherTest, ShutdownDrainsAcceptedWorkThenRefuses) {
   pool.Shutdown();
   EXPECT_EQ(runs.load(), 50);
   EXPECT_EQ(pool.Submit([](const Status&) {}).code(), StatusCode::kUnavailable);
+}
+
+TEST(DispatcherTest, TryRunHereRunsOnTheCallersThreadWhenAThreadIsIdle) {
+  Dispatcher pool({"localize", 2, 4});
+  std::thread::id ran_on;
+  EXPECT_TRUE(pool.TryRunHere(Dispatcher::Clock::time_point::max(), [&](const Status& admission) {
+    EXPECT_TRUE(admission.ok());
+    ran_on = std::this_thread::get_id();
+    EXPECT_EQ(pool.busy_threads(), 1u);
+  }));
+  EXPECT_EQ(ran_on, std::this_thread::get_id());
+  EXPECT_EQ(pool.busy_threads(), 0u);
+  // An expired deadline is answered, not run, as for a queued task.
+  Status admission;
+  EXPECT_TRUE(pool.TryRunHere(Dispatcher::Clock::now() - std::chrono::seconds(1),
+                              [&](const Status& s) { admission = s; }));
+  EXPECT_EQ(admission.code(), StatusCode::kDeadlineExceeded);
+  pool.Shutdown();
+  EXPECT_FALSE(pool.TryRunHere(Dispatcher::Clock::time_point::max(),
+                               [](const Status&) { ADD_FAILURE() << "ran after Shutdown"; }));
+}
+
+TEST(DispatcherTest, TryRunHereTakesAThreadsPlaceSoTheBoundHolds) {
+  Dispatcher pool({"localize", 1, 1});
+  std::promise<void> release;
+  std::shared_future<void> gate = release.get_future().share();
+  std::promise<void> inside;
+  std::atomic<int> running{0}, most{0};
+  auto count = [&] {
+    const int now = running.fetch_add(1) + 1;
+    int seen = most.load();
+    while (now > seen && !most.compare_exchange_weak(seen, now)) {}
+  };
+  // The caller holds the only thread's place...
+  std::thread caller([&] {
+    EXPECT_TRUE(pool.TryRunHere(Dispatcher::Clock::time_point::max(), [&](const Status&) {
+      count();
+      inside.set_value();
+      gate.wait();
+      running.fetch_sub(1);
+    }));
+  });
+  inside.get_future().wait();
+  // ...so a second caller must queue, the queued task waits instead of running beside it, and the
+  // queue's one place is then taken.
+  EXPECT_FALSE(pool.TryRunHere(Dispatcher::Clock::time_point::max(),
+                               [](const Status&) { ADD_FAILURE() << "ran beyond the bound"; }));
+  std::promise<void> queued_ran;
+  ASSERT_TRUE(pool.Submit([&](const Status&) {
+    count();
+    running.fetch_sub(1);
+    queued_ran.set_value();
+  }).ok());
+  EXPECT_EQ(pool.Submit([](const Status&) {}).code(), StatusCode::kResourceExhausted);
+  std::future<void> done = queued_ran.get_future();
+  EXPECT_EQ(done.wait_for(std::chrono::milliseconds(200)), std::future_status::timeout);
+  release.set_value();
+  caller.join();
+  done.wait();
+  EXPECT_EQ(most.load(), 1) << "at most threads() pieces of work at once";
+  pool.Shutdown();
 }
 
 }  // namespace

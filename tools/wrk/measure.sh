@@ -1,25 +1,66 @@
 #!/usr/bin/env bash
-# Load figures for the closing note: starts fabloc-server with the default site (the bundled
-# UJIIndoorLoc set; trained on first start, then loaded from MODEL_DIR), waits for /readyz, then
-# measures localize over HTTP with wrk and over gRPC with `fabloc bench`, and samples the server's
-# resident memory before and after each run. Client and server share the machine's cores.
+# Load figures, side by side from one run on this machine (client and servers share its cores):
+#   nginx            a fixed JSON body from nginx (wrk): this machine's HTTP ceiling
+#   /healthz         fabloc's HTTP stack alone (wrk)
+#   HTTP localize    POST /v1/sites/ujiindoorloc:localize, scans of the bundled set as bodies (wrk)
+#   gRPC localize    Localize with the same scans (`fabloc bench`)
+#   gRPC health      grpc.health.v1.Health/Check (`fabloc bench --call health`): fabloc's gRPC
+#                    stack alone
+# then the ratios HTTP localize / healthz and gRPC localize / health, and the server's resident
+# memory. fabloc-server starts with the default site (the bundled UJIIndoorLoc set; trained on first
+# start, then loaded from MODEL_DIR) and is measured once /readyz says 200.
 #
 # usage: tools/wrk/measure.sh [BUILD_DIR] [MODEL_DIR] [SECONDS] [CONNECTIONS] [SERVER FLAGS...]
-#   e.g. ... build /tmp/models 20 16 --default-site-pzge 0.57 --default-site-pzgne 0.0032
+#   e.g. ... build /tmp/models 10 16 --default-site-pzge 0.57 --default-site-pzgne 0.0032
 #   (fixed detector parameters skip the tuning of the first start)
+# FABLOC_CLI: the `fabloc` binary that drives gRPC (default BUILD_DIR/bin/fabloc).
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 build=${1:-build}
 models=${2:-/tmp/fabloc-measure-models}
-seconds=${3:-20}
+seconds=${3:-10}
 connections=${4:-16}
 shift $(( $# < 4 ? $# : 4 ))
+cli=${FABLOC_CLI:-$build/bin/fabloc}
 work=$(mktemp -d /tmp/fabloc-measure-XXXXXX)
+pids=()
+cleanup() {
+  for p in "${pids[@]}"; do kill "$p" 2>/dev/null || true; done
+  for p in "${pids[@]}"; do wait "$p" 2>/dev/null || true; done
+  rm -rf "$work"
+}
+trap cleanup EXIT
 
 "$build/bin/fabloc-server" --grpc-addr 127.0.0.1:0 --http-addr 127.0.0.1:0 --model-dir "$models" \
   --http-threads $((connections + 8)) --ready-file "$work/ready.json" "$@" >"$work/server.log" 2>&1 &
 pid=$!
-trap 'kill "$pid" 2>/dev/null; wait "$pid" 2>/dev/null; rm -rf "$work"' EXIT
+pids+=("$pid")
+
+# nginx-light from Debian, on a free loopback port, answering every request with a fixed body.
+nginx_port=$(python3 -c "import socket; s=socket.socket(); s.bind(('127.0.0.1',0)); print(s.getsockname()[1])")
+mkdir -p "$work/nginx"
+cat >"$work/nginx/nginx.conf" <<EOF
+daemon off;
+worker_processes 1;
+pid $work/nginx/nginx.pid;
+error_log $work/nginx/error.log;
+events { worker_connections 1024; }
+http {
+  access_log off;
+  client_body_temp_path $work/nginx;
+  proxy_temp_path $work/nginx;
+  fastcgi_temp_path $work/nginx;
+  uwsgi_temp_path $work/nginx;
+  scgi_temp_path $work/nginx;
+  server {
+    listen 127.0.0.1:$nginx_port;
+    default_type application/json;
+    location / { return 200 '{"status":"ok"}'; }
+  }
+}
+EOF
+nginx -p "$work/nginx" -c "$work/nginx/nginx.conf" 2>"$work/nginx/start.log" &
+pids+=("$!")
 
 until [ -f "$work/ready.json" ]; do sleep 0.2; kill -0 "$pid"; done
 http=$(python3 -c "import json,sys; print(json.load(open(sys.argv[1]))['http_port'])" "$work/ready.json")
@@ -32,15 +73,75 @@ done
 echo "ready after $(( $(date +%s) - start )) s: $(curl -s "http://127.0.0.1:$http/v1/sites/ujiindoorloc")"
 rss() { echo "server $1: $(grep -E 'VmRSS|VmHWM' "/proc/$pid/status" | tr -s ' \t' ' ' | tr '\n' ' ')"; }
 rss "idle"
-
 python3 "$here/make_localize_bodies.py" "$(dirname "$here")/../data/ujiindoorloc-training.csv.gz" 1000 \
   >"$work/bodies.jsonl"
-echo "== HTTP: wrk -t2 -c$connections -d${seconds}s"
-wrk -t2 -c"$connections" -d"${seconds}s" --latency -s "$here/localize.lua" "http://127.0.0.1:$http" \
-  -- "$work/bodies.jsonl" ujiindoorloc
-rss "after HTTP load"
 
-echo "== gRPC: fabloc bench -c 4 -d $seconds"
-"$build/bin/fabloc" --grpc "127.0.0.1:$grpc" bench --site ujiindoorloc -c 4 -d "$seconds"
+# "<requests/s> <p50 ms> <p99 ms>" from wrk --latency output (or fabloc bench --json).
+wrk_figures() {
+  python3 - "$1" <<'EOF'
+import re, sys
+text = open(sys.argv[1]).read()
+def ms(label):
+    m = re.search(r"^\s+%s\s+([\d.]+)(us|ms|s)\s*$" % label, text, re.M)
+    v, unit = float(m.group(1)), m.group(2)
+    return v / 1000 if unit == "us" else v * 1000 if unit == "s" else v
+rps = float(re.search(r"Requests/sec:\s+([\d.]+)", text).group(1))
+bad = re.search(r"non-2xx or 3xx responses: (\d+)|non-200 answers: ([1-9]\d*)", text)
+print(f"{rps:.0f} {ms('50%'):.3f} {ms('99%'):.3f}" + (" errors" if bad else ""))
+EOF
+}
+bench_figures() {
+  python3 - "$1" <<'EOF'
+import json, sys
+r = json.load(open(sys.argv[1]))
+l = r["latency_ms"]
+print(f"{r['requests_per_second']:.0f} {l['p50']:.3f} {l['p99']:.3f}" + (" errors" if r["requests_failed"] else ""))
+EOF
+}
+
+declare -A figures
+run_wrk() {  # name url [lua script [script args...]]
+  local name=$1 url=$2
+  shift 2
+  local script=()
+  if [ $# -gt 0 ]; then
+    script=(-s "$1")
+    shift
+  fi
+  echo "== $name: wrk -t2 -c$connections -d${seconds}s $url"
+  wrk -t2 -c"$connections" -d"${seconds}s" --latency "${script[@]}" "$url" -- "$@" >"$work/$name.txt"
+  figures[$name]=$(wrk_figures "$work/$name.txt")
+}
+run_bench() {  # name [bench flags...]
+  local name=$1
+  shift
+  echo "== $name: fabloc bench -c 4 -d $seconds $*"
+  "$cli" --json --grpc "127.0.0.1:$grpc" bench --site ujiindoorloc -c 4 -d "$seconds" "$@" \
+    >"$work/$name.json"
+  figures[$name]=$(bench_figures "$work/$name.json")
+}
+
+run_wrk nginx "http://127.0.0.1:$nginx_port/"
+run_wrk healthz "http://127.0.0.1:$http/healthz"
+run_wrk http_localize "http://127.0.0.1:$http" "$here/localize.lua" "$work/bodies.jsonl" ujiindoorloc
+rss "after HTTP load"
+run_bench grpc_localize
+run_bench grpc_health --call health
 rss "after gRPC load"
-curl -s "http://127.0.0.1:$http/metrics" | grep -E '^fabloc_(rejected_total|site_model_bytes)'
+
+echo
+printf '%-16s %12s %9s %9s\n' "what" "requests/s" "p50 ms" "p99 ms"
+for name in nginx healthz http_localize grpc_localize grpc_health; do
+  read -r rps p50 p99 note <<<"${figures[$name]}"
+  printf '%-16s %12s %9s %9s %s\n' "$name" "$rps" "$p50" "$p99" "${note:-}"
+done
+ratio() { python3 -c "import sys; print(f'{float(sys.argv[1]) / float(sys.argv[2]):.2f}')" "$1" "$2"; }
+read -r nginx_rps _ <<<"${figures[nginx]}"
+read -r healthz_rps _ <<<"${figures[healthz]}"
+read -r http_rps _ <<<"${figures[http_localize]}"
+read -r grpc_rps _ <<<"${figures[grpc_localize]}"
+read -r health_rps _ <<<"${figures[grpc_health]}"
+echo "ratio HTTP localize / healthz:     $(ratio "$http_rps" "$healthz_rps")"
+echo "ratio gRPC localize / gRPC health: $(ratio "$grpc_rps" "$health_rps")"
+echo "ratio healthz / nginx:             $(ratio "$healthz_rps" "$nginx_rps")"
+curl -s "http://127.0.0.1:$http/metrics" | grep -E '^fabloc_(rejected_total|site_model_bytes)' || true
