@@ -10,10 +10,12 @@
 #include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "core/answer_quality.h"
 #include "core/csv_dataset.h"
 #include "core/evaluation.h"
 #include "core/knn.h"
@@ -29,6 +31,7 @@ struct EvalArgs {
   double pzge = 0.0, pzgne = 0.0;
   uint64_t seed = 1;
   int k = 11;
+  std::string unmapped_floor;
   bool json = false;
 };
 
@@ -84,8 +87,16 @@ int RunEval(const EvalArgs& args) {
   if (!train.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", train.status().message().c_str()), 1;
   auto test = LoadUjiCsvFile(args.test_path);
   if (!test.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", test.status().message().c_str()), 1;
+  std::optional<FloorId> unmapped;
+  if (!args.unmapped_floor.empty()) {
+    auto floor = ParseFloorId(args.unmapped_floor);
+    if (!floor.ok()) return std::fprintf(stderr, "fabloc eval: --unmapped-floor: %s\n", floor.status().message().c_str()), 2;
+    unmapped = *floor;
+    *train = WithoutFloor(*train, *unmapped);
+    if (train->empty()) return std::fprintf(stderr, "fabloc eval: --unmapped-floor %s leaves no training scan\n", args.unmapped_floor.c_str()), 2;
+  }
 
-  std::function<StatusOr<Location>(const LabelledScan&)> localize;
+  std::function<StatusOr<LocalizeResult>(const LabelledScan&)> localize;
   std::shared_ptr<const SiteModel> model;
   std::unique_ptr<KnnLocalizer> knn;
   uint32_t places = 0, features = 0;
@@ -98,10 +109,12 @@ int RunEval(const EvalArgs& args) {
     if (!built.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", built.status().message().c_str()), 1;
     knn = std::move(built).value();
     places = static_cast<uint32_t>(train->size());
-    localize = [&](const LabelledScan& s) -> StatusOr<Location> {
+    localize = [&](const LabelledScan& s) -> StatusOr<LocalizeResult> {
       auto answer = knn->Localize(s.readings);
       if (!answer.ok()) return answer.status();
-      return answer->location;
+      LocalizeResult result;
+      result.location = answer->location;
+      return result;
     };
   } else {
     TrainOptions options;
@@ -121,16 +134,13 @@ int RunEval(const EvalArgs& args) {
     LocalizeOptions lo;
     lo.answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
     lo.engine = args.engine == "reference" ? EngineKind::kReference : EngineKind::kFast;
-    localize = [&, lo](const LabelledScan& s) -> StatusOr<Location> {
-      auto answer = model->Localize(s.readings, lo);
-      if (!answer.ok()) return answer.status();
-      return answer->location;
-    };
+    localize = [&, lo](const LabelledScan& s) { return model->Localize(s.readings, lo); };
   }
   const double train_seconds = Seconds(train_start);
 
   const Location fallback = FallbackLocation(*train);
   MetricsAccumulator metrics;
+  AnswerQualityAccumulator quality(unmapped);
   std::vector<double> latency_ms;
   latency_ms.reserve(test->size());
   size_t failed = 0;
@@ -139,7 +149,8 @@ int RunEval(const EvalArgs& args) {
     auto answer = localize((*test)[i]);
     latency_ms.push_back(Seconds(start) * 1e3);
     if (answer.ok()) {
-      metrics.Add((*test)[i].location, *answer);
+      metrics.Add((*test)[i].location, answer->location);
+      quality.Add((*test)[i].location, *answer);
     } else {
       ++failed;
       metrics.Add((*test)[i].location, fallback);
@@ -164,6 +175,14 @@ int RunEval(const EvalArgs& args) {
       {"test_scans", m.scans},
       {"unanswered", failed},
   };
+  if (quality.accuracy_coverage()) {
+    out["accuracy_coverage"] = *quality.accuracy_coverage();
+    out["mean_accuracy_m"] = *quality.mean_accuracy_m();
+  }
+  if (unmapped) {
+    out["unmapped_floor"] = args.unmapped_floor;
+    if (quality.new_place_auc()) out["new_place_auc"] = *quality.new_place_auc();
+  }
   if (args.method != "knn") {
     out["answer"] = args.answer;
     out["engine"] = args.engine;
@@ -186,6 +205,14 @@ int RunEval(const EvalArgs& args) {
   std::printf("building / floor  %.4f / %.4f\n", m.building_accuracy, m.floor_accuracy);
   std::printf("2D error          mean %.2f m, p75 %.2f m\n", m.mean_error_m, m.p75_error_m);
   std::printf("EvAAL error       %.2f m\n", m.evaal_error_m);
+  if (quality.accuracy_coverage()) {
+    std::printf("accuracy_m        covers %.3f of the scans (mean radius %.2f m; target 0.68)\n",
+                *quality.accuracy_coverage(), *quality.mean_accuracy_m());
+  }
+  if (quality.new_place_auc()) {
+    std::printf("new-place AUC     %.3f (floor %s left out of training)\n", *quality.new_place_auc(),
+                args.unmapped_floor.c_str());
+  }
   std::printf("places / features %u / %u\n", places, features);
   std::printf("training          %.2f s\n", train_seconds);
   std::printf("query latency     p50 %.4f ms, p99 %.4f ms\n", Percentile(latency_ms, 0.50), Percentile(latency_ms, 0.99));
@@ -209,6 +236,9 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"fast", "grid"}));
   cmd->add_option("--seed", args->seed, "Seed of the training draws");
   cmd->add_option("--k", args->k, "Neighbours for --method knn")->check(CLI::Range(1, 100));
+  cmd->add_option("--unmapped-floor", args->unmapped_floor,
+                  "BUILDING:FLOOR: train without that floor's scans and report new_place_auc, how well "
+                  "new_place_probability tells its test scans from the rest");
   cmd->add_flag("--json", args->json, "Print the metrics as one JSON object");
   cmd->callback([args, &exit_code] {
     if ((args->pzge > 0.0) != (args->pzgne > 0.0)) {

@@ -80,6 +80,7 @@ void PrintLocation(const fabloc::v1::Location& location) {
 void PrintHuman(const fabloc::v1::LocalizeResponse& response) {
   std::printf("site %s (model %s): ", response.site().c_str(), response.model_version().c_str());
   PrintLocation(response.location());
+  if (response.accuracy_m() > 0.0) std::printf(", accuracy %.1f m (68 %%)", response.accuracy_m());
   std::printf("\nconfidence %.4f, new-place probability %.4f, %d known readings, %d unknown BSSIDs\n",
               response.confidence(), response.new_place_probability(), response.known_readings(),
               response.unknown_bssids());

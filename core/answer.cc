@@ -173,8 +173,31 @@ struct KnownPosterior {
   double sum = 0.0;  // sum of exp(ll - top) over the places within kCutoffNats of the best
 };
 
-KnownPosterior PosteriorOverKnown(const std::vector<double>& ll, uint32_t n, const AnswerOptions& options,
-                                  LocalizeResult* result) {
+// The new-place hypothesis's log-likelihood: the mean likelihood of the samples, leaving out those
+// taken on the best place's floor within options.new_place_exclusion_m of it. The samples are
+// scans held apart from the places but taken where places were too; a scan from a mapped area
+// matches the ones taken beside it as well as its places, so those would make every mapped scan
+// look new. Without sample locations (older model files), the mean over all samples.
+double NewPlaceLogLikelihood(const PlaceDatabase& places, const std::vector<double>& ll, uint32_t best,
+                             const AnswerOptions& options) {
+  const uint32_t n = places.num_places();
+  const std::vector<Location>& at = places.sample_locations();
+  if (at.empty() || !(options.new_place_exclusion_m > 0.0)) return LogMeanExp(ll.data() + n, ll.data() + ll.size());
+  thread_local std::vector<double> kept;
+  kept.clear();
+  const Location& here = places.location(best);
+  const double r2 = options.new_place_exclusion_m * options.new_place_exclusion_m;
+  for (size_t s = 0; s < at.size(); ++s) {
+    const double dx = at[s].x - here.x, dy = at[s].y - here.y;
+    const bool beside = at[s].building == here.building && at[s].floor == here.floor && dx * dx + dy * dy <= r2;
+    if (!beside) kept.push_back(ll[n + s]);
+  }
+  return LogMeanExp(kept.data(), kept.data() + kept.size());
+}
+
+KnownPosterior PosteriorOverKnown(const PlaceDatabase& places, const std::vector<double>& ll,
+                                  const AnswerOptions& options, LocalizeResult* result) {
+  const uint32_t n = places.num_places();
   KnownPosterior post;
   const double* known = ll.data();
   thread_local std::vector<double> block_max;
@@ -196,7 +219,7 @@ KnownPosterior PosteriorOverKnown(const std::vector<double>& ll, uint32_t n, con
   }
   for (uint32_t i = 0; i < count; ++i) post.sum += std::exp(known[near_place[i]] - post.top);
   const double log_known_mean = post.top + std::log(post.sum) - std::log(static_cast<double>(n));
-  const double log_new = LogMeanExp(ll.data() + n, ll.data() + ll.size());
+  const double log_new = NewPlaceLogLikelihood(places, ll, post.best, options);
   if (std::isfinite(log_new) && options.new_place_prior > 0.0) {
     const double a = std::log(options.new_place_prior) + log_new;
     const double b = std::log1p(-options.new_place_prior) + log_known_mean;
@@ -277,17 +300,29 @@ class FloorMass {
   double total_ = 0.0;
 };
 
-// The weighted mean position of `nearest` ((log-weight, place), heaviest first).
-Location MeanPosition(const std::vector<std::pair<double, uint32_t>>& nearest, const Location* location,
-                      int32_t building, int32_t floor) {
-  double wx = 0.0, wy = 0.0, wsum = 0.0;
+// The posterior answer's position, the weighted mean of `nearest` ((log-weight, place), heaviest
+// first), and its accuracy radius, looked up by the weighted RMS distance of those places from it.
+void SetPosition(const std::vector<std::pair<double, uint32_t>>& nearest, const Location* location,
+                 int32_t building, int32_t floor, const AnswerOptions& options, LocalizeResult* result,
+                 double* spread_m) {
+  double wx = 0.0, wy = 0.0, wxx = 0.0, wyy = 0.0, wsum = 0.0;
   for (const auto& [lw, p] : nearest) {
     const double w = std::exp(lw - nearest.front().first);
     wx += w * location[p].x;
     wy += w * location[p].y;
     wsum += w;
   }
-  return Location{building, floor, wx / wsum, wy / wsum};
+  const double mx = wx / wsum, my = wy / wsum;
+  for (const auto& [lw, p] : nearest) {
+    const double w = std::exp(lw - nearest.front().first);
+    const double dx = location[p].x - mx, dy = location[p].y - my;
+    wxx += w * dx * dx;
+    wyy += w * dy * dy;
+  }
+  const double spread = std::sqrt((wxx + wyy) / wsum);
+  result->location = Location{building, floor, mx, my};
+  result->accuracy_m = options.accuracy.Radius(spread);
+  if (spread_m) *spread_m = spread;
 }
 
 void AddTopMatches(const PlaceDatabase& places, const std::vector<double>& ll, const KnownPosterior& post,
@@ -312,17 +347,19 @@ void AddTopMatches(const PlaceDatabase& places, const std::vector<double>& ll, c
 
 LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
                           const std::vector<double>& distances, AnswerMode mode, const AnswerOptions& options,
-                          int top_k) {
+                          int top_k, double* spread_m) {
   LocalizeResult result;
   const uint32_t n = places.num_places();
   if (n == 0) return result;
-  const KnownPosterior post = PosteriorOverKnown(ll, n, options, &result);
+  const KnownPosterior post = PosteriorOverKnown(places, ll, options, &result);
   const double* known = ll.data();
   const double top = post.top;
 
   if (mode == AnswerMode::kTop1) {
     result.location = places.location(post.best);
     result.confidence = 1.0 / post.sum;
+    result.accuracy_m = options.top1_accuracy.Radius(0.0);
+    if (spread_m) *spread_m = 0.0;
   } else {
     const double t = options.temperature;
     const bool fused = distances.size() == n && options.fingerprint_weight > 0.0;
@@ -365,7 +402,7 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
       const double lw = tp * (known[p] - top) - (fused ? lambda * distances[p] : 0.0);
       if (nearest.size() < keep || lw > nearest.back().first) KeepLargest(&nearest, keep, lw, p);
     }
-    result.location = MeanPosition(nearest, location, building, floor);
+    SetPosition(nearest, location, building, floor, options, &result, spread_m);
   }
   AddTopMatches(places, ll, post, top_k, &result);
   return result;
@@ -378,21 +415,21 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
 // MakeAnswer gives over all places, term for term in the same order. Otherwise it is MakeAnswer's.
 LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
                               const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
-                              int top_k) {
+                              int top_k, double* spread_m) {
   const uint32_t n = places.num_places();
   const bool fused = mode == AnswerMode::kPosterior && matches != nullptr && options.fingerprint_weight > 0.0;
-  if (!fused || n == 0) return MakeAnswer(places, ll, {}, mode, options, top_k);
+  if (!fused || n == 0) return MakeAnswer(places, ll, {}, mode, options, top_k, spread_m);
   auto everywhere = [&] {
     thread_local std::vector<double> distances;
     distances.assign(n, 1.0);
     for (size_t i = 0; i < matches->places.size(); ++i) distances[matches->places[i]] = matches->distances[i];
-    return MakeAnswer(places, ll, distances, mode, options, top_k);
+    return MakeAnswer(places, ll, distances, mode, options, top_k, spread_m);
   };
   // The bounds on unvisited places below need positive temperatures.
   if (!(options.temperature > 0.0 && options.position_temperature > 0.0)) return everywhere();
 
   LocalizeResult result;
-  const KnownPosterior post = PosteriorOverKnown(ll, n, options, &result);
+  const KnownPosterior post = PosteriorOverKnown(places, ll, options, &result);
   const double* known = ll.data();
   const double top = post.top;
   const double t = options.temperature, tp = options.position_temperature, lambda = options.fingerprint_weight;
@@ -470,7 +507,7 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
     }
   }
   if (nearest.size() < keep || !(nearest.back().first > -lambda)) return everywhere();
-  result.location = MeanPosition(nearest, location, building, floor);
+  SetPosition(nearest, location, building, floor, options, &result, spread_m);
   AddTopMatches(places, ll, post, top_k, &result);
   return result;
 }

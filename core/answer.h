@@ -14,27 +14,37 @@
 
 #include <vector>
 
+#include "core/accuracy_calibration.h"
 #include "core/fingerprint_distance.h"
 #include "core/place_database.h"
 #include "core/site_model.h"
 
 namespace fabloc {
 
-// The defaults were chosen on three held-out splits of the UJIIndoorLoc training set (two by
-// user, one by phone); tuning sets position_places on held-out training users (tuning.h).
+// The defaults are where tuning starts; training fits the decision and position settings per site
+// on held-out training users (tuning.h).
 struct AnswerOptions {
   double temperature = 0.005;  // of the building (without a vote) and floor decision
   int position_places = 8;
   double new_place_prior = 0.1;
+  // Samples taken on the best place's floor within this radius (m) are left out of the new-place
+  // hypothesis (answer.cc); 0 keeps every sample.
+  double new_place_exclusion_m = 10.0;
   double fingerprint_weight = 20.0;
   double position_temperature = 0.05;
+  // The accuracy radius of each answer mode, fitted on held-out training scans (tuning.h). The
+  // posterior answer's is looked up by the weighted RMS distance of the places it averaged from the
+  // answered position; top-1's has a single bin.
+  AccuracyCalibration accuracy;
+  AccuracyCalibration top1_accuracy;
 };
 
 // `log_likelihoods` has one entry per database entry (places, then samples); `distances` one per
-// place (fingerprint_distance.h), or is empty when the answer should use FAB-MAP alone.
+// place (fingerprint_distance.h), or is empty when the answer should use FAB-MAP alone. When
+// `spread_m` is given it receives what the accuracy radius was looked up by (0 for top-1).
 LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& log_likelihoods,
                           const std::vector<double>& distances, AnswerMode mode, const AnswerOptions& options,
-                          int top_k);
+                          int top_k, double* spread_m = nullptr);
 
 // The same answer (bit for bit) from the fingerprint distances of only the places sharing an
 // access point with the query (`matches`; null when the answer should use FAB-MAP alone). Visits
@@ -42,6 +52,6 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
 // the usual case; otherwise it is MakeAnswer over all places. MakeAnswer stays the plain reference.
 LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<double>& log_likelihoods,
                               const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
-                              int top_k);
+                              int top_k, double* spread_m = nullptr);
 
 }  // namespace fabloc

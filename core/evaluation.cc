@@ -44,13 +44,15 @@ EvalMetrics MetricsAccumulator::Finish() const {
   return m;
 }
 
-HeldOutSplit SplitByUserOrPhone(const std::vector<LabelledScan>& scans, double fraction, uint64_t seed) {
+namespace {
+
+HeldOutSplit SplitByGroup(const std::vector<LabelledScan>& scans, double fraction, uint64_t seed, bool users_first) {
   std::set<int32_t> users, phones;
   for (const LabelledScan& s : scans) {
     if (s.user_id >= 0) users.insert(s.user_id);
     if (s.phone_id >= 0) phones.insert(s.phone_id);
   }
-  const bool by_user = users.size() >= 2;
+  const bool by_user = users_first && users.size() >= 2;
   const bool by_phone = !by_user && phones.size() >= 2;
   auto group_of = [&](size_t i) -> int64_t {
     if (by_user) return scans[i].user_id;
@@ -74,6 +76,16 @@ HeldOutSplit SplitByUserOrPhone(const std::vector<LabelledScan>& scans, double f
   HeldOutSplit split;
   for (size_t i = 0; i < scans.size(); ++i) (held.count(group_of(i)) ? split.held_out : split.train).push_back(i);
   return split;
+}
+
+}  // namespace
+
+HeldOutSplit SplitByUserOrPhone(const std::vector<LabelledScan>& scans, double fraction, uint64_t seed) {
+  return SplitByGroup(scans, fraction, seed, true);
+}
+
+HeldOutSplit SplitByPhone(const std::vector<LabelledScan>& scans, double fraction, uint64_t seed) {
+  return SplitByGroup(scans, fraction, seed, false);
 }
 
 }  // namespace fabloc

@@ -44,5 +44,8 @@ struct HeldOutSplit {
   std::vector<size_t> held_out;
 };
 HeldOutSplit SplitByUserOrPhone(const std::vector<LabelledScan>& scans, double fraction, uint64_t seed);
+// The same draw over whole phones (PHONEID) only, for measuring robustness to unseen phones; by scans
+// when fewer than two phones are known.
+HeldOutSplit SplitByPhone(const std::vector<LabelledScan>& scans, double fraction, uint64_t seed);
 
 }  // namespace fabloc

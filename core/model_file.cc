@@ -19,7 +19,8 @@ namespace {
 constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // Version 2 added the posterior answer's fingerprint weight and position temperature; version 1
 // files load with weight 0 and one temperature for both (the FAB-MAP posterior they were tuned with).
-constexpr uint32_t kFormatVersion = 2;
+// Version 3 added the accuracy radii; older files load without them (accuracy_m 0, "unknown").
+constexpr uint32_t kFormatVersion = 3;
 constexpr uint32_t kOldestReadableVersion = 1;
 constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
 constexpr size_t kTrailerBytes = 4;             // CRC-32 of header and payload
@@ -39,6 +40,11 @@ class Writer {
   void PutString(const std::string& s) {
     Put<uint32_t>(static_cast<uint32_t>(s.size()));
     out_.append(s);
+  }
+  void PutCalibration(const AccuracyCalibration& c) {
+    Put<uint32_t>(static_cast<uint32_t>(c.radius_m.size()));
+    for (double e : c.spread_edges) Put(e);
+    for (double r : c.radius_m) Put(r);
   }
   std::string& bytes() { return out_; }
 
@@ -72,6 +78,20 @@ class Reader {
     if (n > bytes_.size() - pos_ || n > 4096) return Fail("string length out of range");
     s->assign(bytes_.data() + pos_, n);
     pos_ += n;
+    return true;
+  }
+  bool GetCalibration(AccuracyCalibration* c) {
+    uint32_t bins = 0;
+    if (!Get(&bins)) return false;
+    if (bins > 64) return Fail("accuracy bin count out of range");
+    c->spread_edges.resize(bins > 0 ? bins - 1 : 0);
+    c->radius_m.resize(bins);
+    for (double& e : c->spread_edges) {
+      if (!Get(&e)) return false;
+    }
+    for (double& r : c->radius_m) {
+      if (!Get(&r)) return false;
+    }
     return true;
   }
   bool Fail(const std::string& what) {
@@ -135,6 +155,9 @@ std::string SiteModel::Serialize() const {
   w.Put(m.answer.new_place_prior);
   w.Put(m.answer.fingerprint_weight);
   w.Put(m.answer.position_temperature);
+  w.Put(m.answer.new_place_exclusion_m);
+  w.PutCalibration(m.answer.accuracy);
+  w.PutCalibration(m.answer.top1_accuracy);
   w.Put<uint8_t>(info.tuned ? 1 : 0);
   w.Put<uint64_t>(info.seed);
   w.Put<int64_t>(info.trained_at_unix_ms);
@@ -158,6 +181,7 @@ std::string SiteModel::Serialize() const {
   w.PutArray(level_aps);
   w.PutArray(level_values);
   w.PutArray(m.places.locations());
+  w.PutArray(m.places.sample_locations());
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -201,10 +225,13 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
             r.Get(&impl->detector.pzge) && r.Get(&impl->detector.pzgne) && r.Get(&impl->answer.temperature) &&
             r.Get(&impl->answer.position_places) && r.Get(&impl->answer.new_place_prior) &&
             (version < 2 || (r.Get(&impl->answer.fingerprint_weight) && r.Get(&impl->answer.position_temperature))) &&
+            (version < 3 || (r.Get(&impl->answer.new_place_exclusion_m) && r.GetCalibration(&impl->answer.accuracy) &&
+                             r.GetCalibration(&impl->answer.top1_accuracy))) &&
             r.Get(&tuned) &&
             r.Get(&info.seed) && r.Get(&info.trained_at_unix_ms) &&
             r.Get(&info.training_scans) && r.Get(&vocab_size);
   if (!ok) return r.error();
+  if (version < 3) impl->answer.new_place_exclusion_m = 0.0;
   if (version < 2) {
     impl->answer.fingerprint_weight = 0.0;
     impl->answer.position_temperature = impl->answer.temperature;
@@ -213,7 +240,9 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
       !std::isfinite(impl->answer.temperature) || !(impl->answer.new_place_prior >= 0.0) ||
       !(impl->answer.new_place_prior < 1.0) || impl->answer.position_places < 1 || !(impl->answer.fingerprint_weight >= 0.0) ||
       !std::isfinite(impl->answer.fingerprint_weight) || !(impl->answer.position_temperature > 0.0) ||
-      !std::isfinite(impl->answer.position_temperature) || vocab_size > (1u << 24) ||
+      !std::isfinite(impl->answer.position_temperature) || !impl->answer.accuracy.Valid() ||
+      !(impl->answer.new_place_exclusion_m >= 0.0) || !std::isfinite(impl->answer.new_place_exclusion_m) ||
+      !impl->answer.top1_accuracy.Valid() || vocab_size > (1u << 24) ||
       vocab_size > r.remaining() / sizeof(uint32_t)) {  // each BSSID takes a length at least
     return Status::DataLoss(name + ": corrupt model file: options out of range");
   }
@@ -230,11 +259,12 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   std::vector<uint32_t> offsets;
   std::vector<uint32_t> level_aps;
   std::vector<uint8_t> level_values;
-  std::vector<Location> locations;
+  std::vector<Location> locations, sample_locations;
   ok = r.Get(&tree.num_samples) && r.GetArray(&tree.parent, m) && r.GetArray(&tree.marginal, m) &&
        r.GetArray(&tree.given_parent_off, m) && r.GetArray(&tree.given_parent_on, m) && r.Get(&num_places) &&
        r.GetArray(&offsets, bytes.size()) && r.GetArray(&level_aps, bytes.size()) &&
-       r.GetArray(&level_values, bytes.size()) && r.GetArray(&locations, bytes.size());
+       r.GetArray(&level_values, bytes.size()) && r.GetArray(&locations, bytes.size()) &&
+       (version < 3 || r.GetArray(&sample_locations, bytes.size()));
   if (!ok) return r.error();
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");
@@ -256,7 +286,8 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     return Status::DataLoss(name + ": corrupt model file: a tree probability is outside (0, 1)");
   }
   if (offsets.empty() || offsets.front() != 0 || offsets.back() != levels.size() || num_places == 0 ||
-      num_places > offsets.size() - 1 || locations.size() != num_places) {
+      num_places > offsets.size() - 1 || locations.size() != num_places ||
+      (!sample_locations.empty() && sample_locations.size() != offsets.size() - 1 - num_places)) {
     return Status::DataLoss(name + ": corrupt model file: place table sizes disagree");
   }
   const int k = impl->encoder.bins_per_ap();
@@ -269,14 +300,16 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
       }
     }
   }
-  for (const Location& loc : locations) {
-    if (!std::isfinite(loc.x) || !std::isfinite(loc.y)) {
-      return Status::DataLoss(name + ": corrupt model file: a place position is not finite");
+  for (const auto* group : {&locations, &sample_locations}) {
+    for (const Location& loc : *group) {
+      if (!std::isfinite(loc.x) || !std::isfinite(loc.y)) {
+        return Status::DataLoss(name + ": corrupt model file: a place position is not finite");
+      }
     }
   }
   impl->BuildChildren();
   impl->places = PlaceDatabase::FromArrays(std::move(offsets), std::move(levels), std::move(locations), num_places,
-                                           vocab_size);
+                                           vocab_size, std::move(sample_locations));
   impl->BuildTables();
   impl->BuildFingerprints();
   info.places = num_places;

@@ -4,7 +4,8 @@
 namespace fabloc {
 
 PlaceDatabase PlaceDatabase::Build(const std::vector<EncodedScan>& places, std::vector<Location> locations,
-                                   const std::vector<EncodedScan>& samples, uint32_t num_aps) {
+                                   const std::vector<EncodedScan>& samples, uint32_t num_aps,
+                                   std::vector<Location> sample_locations) {
   std::vector<uint32_t> offsets{0};
   std::vector<ApLevel> levels;
   for (const auto* group : {&places, &samples}) {
@@ -14,16 +15,17 @@ PlaceDatabase PlaceDatabase::Build(const std::vector<EncodedScan>& places, std::
     }
   }
   return FromArrays(std::move(offsets), std::move(levels), std::move(locations),
-                    static_cast<uint32_t>(places.size()), num_aps);
+                    static_cast<uint32_t>(places.size()), num_aps, std::move(sample_locations));
 }
 
 PlaceDatabase PlaceDatabase::FromArrays(std::vector<uint32_t> offsets, std::vector<ApLevel> levels,
                                         std::vector<Location> locations, uint32_t num_places,
-                                        uint32_t num_aps) {
+                                        uint32_t num_aps, std::vector<Location> sample_locations) {
   PlaceDatabase db;
   db.offsets_ = std::move(offsets);
   db.levels_ = std::move(levels);
   db.locations_ = std::move(locations);
+  db.sample_locations_ = std::move(sample_locations);
   db.num_places_ = num_places;
   db.num_aps_ = num_aps;
   db.BuildIndex();
@@ -48,7 +50,7 @@ void PlaceDatabase::BuildIndex() {
 
 size_t PlaceDatabase::MemoryBytes() const {
   return offsets_.capacity() * sizeof(uint32_t) + levels_.capacity() * sizeof(ApLevel) +
-         locations_.capacity() * sizeof(Location) + ap_offsets_.capacity() * sizeof(uint32_t) +
+         (locations_.capacity() + sample_locations_.capacity()) * sizeof(Location) + ap_offsets_.capacity() * sizeof(uint32_t) +
          posting_entry_.capacity() * sizeof(uint32_t) + posting_level_.capacity();
 }
 

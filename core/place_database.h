@@ -2,7 +2,9 @@
 //
 // Places are single scans (the paper's protocol). Entries [0, num_places) are the places a query is
 // matched against; entries [num_places, size()) are the "sample" places of the new-place hypothesis
-// (OpenFABMAP's SAMPLED option: the environment scans), scored the same way but never answered.
+// (OpenFABMAP's SAMPLED option: the environment scans, held apart from the places), scored the same
+// way but never answered; their locations let the new-place hypothesis leave out the samples taken
+// where the query seems to be (answer.h).
 // The index lists, per access point, every entry that hears it with its level: a query only visits
 // the access points whose features it (or a feature's tree parent) sets. Immutable after Build.
 #pragma once
@@ -19,9 +21,11 @@ class PlaceDatabase {
  public:
   PlaceDatabase() = default;
 
-  // `places` then `samples`; locations only for places. num_aps bounds every ApLevel::ap.
+  // `places` then `samples`, with their locations (`sample_locations` empty or one per sample).
+  // num_aps bounds every ApLevel::ap.
   static PlaceDatabase Build(const std::vector<EncodedScan>& places, std::vector<Location> locations,
-                             const std::vector<EncodedScan>& samples, uint32_t num_aps);
+                             const std::vector<EncodedScan>& samples, uint32_t num_aps,
+                             std::vector<Location> sample_locations = {});
 
   uint32_t num_places() const { return num_places_; }
   uint32_t size() const { return static_cast<uint32_t>(offsets_.size() - 1); }
@@ -32,6 +36,8 @@ class PlaceDatabase {
   const ApLevel* levels_end(uint32_t e) const { return levels_.data() + offsets_[e + 1]; }
   const Location& location(uint32_t place) const { return locations_[place]; }
   const std::vector<Location>& locations() const { return locations_; }
+  // Locations of the samples (entry num_places() + i), or empty when unknown (older model files).
+  const std::vector<Location>& sample_locations() const { return sample_locations_; }
 
   // Postings of access point `ap`: entries [posting_begin, posting_end) of posting_entry/level.
   uint32_t posting_begin(uint32_t ap) const { return ap_offsets_[ap]; }
@@ -45,7 +51,8 @@ class PlaceDatabase {
   const std::vector<uint32_t>& offsets() const { return offsets_; }
   const std::vector<ApLevel>& levels() const { return levels_; }
   static PlaceDatabase FromArrays(std::vector<uint32_t> offsets, std::vector<ApLevel> levels,
-                                  std::vector<Location> locations, uint32_t num_places, uint32_t num_aps);
+                                  std::vector<Location> locations, uint32_t num_places, uint32_t num_aps,
+                                  std::vector<Location> sample_locations = {});
 
  private:
   void BuildIndex();
@@ -55,6 +62,7 @@ class PlaceDatabase {
   std::vector<uint32_t> offsets_{0};
   std::vector<ApLevel> levels_;
   std::vector<Location> locations_;
+  std::vector<Location> sample_locations_;
   std::vector<uint32_t> ap_offsets_;
   std::vector<uint32_t> posting_entry_;
   std::vector<uint8_t> posting_level_;

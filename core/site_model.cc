@@ -93,9 +93,11 @@ StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<Labe
   TrainingSplit split = SplitForTraining(scans, options.split);
   std::vector<std::vector<uint32_t>> environment;
   std::vector<EncodedScan> samples;
+  std::vector<Location> sample_locations;
   for (size_t i : split.environment) {
     environment.push_back(impl->encoder.SetFeatures((*encoded)[i]));
     samples.push_back((*encoded)[i]);
+    sample_locations.push_back(scans[i].location);
   }
   if (options.progress) options.progress("chow-liu", 0, 1);
   ChowLiuOptions cl;
@@ -112,7 +114,8 @@ StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<Labe
     locations.push_back(scans[i].location);
   }
   impl->places = PlaceDatabase::Build(place_scans, std::move(locations), samples,
-                                      static_cast<uint32_t>(impl->encoder.vocabulary().size()));
+                                      static_cast<uint32_t>(impl->encoder.vocabulary().size()),
+                                      std::move(sample_locations));
   impl->detector = detector;
   impl->answer.new_place_prior = options.new_place_prior;
   impl->BuildTables();
@@ -144,6 +147,9 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
   bool tuned = false;
   if (options.detector) {
     detector = *options.detector;
+    auto calibrated = CalibrateAnswer(scans, options, detector, answer);
+    if (!calibrated.ok()) return calibrated.status();
+    answer = std::move(calibrated).value();
   } else {
     auto tuning = TuneDetector(scans, options);
     if (!tuning.ok()) return tuning.status();

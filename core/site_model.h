@@ -82,6 +82,9 @@ struct LocalizeResult {
   Location location;
   double confidence = 0.0;             // posterior mass of the answered building and floor
   double new_place_probability = 0.0;  // posterior of the "new place" hypothesis
+  // Radius (m) around `location` holding the true position 68 % of the time, calibrated on held-out
+  // training scans; 0 when the model carries no calibration (files before format version 3).
+  double accuracy_m = 0.0;
   std::vector<PlaceMatch> matches;     // best first, LocalizeOptions::top_k of them
   int32_t unknown_bssids = 0;
   int32_t known_readings = 0;

@@ -19,6 +19,8 @@ constexpr size_t kMaxValidationScans = 2000;
 // The posterior answer's temperature while the detector is tuned.
 constexpr double kDetectorTuningTemperature = 0.1;
 constexpr double kLatticeStep = 0.05;
+// Spread bins of the posterior answer's accuracy radius (accuracy_calibration.h).
+constexpr int kAccuracyBins = 4;
 // The paper's grid, in steps of the lattice: ln PzGe in [-4, -0.01], ln PzGne in [-8, -2].
 constexpr double kPzgeLogMax = -0.01, kPzgeLogMin = -4.0, kPzgneLogMax = -2.0, kPzgneLogMin = -8.0;
 
@@ -156,20 +158,11 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
   return fold;
 }
 
-// Chooses how many places the posterior answer averages, at a fixed detector setting, scoring every
-// candidate on the held-out scans of all `folds` together (more held-out users than one fold has).
-// The temperature and the fingerprint weight stay at `start`: tuned on folds of training users
-// they chased noise (a fold's users are often easy, and the choice between settings came down to
-// a few scans), and the defaults in answer.h won on three users- and phones-held-out splits.
-// The candidates are split over `threads` workers, each scoring its share on every query.
-AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOptions& start, int threads,
-                         EvalMetrics* metrics) {
-  std::vector<AnswerOptions> options;
-  for (int n : {1, 3, 5, 8, 12}) {
-    AnswerOptions o = start;
-    o.position_places = n;
-    options.push_back(o);
-  }
+// Scores every candidate answer on the held-out scans of all `folds` together (more held-out users
+// than one fold has), the candidates split over `threads` workers that each score their share on
+// every query. The likelihoods and distances of a query are computed once for all candidates.
+std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, const std::vector<AnswerOptions>& options,
+                                      int threads) {
   std::vector<MetricsAccumulator> acc(options.size());
   auto worker = [&](size_t first, size_t last) {
     std::vector<double> ll, distances;
@@ -177,7 +170,7 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
       const SiteModel::Impl& model = *fold->model;
       for (const Query& q : fold->queries) {
         FastLogLikelihoods(model, q.scan, &ll);
-        model.AnswerDistances(q.scan, AnswerMode::kPosterior, start, &distances);
+        model.AnswerDistances(q.scan, AnswerMode::kPosterior, options[first], &distances);
         for (size_t o = first; o < last; ++o) {
           acc[o].Add(q.truth, MakeAnswer(model.places, ll, distances, AnswerMode::kPosterior, options[o], 0).location);
         }
@@ -191,14 +184,73 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   }
   worker(0, options.size() / workers);
   for (auto& th : pool) th.join();
-  size_t best = 0;
-  EvalMetrics best_m = acc[0].Finish();
-  for (size_t o = 1; o < options.size(); ++o) {
-    EvalMetrics m = acc[o].Finish();
-    if (Better(m, best_m)) best = o, best_m = m;
+  std::vector<EvalMetrics> metrics;
+  for (const MetricsAccumulator& a : acc) metrics.push_back(a.Finish());
+  return metrics;
+}
+
+// Fits the posterior answer to the site, at a fixed detector setting, in two stages scored on the
+// held-out scans of `folds`: first the building-and-floor decision (the fingerprint weight and the
+// temperature; building-and-floor accuracy first, then the mean 2D error), then the position at that
+// decision (position temperature and places averaged; mean 2D error: they cannot change the floor).
+// Candidates span the settings that won on some UJIIndoorLoc or WiFine fold; `start` is kept on
+// ties, so a site without a preference keeps the defaults of answer.h.
+AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOptions& start, int threads,
+                         EvalMetrics* metrics) {
+  std::vector<AnswerOptions> decisions{start};
+  for (double weight : {5.0, 10.0, 20.0, 40.0}) {
+    for (double temperature : {0.002, 0.005, 0.02}) {
+      AnswerOptions o = start;
+      o.fingerprint_weight = weight;
+      o.temperature = temperature;
+      decisions.push_back(o);
+    }
   }
-  *metrics = best_m;
-  return options[best];
+  std::vector<EvalMetrics> scored = ScoreAnswers(folds, decisions, threads);
+  size_t best = 0;
+  for (size_t o = 1; o < decisions.size(); ++o) {
+    const EvalMetrics& m = scored[o];
+    const EvalMetrics& b = scored[best];
+    if (m.score > b.score || (m.score == b.score && m.mean_error_m < b.mean_error_m)) best = o;
+  }
+  const AnswerOptions decided = decisions[best];
+  std::vector<AnswerOptions> positions{decided};
+  for (double temperature : {0.02, 0.05, 0.1, 0.2}) {
+    for (int n : {1, 3, 5, 8, 12}) {
+      AnswerOptions o = decided;
+      o.position_temperature = temperature;
+      o.position_places = n;
+      positions.push_back(o);
+    }
+  }
+  scored = ScoreAnswers(folds, positions, threads);
+  best = 0;
+  for (size_t o = 1; o < positions.size(); ++o) {
+    if (scored[o].mean_error_m < scored[best].mean_error_m) best = o;
+  }
+  *metrics = scored[best];
+  return positions[best];
+}
+
+// Fits the accuracy radii of both answer modes (answer.h) at `answer` on the held-out scans of
+// `folds`: each fold's model never saw the users (or phones, or trajectories) it answers.
+void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* answer) {
+  std::vector<std::pair<double, double>> posterior, top1;
+  std::vector<double> ll, distances;
+  for (const Fold* fold : folds) {
+    const SiteModel::Impl& model = *fold->model;
+    for (const Query& q : fold->queries) {
+      FastLogLikelihoods(model, q.scan, &ll);
+      model.AnswerDistances(q.scan, AnswerMode::kPosterior, *answer, &distances);
+      double spread = 0.0;
+      const Location a = MakeAnswer(model.places, ll, distances, AnswerMode::kPosterior, *answer, 0, &spread).location;
+      posterior.emplace_back(spread, std::hypot(a.x - q.truth.x, a.y - q.truth.y));
+      const Location b = MakeAnswer(model.places, ll, {}, AnswerMode::kTop1, *answer, 0).location;
+      top1.emplace_back(0.0, std::hypot(b.x - q.truth.x, b.y - q.truth.y));
+    }
+  }
+  answer->accuracy = AccuracyCalibration::Fit(std::move(posterior), kAccuracyBins);
+  answer->top1_accuracy = AccuracyCalibration::Fit(std::move(top1), 1);
 }
 
 }  // namespace
@@ -239,19 +291,31 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   result.answer = model.answer;
   model.detector = result.detector;
   model.BuildTables();
+  // A second fold, other users held out, at the chosen detector setting.
+  uint64_t second_seed = options.split.seed;
+  auto second = MakeFold(scans, options, result.detector, SplitMix64(second_seed));
+  if (!second.ok()) return second.status();
+  std::vector<const Fold*> folds{&*first};
+  if (second->model) {
+    folds.push_back(&*second);
+    result.held_out_scans += second->queries.size();
+  }
   if (options.tune_answer == AnswerMode::kPosterior) {
-    // A second fold, other users held out, at the chosen detector setting.
-    uint64_t second_seed = options.split.seed;
-    auto second = MakeFold(scans, options, result.detector, SplitMix64(second_seed));
-    if (!second.ok()) return second.status();
-    std::vector<const Fold*> folds{&*first};
-    if (second->model) {
-      folds.push_back(&*second);
-      result.held_out_scans += second->queries.size();
-    }
     result.answer = TuneAnswer(folds, model.answer, threads, &result.metrics);
   }
+  CalibrateAccuracy(folds, &result.answer);
   return result;
+}
+
+StatusOr<AnswerOptions> CalibrateAnswer(const std::vector<LabelledScan>& scans, const TrainOptions& options,
+                                        const DetectorParams& detector, const AnswerOptions& answer) {
+  AnswerOptions calibrated = answer;
+  auto fold = MakeFold(scans, options, detector, options.split.seed);
+  if (!fold.ok()) return fold.status();
+  if (!fold->model) return calibrated;
+  fold->model->answer = answer;
+  CalibrateAccuracy({&*fold}, &calibrated);
+  return calibrated;
 }
 
 }  // namespace fabloc

@@ -1,10 +1,12 @@
-// Choosing PzGe and PzGne (and how many places the posterior answer averages) on held-out data.
+// Choosing PzGe and PzGne, the posterior answer's settings and the accuracy radii on held-out data.
 //
-// Training users are held out whole (by USERID, else PHONEID; evaluation.h), a model is built from
-// the rest, and detector settings are scored on the held-out scans: building-and-floor accuracy
-// first, then the mean error of the right answers, with FAB-MAP's own answer (the posterior
-// without fingerprint evidence, or top-1). The posterior answer's averaging is then chosen at that
-// detector on that fold and on a second one holding out other users (answer.h, tuning.cc). The
+// Training users are held out whole (by USERID, else PHONEID; evaluation.h; WiFine's USERID is the
+// trajectory), a model is built from the rest, and detector settings are scored on the held-out
+// scans: building-and-floor accuracy first, then the mean error of the right answers, with FAB-MAP's
+// own answer (the posterior without fingerprint evidence, or top-1). The posterior answer's
+// decision (fingerprint weight, temperature) and position (position temperature, places averaged)
+// are then fitted at that detector on that fold and on a second one holding out other users, and
+// the accuracy radii of both answers calibrated on the same folds (accuracy_calibration.h). The
 // paper's full grid spans ln PzGe -0.01..-4 and ln PzGne -2..-8 in steps of 0.05; the fast default
 // searches that lattice coarse-to-fine.
 #pragma once
@@ -27,6 +29,12 @@ struct TuningResult {
 
 // Tunes with options.tune (kFast or kGrid). When the scans cannot be split (a single user and phone
 // and too few scans), returns the default DetectorParams with points_evaluated == 0.
+// The answer's accuracy radii (answer.h) are calibrated on the same held-out scans.
 StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, const TrainOptions& options);
+
+// `answer` with its accuracy radii calibrated on one fold of held-out training users at a given
+// detector (for models trained without tuning). Unchanged when the scans cannot be split.
+StatusOr<AnswerOptions> CalibrateAnswer(const std::vector<LabelledScan>& scans, const TrainOptions& options,
+                                        const DetectorParams& detector, const AnswerOptions& answer);
 
 }  // namespace fabloc

@@ -302,6 +302,9 @@ components:
           items: {$ref: "#/components/schemas/PlaceMatch"}
         unknownBssids: {type: integer}
         knownReadings: {type: integer}
+        accuracyM:
+          type: number
+          description: Radius (m) around location holding the true position 68 % of the time, calibrated per site on held-out training scans; 0 or absent = unknown.
     LabelledScan:
       type: object
       properties:

@@ -162,6 +162,7 @@ void LocalizeResultToProto(const LocalizeResult& r, v1::LocalizeResponse* out) {
   LocationToProto(r.location, out->mutable_location());
   out->set_confidence(r.confidence);
   out->set_new_place_probability(r.new_place_probability);
+  out->set_accuracy_m(r.accuracy_m);
   out->set_unknown_bssids(r.unknown_bssids);
   out->set_known_readings(r.known_readings);
   out->mutable_matches()->Reserve(static_cast<int>(r.matches.size()));

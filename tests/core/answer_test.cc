@@ -59,6 +59,7 @@ void ExpectSameResult(const LocalizeResult& a, const LocalizeResult& b) {
   EXPECT_EQ(a.location.y, b.location.y);
   EXPECT_EQ(a.confidence, b.confidence);
   EXPECT_EQ(a.new_place_probability, b.new_place_probability);
+  EXPECT_EQ(a.accuracy_m, b.accuracy_m);
   ASSERT_EQ(a.matches.size(), b.matches.size());
   for (size_t m = 0; m < a.matches.size(); ++m) {
     EXPECT_EQ(a.matches[m].place_id, b.matches[m].place_id);

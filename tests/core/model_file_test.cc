@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "core/site_model.h"
+#include "core/site_model_impl.h"
 #include "tests/testing/synthetic_site.h"
 
 namespace fabloc {
@@ -25,6 +26,9 @@ constexpr size_t kHeaderBytes = 24;  // magic 8, version 4, reserved 4, payload 
 constexpr size_t kTrailerBytes = 4;  // CRC-32
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
 constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
+// Where version 3 put the new-place exclusion radius and the accuracy radii: after the position
+// temperature.
+constexpr size_t kExclusionOffset = kFingerprintWeightOffset + 2 * 8;
 // The answer's temperature: after the bins (lower edge, width, count) and the detector.
 constexpr size_t kTemperatureOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8;
 
@@ -61,6 +65,7 @@ void ExpectSameAnswers(const SiteModel& a, const SiteModel& b) {
         EXPECT_EQ(ra->location.y, rb->location.y);
         EXPECT_EQ(ra->confidence, rb->confidence);
         EXPECT_EQ(ra->new_place_probability, rb->new_place_probability);
+        EXPECT_EQ(ra->accuracy_m, rb->accuracy_m);
         ASSERT_EQ(ra->matches.size(), rb->matches.size());
         for (size_t m = 0; m < ra->matches.size(); ++m) {
           EXPECT_EQ(ra->matches[m].place_id, rb->matches[m].place_id);
@@ -213,7 +218,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 3u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 4u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -224,16 +229,63 @@ TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   }
 }
 
+// The bytes version 3 added: the exclusion radius and the accuracy radii in the options block, and
+// the sample locations after the place locations. Removing them gives the version 2 layout.
+std::string AsVersionTwo(const SiteModel& model) {
+  std::string bytes = model.Serialize();
+  const SiteModel::Impl& impl = model.impl();
+  auto calibration_bytes = [](const AccuracyCalibration& c) {
+    return 4 + 8 * (c.spread_edges.size() + c.radius_m.size());
+  };
+  const size_t samples = impl.places.size() - impl.places.num_places();
+  EXPECT_EQ(impl.places.sample_locations().size(), samples);
+  const size_t sample_bytes = 8 + samples * sizeof(Location);
+  bytes.erase(bytes.size() - kTrailerBytes - sample_bytes, sample_bytes);
+  bytes.erase(kExclusionOffset, 8 + calibration_bytes(impl.answer.accuracy) +
+                                    calibration_bytes(impl.answer.top1_accuracy));
+  const uint32_t version = 2;
+  std::memcpy(bytes.data() + 8, &version, sizeof(version));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// Version 2 files (before the accuracy radii) still load, without accuracy radii (accuracy_m 0)
+// and with every sample in the new-place hypothesis, answering top-1 exactly as before.
+TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  ASSERT_FALSE(model->impl().answer.accuracy.radius_m.empty()) << "training calibrates the radii";
+  auto loaded = SiteModel::Deserialize(AsVersionTwo(*model), "v2.fabloc");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_TRUE((*loaded)->impl().answer.accuracy.radius_m.empty());
+  EXPECT_TRUE((*loaded)->impl().places.sample_locations().empty());
+  EXPECT_EQ((*loaded)->impl().answer.new_place_exclusion_m, 0.0);
+  LocalizeOptions posterior;
+  auto scans = testing::MakeSyntheticSite({});
+  for (size_t i = 0; i < scans.size(); i += 5) {
+    auto a = model->Localize(scans[i].readings, posterior);
+    auto b = (*loaded)->Localize(scans[i].readings, posterior);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->location.x, b->location.x);
+    EXPECT_GT(a->accuracy_m, 0.0);
+    EXPECT_EQ(b->accuracy_m, 0.0);
+  }
+  uint32_t version = 0;
+  const std::string rewritten = (*loaded)->Serialize();
+  std::memcpy(&version, rewritten.data() + 8, sizeof(version));
+  EXPECT_EQ(version, 3u);
+}
+
 // Version 1 files (before the posterior's fingerprint weight) still load, with the weight 0 they
 // were tuned with, and are written back as the current version.
 TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  const std::string current = model->Serialize();
   uint32_t version = 0;
+  const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 2u) << "the layout in docs/model-format.md changed";
-  std::string old = current;
+  ASSERT_EQ(version, 3u) << "the layout in docs/model-format.md changed";
+  std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
   std::memcpy(old.data() + 8, &version, sizeof(version));
@@ -241,9 +293,8 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   auto loaded = SiteModel::Deserialize(old, "v1.fabloc");
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
-  ASSERT_EQ(rewritten.size(), current.size());
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 2u);
+  EXPECT_EQ(version, 3u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);

@@ -190,3 +190,57 @@ TEST(UniformBelowTest, RejectsTheBiasedTail) {
 
 }  // namespace
 }  // namespace fabloc
+
+namespace fabloc {
+namespace {
+
+// A walked survey: two corridors 30 m long, one scan every 1.5 m by each of three walks (offset by
+// 0.5 m), which DBSCAN with eps 1 m chains into one cluster per corridor. The split cuts them into
+// cells no wider than the bound, each giving one environment scan, so places follow the survey.
+TEST(TrainingSplitTest, WalkedCorridorsAreCutIntoBoundedCells) {
+  std::vector<LabelledScan> scans;
+  for (int corridor = 0; corridor < 2; ++corridor) {
+    for (int walk = 0; walk < 3; ++walk) {
+      for (double x = 0.5 * walk; x <= 30.0; x += 1.5) scans.push_back(ScanAt(x, 10.0 * corridor, 0, 0));
+    }
+  }
+  SplitOptions paper;
+  paper.max_cluster_extent_m = 0.0;
+  EXPECT_EQ(SplitForTraining(scans, paper).num_clusters, 2) << "DBSCAN alone chains each corridor";
+
+  SplitOptions options;  // the default bound, 2 m
+  const TrainingSplit split = SplitForTraining(scans, options);
+  EXPECT_GE(split.num_clusters, 2 * 14);
+  ASSERT_EQ(split.environment.size(), static_cast<size_t>(split.num_clusters));
+  std::map<int, std::pair<double, double>> x_range;  // cluster -> (min x, max x) over its places
+  for (size_t p = 0; p < split.places.size(); ++p) {
+    const double x = scans[split.places[p]].location.x;
+    auto [it, fresh] = x_range.emplace(split.place_cluster[p], std::pair{x, x});
+    it->second.first = std::min(it->second.first, x);
+    it->second.second = std::max(it->second.second, x);
+  }
+  for (const auto& [cluster, range] : x_range) {
+    EXPECT_LE(range.second - range.first, options.max_cluster_extent_m) << "cluster " << cluster;
+  }
+  // Every scan of a cell is its environment scan or a place: no scan is left out.
+  std::set<size_t> used(split.places.begin(), split.places.end());
+  used.insert(split.environment.begin(), split.environment.end());
+  EXPECT_EQ(used.size(), scans.size());
+}
+
+// Surveys at reference points, whose clusters are within the bound, split exactly as DBSCAN alone
+// (the paper's protocol, which top-1 reproduces the paper with).
+TEST(TrainingSplitTest, NarrowClustersAreLeftAsDbscanFoundThem) {
+  std::vector<LabelledScan> scans = SyntheticSite(6, 60);
+  SplitOptions bounded;
+  bounded.seed = 5;
+  SplitOptions paper = bounded;
+  paper.max_cluster_extent_m = 0.0;
+  const TrainingSplit a = SplitForTraining(scans, bounded), b = SplitForTraining(scans, paper);
+  EXPECT_EQ(a.environment, b.environment);
+  EXPECT_EQ(a.places, b.places);
+  EXPECT_EQ(a.place_cluster, b.place_cluster);
+}
+
+}  // namespace
+}  // namespace fabloc

@@ -19,13 +19,14 @@ struct SyntheticSiteOptions {
   int locations_per_floor = 8;
   int scans_per_location = 4;
   int users = 3;
+  double noise_db = 3.0;  // standard deviation of each RSSI reading
   uint64_t seed = 1;
 };
 
 inline std::vector<LabelledScan> MakeSyntheticSite(const SyntheticSiteOptions& o) {
   std::mt19937_64 rng(o.seed);
   std::uniform_real_distribution<double> pos(0.0, 60.0);
-  std::normal_distribution<double> noise(0.0, 3.0);
+  std::normal_distribution<double> noise(0.0, o.noise_db);
   struct Ap { std::string bssid; int building, floor; double x, y; };
   std::vector<Ap> aps;
   for (int b = 0; b < o.buildings; ++b)
