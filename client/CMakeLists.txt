@@ -23,6 +23,8 @@ add_executable(fabloc
   main.cc
   ${FABLOC_CLI_COMMANDS}
   cli_context.cc
+  eval_report.cc
+  svg_canvas.cc
   load_generator.cc
   latency_recorder.cc
   progress_bar.cc)

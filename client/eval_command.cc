@@ -7,13 +7,18 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <cmath>
 #include <map>
 #include <memory>
+#include <optional>
+#include <set>
+#include <tuple>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 #include <vector>
 
+#include "client/eval_report.h"
 #include "core/csv_dataset.h"
 #include "core/evaluation.h"
 #include "core/knn.h"
@@ -30,6 +35,8 @@ struct EvalArgs {
   uint64_t seed = 1;
   int k = 11;
   bool json = false;
+  std::string report_dir;  // --report: write DIR/index.html and DIR/predictions.csv
+  std::string compare;     // --compare knn: evaluate the kNN baseline too, beside the method
 };
 
 using Clock = std::chrono::steady_clock;
@@ -78,14 +85,19 @@ Location FallbackLocation(const std::vector<LabelledScan>& train) {
   return best;
 }
 
-int RunEval(const EvalArgs& args) {
-  Progress progress;
-  auto train = LoadUjiCsvFile(args.train_path);
-  if (!train.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", train.status().message().c_str()), 1;
-  auto test = LoadUjiCsvFile(args.test_path);
-  if (!test.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", test.status().message().c_str()), 1;
+// One method's run: the --json object, the per-scan answers (kept for --report) and the model.
+struct MethodEval {
+  nlohmann::json out;
+  EvalMetrics metrics;
+  std::vector<double> latency_ms;
+  std::vector<ScanPrediction> predictions;
+  std::shared_ptr<const SiteModel> model;
+};
 
-  std::function<StatusOr<Location>(const LabelledScan&)> localize;
+StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<LabelledScan>* train,
+                                    const std::vector<LabelledScan>* test, Progress& progress) {
+  const bool keep_predictions = !args.report_dir.empty();
+  std::function<StatusOr<LocalizeResult>(const LabelledScan&)> localize;
   std::shared_ptr<const SiteModel> model;
   std::unique_ptr<KnnLocalizer> knn;
   uint32_t places = 0, features = 0;
@@ -95,13 +107,15 @@ int RunEval(const EvalArgs& args) {
     KnnOptions options;
     options.k = args.k;
     auto built = KnnLocalizer::Build(*train, options);
-    if (!built.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", built.status().message().c_str()), 1;
+    if (!built.ok()) return built.status();
     knn = std::move(built).value();
     places = static_cast<uint32_t>(train->size());
-    localize = [&](const LabelledScan& s) -> StatusOr<Location> {
+    localize = [&](const LabelledScan& s) -> StatusOr<LocalizeResult> {
       auto answer = knn->Localize(s.readings);
       if (!answer.ok()) return answer.status();
-      return answer->location;
+      LocalizeResult result;
+      result.location = answer->location;
+      return result;
     };
   } else {
     TrainOptions options;
@@ -112,7 +126,7 @@ int RunEval(const EvalArgs& args) {
     if (args.pzge > 0.0 || args.pzgne > 0.0) options.detector = DetectorParams{args.pzge, args.pzgne};
     options.progress = [&](const std::string& stage, size_t done, size_t total) { progress.Show(stage, done, total); };
     auto trained = SiteModel::Train(*train, options);
-    if (!trained.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", trained.status().message().c_str()), 1;
+    if (!trained.ok()) return trained.status();
     model = std::move(trained).value();
     places = model->info().places;
     features = model->info().features;
@@ -121,11 +135,7 @@ int RunEval(const EvalArgs& args) {
     LocalizeOptions lo;
     lo.answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
     lo.engine = args.engine == "reference" ? EngineKind::kReference : EngineKind::kFast;
-    localize = [&, lo](const LabelledScan& s) -> StatusOr<Location> {
-      auto answer = model->Localize(s.readings, lo);
-      if (!answer.ok()) return answer.status();
-      return answer->location;
-    };
+    localize = [&, lo](const LabelledScan& s) -> StatusOr<LocalizeResult> { return model->Localize(s.readings, lo); };
   }
   const double train_seconds = Seconds(train_start);
 
@@ -133,16 +143,32 @@ int RunEval(const EvalArgs& args) {
   MetricsAccumulator metrics;
   std::vector<double> latency_ms;
   latency_ms.reserve(test->size());
+  std::vector<ScanPrediction> predictions;
+  if (keep_predictions) predictions.reserve(test->size());
   size_t failed = 0;
   for (size_t i = 0; i < test->size(); ++i) {
     const auto start = Clock::now();
     auto answer = localize((*test)[i]);
     latency_ms.push_back(Seconds(start) * 1e3);
+    const Location& truth = (*test)[i].location;
     if (answer.ok()) {
-      metrics.Add((*test)[i].location, *answer);
+      metrics.Add(truth, answer->location);
     } else {
       ++failed;
-      metrics.Add((*test)[i].location, fallback);
+      metrics.Add(truth, fallback);
+    }
+    if (keep_predictions) {
+      ScanPrediction p;
+      p.truth = truth;
+      p.answered = answer.ok();
+      p.answer = answer.ok() ? answer->location : fallback;
+      p.error_m = std::hypot(truth.x - p.answer.x, truth.y - p.answer.y);
+      if (answer.ok()) {
+        p.confidence = answer->confidence;
+        p.accuracy_m = answer->accuracy_m;
+        p.new_place_probability = answer->new_place_probability;
+      }
+      predictions.push_back(p);
     }
     if (i % 64 == 0 || i + 1 == test->size()) progress.Show("localizing", i + 1, test->size());
   }
@@ -171,10 +197,78 @@ int RunEval(const EvalArgs& args) {
     out["pzgne"] = pzgne;
     out["bin_width_dbm"] = args.bin_width;
   }
+  return MethodEval{std::move(out), m, std::move(latency_ms), std::move(predictions), std::move(model)};
+}
+
+// The distinct locations of the training scans: the kNN baseline's "places".
+std::vector<Location> TrainingLocations(const std::vector<LabelledScan>& train) {
+  std::set<std::tuple<int32_t, int32_t, double, double>> seen;
+  std::vector<Location> out;
+  for (const LabelledScan& s : train) {
+    if (seen.insert({s.location.building, s.location.floor, s.location.x, s.location.y}).second) {
+      out.push_back(s.location);
+    }
+  }
+  return out;
+}
+
+Status WriteReport(const EvalArgs& args, const std::vector<LabelledScan>& train, MethodEval& main,
+                   MethodEval* compared) {
+  const auto start = Clock::now();
+  EvalReportInput input;
+  input.train_path = args.train_path;
+  input.test_path = args.test_path;
+  input.runs.push_back({args.method, main.out, std::move(main.predictions)});
+  if (compared != nullptr) input.runs.push_back({args.compare, compared->out, std::move(compared->predictions)});
+  if (main.model) {
+    input.known_places = main.model->place_locations();
+    input.tuning_surface = main.model->info().tuning_surface;
+    input.chosen = main.model->info().detector;
+  } else {
+    input.known_places = TrainingLocations(train);
+  }
+  FABLOC_RETURN_IF_ERROR(WriteEvalReport(args.report_dir, input));
+  std::fprintf(stderr, "fabloc eval: report %s/index.html (%.2f s)\n", args.report_dir.c_str(), Seconds(start));
+  return Status::Ok();
+}
+
+int RunEval(const EvalArgs& args) {
+  Progress progress;
+  if (!args.report_dir.empty()) {
+    Status ready = PrepareReportDir(args.report_dir);
+    if (!ready.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", ready.message().c_str()), 1;
+  }
+  auto train = LoadUjiCsvFile(args.train_path);
+  if (!train.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", train.status().message().c_str()), 1;
+  auto test = LoadUjiCsvFile(args.test_path);
+  if (!test.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", test.status().message().c_str()), 1;
+  StatusOr<MethodEval> run = EvaluateMethod(args, &*train, &*test, progress);
+  if (!run.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", run.status().message().c_str()), 1;
+  std::optional<MethodEval> compared;
+  if (!args.compare.empty()) {
+    EvalArgs other = args;
+    other.method = args.compare;
+    StatusOr<MethodEval> second = EvaluateMethod(other, &*train, &*test, progress);
+    if (!second.ok()) return std::fprintf(stderr, "fabloc eval: --compare %s: %s\n", args.compare.c_str(),
+                                          second.status().message().c_str()), 1;
+    compared = std::move(second).value();
+  }
+  if (!args.report_dir.empty()) {
+    Status written = WriteReport(args, *train, *run, compared ? &*compared : nullptr);
+    if (!written.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", written.message().c_str()), 1;
+  }
+  if (compared) run->out["compare"] = {{args.compare, compared->out}};
+  const nlohmann::json& out = run->out;
+  const EvalMetrics& m = run->metrics;
+  const std::vector<double>& latency_ms = run->latency_ms;
   if (args.json) {
     std::printf("%s\n", out.dump().c_str());
     return 0;
   }
+  const uint32_t places = out["places"], features = out["features"];
+  const size_t failed = out["unanswered"];
+  const double train_seconds = out["train_seconds"];
+  const double pzge = out.value("pzge", 0.0), pzgne = out.value("pzgne", 0.0);
   std::printf("method            %s\n", args.method.c_str());
   if (args.method != "knn") {
     std::printf("answer / engine   %s / %s\n", args.answer.c_str(), args.engine.c_str());
@@ -189,6 +283,12 @@ int RunEval(const EvalArgs& args) {
   std::printf("places / features %u / %u\n", places, features);
   std::printf("training          %.2f s\n", train_seconds);
   std::printf("query latency     p50 %.4f ms, p99 %.4f ms\n", Percentile(latency_ms, 0.50), Percentile(latency_ms, 0.99));
+  if (compared) {
+    const EvalMetrics& c = compared->metrics;
+    std::printf("compared: %-7s score %.4f, e_d %.2f m, building / floor %.4f / %.4f, mean %.2f m, p75 %.2f m\n",
+                args.compare.c_str(), c.score, c.e_d_m, c.building_accuracy, c.floor_accuracy, c.mean_error_m,
+                c.p75_error_m);
+  }
   return 0;
 }
 
@@ -210,6 +310,10 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--seed", args->seed, "Seed of the training draws");
   cmd->add_option("--k", args->k, "Neighbours for --method knn")->check(CLI::Range(1, 100));
   cmd->add_flag("--json", args->json, "Print the metrics as one JSON object");
+  cmd->add_option("--report", args->report_dir,
+                  "Also write DIR/index.html (a self-contained report) and DIR/predictions.csv");
+  cmd->add_option("--compare", args->compare, "Also evaluate this method beside --method (knn)")
+      ->check(CLI::IsMember({"knn"}));
   cmd->callback([args, &exit_code] {
     if ((args->pzge > 0.0) != (args->pzgne > 0.0)) {
       std::fprintf(stderr, "fabloc eval: --pzge and --pzgne go together\n");

@@ -142,6 +142,7 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
   AnswerOptions answer;
   answer.new_place_prior = options.new_place_prior;
   bool tuned = false;
+  std::vector<TuningPoint> surface;
   if (options.detector) {
     detector = *options.detector;
   } else {
@@ -151,11 +152,13 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
     answer = tuning->answer;
     answer.new_place_prior = options.new_place_prior;
     tuned = true;
+    surface = std::move(tuning->surface);
   }
   auto impl = BuildModelImpl(scans, options, detector);
   if (!impl.ok()) return impl.status();
   (*impl)->answer = answer;
   (*impl)->info.tuned = tuned;
+  (*impl)->info.tuning_surface = std::move(surface);
   (*impl)->info.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return std::shared_ptr<const SiteModel>(std::make_shared<SiteModel>(std::move(impl).value()));
 }
@@ -165,6 +168,7 @@ SiteModel::~SiteModel() = default;
 
 const ModelInfo& SiteModel::info() const { return impl_->info; }
 const FeatureEncoder& SiteModel::encoder() const { return impl_->encoder; }
+const std::vector<Location>& SiteModel::place_locations() const { return impl_->places.locations(); }
 
 StatusOr<LocalizeResult> SiteModel::Localize(const std::vector<Reading>& readings,
                                              const LocalizeOptions& options) const {

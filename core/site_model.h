@@ -82,9 +82,20 @@ struct LocalizeResult {
   Location location;
   double confidence = 0.0;             // posterior mass of the answered building and floor
   double new_place_probability = 0.0;  // posterior of the "new place" hypothesis
+  double accuracy_m = 0.0;
   std::vector<PlaceMatch> matches;     // best first, LocalizeOptions::top_k of them
   int32_t unknown_bssids = 0;
   int32_t known_readings = 0;
+};
+
+// One detector setting tuning scored on its held-out scans: a cell of the tuning surface (the
+// paper's figure of the score over ln PzGe x ln PzGne).
+struct TuningPoint {
+  double ln_pzge = 0.0;
+  double ln_pzgne = 0.0;
+  double spacing = 0.0;  // the lattice step (in ln units) of the search pass that scored it
+  double score = 0.0;    // building and floor right, FAB-MAP's own answer
+  double e_d_m = 0.0;    // mean 2D error of those
 };
 
 // Facts about a trained model, for listings and metrics.
@@ -100,6 +111,9 @@ struct ModelInfo {
   uint64_t seed = 0;
   int64_t trained_at_unix_ms = 0;
   double train_seconds = 0.0;  // not stored in model files
+  // Every setting tuning scored (empty when the detector was given or the model was loaded from a
+  // file: not stored in model files).
+  std::vector<TuningPoint> tuning_surface;
 };
 
 class SiteModel {
@@ -124,6 +138,8 @@ class SiteModel {
 
   const ModelInfo& info() const;
   const FeatureEncoder& encoder() const;
+  // The known places' locations, indexed by PlaceMatch::place_id.
+  const std::vector<Location>& place_locations() const;
   // Resident bytes of this model (tables, places, tree, vocabulary).
   size_t MemoryBytes() const;
 

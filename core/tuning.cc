@@ -61,10 +61,14 @@ class GridEvaluator {
                 const AnswerOptions& answer, int threads, const ProgressFn& progress)
       : base_(base), queries_(queries), mode_(mode), answer_(answer), threads_(threads), progress_(progress) {}
 
-  void Score(const std::vector<GridPoint>& points) {
+  // Scores the points not scored yet; `stride` is the lattice stride they were drawn with.
+  void Score(const std::vector<GridPoint>& points, int stride) {
     std::vector<GridPoint> todo;
     for (const GridPoint& p : points) {
-      if (!scored_.count(p) && std::exp(p.LnPzgne()) < std::exp(p.LnPzge())) todo.push_back(p);
+      if (!scored_.count(p) && std::exp(p.LnPzgne()) < std::exp(p.LnPzge())) {
+        todo.push_back(p);
+        stride_[p] = stride;
+      }
     }
     std::mutex mu;
     size_t next = 0;
@@ -100,6 +104,14 @@ class GridEvaluator {
   const GridPoint& best() const { return best_; }
   const EvalMetrics& best_metrics() const { return best_metrics_; }
   size_t points() const { return scored_.size(); }
+  std::vector<TuningPoint> Surface() const {
+    std::vector<TuningPoint> out;
+    out.reserve(scored_.size());
+    for (const auto& [p, m] : scored_) {
+      out.push_back({p.LnPzge(), p.LnPzgne(), stride_.at(p) * kLatticeStep, m.score, m.e_d_m});
+    }
+    return out;
+  }
 
  private:
   const SiteModel::Impl& base_;
@@ -109,6 +121,7 @@ class GridEvaluator {
   int threads_;
   const ProgressFn& progress_;
   std::map<GridPoint, EvalMetrics> scored_;
+  std::map<GridPoint, int> stride_;
   GridPoint best_;
   EvalMetrics best_metrics_;
   bool have_best_ = false;
@@ -224,17 +237,19 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   if (options.tune == TuneMode::kGrid) {
     auto all = Lattice(0, kGeSteps, 0, kGneSteps, 1);
     grid.set_expected_total(all.size());
-    grid.Score(all);
+    grid.Score(all, 1);
   } else {
     grid.set_expected_total(117 + 3 * 25);
-    grid.Score(Lattice(0, kGeSteps, 0, kGneSteps, 10));
+    grid.Score(Lattice(0, kGeSteps, 0, kGneSteps, 10), 10);
     for (int stride : {5, 2, 1}) {
       const GridPoint c = grid.best();
-      grid.Score(Lattice(c.ge - 2 * stride, c.ge + 2 * stride, c.gne - 2 * stride, c.gne + 2 * stride, stride));
+      grid.Score(Lattice(c.ge - 2 * stride, c.ge + 2 * stride, c.gne - 2 * stride, c.gne + 2 * stride, stride),
+                 stride);
     }
   }
   result.detector = DetectorParams{std::exp(grid.best().LnPzge()), std::exp(grid.best().LnPzgne())};
   result.points_evaluated = grid.points();
+  result.surface = grid.Surface();
   result.metrics = grid.best_metrics();
   result.answer = model.answer;
   model.detector = result.detector;

@@ -23,6 +23,7 @@ struct TuningResult {
   EvalMetrics metrics;          // on the held-out scans, at the chosen setting
   size_t points_evaluated = 0;  // detector settings scored
   size_t held_out_scans = 0;    // scored, over every fold
+  std::vector<TuningPoint> surface;  // every detector setting scored, in lattice order
 };
 
 // Tunes with options.tune (kFast or kGrid). When the scans cannot be split (a single user and phone

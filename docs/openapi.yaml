@@ -30,6 +30,7 @@ tags:
   - name: localization
   - name: sites
   - name: operations
+  - name: dashboard
 paths:
   /v1/sites/{site}:localize:
     post:
@@ -152,6 +153,73 @@ paths:
         "401": {$ref: "#/components/responses/Unauthenticated"}
         "403": {$ref: "#/components/responses/PermissionDenied"}
         "404": {$ref: "#/components/responses/NotFound"}
+  /v1/sites/{site}/places:
+    get:
+      tags: [sites]
+      operationId: listPlaces
+      summary: The known places of the site's serving model, a page at a time (AIP-158).
+      description: |
+        Places come by placeId (the id `matches[].placeId` of a localize answer names). Pass the
+        `nextPageToken` of one page as `pageToken` to get the next; the last page has an empty
+        `nextPageToken`. A token belongs to one model version: after a retrain it is refused (400)
+        and the listing starts again from the first page. Same authorization as getSite.
+      parameters:
+        - $ref: "#/components/parameters/Site"
+        - {name: pageSize, in: query, description: "places per page; 0 or absent = 1000; above 10000 = 10000; negative = 400", schema: {type: integer}}
+        - {name: pageToken, in: query, description: "a nextPageToken of the previous page", schema: {type: string}}
+      responses:
+        "200":
+          description: One page of places.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/ListPlacesResponse"
+              example:
+                places:
+                  - {placeId: 0, location: {building: 1, floor: 2, x: -7632.1, y: 4864982.2}}
+                nextPageToken: cDE6MDAwMDAwMDAwMDAwMDAwMDAwMDE6MTAwMA
+                modelVersion: "00000000000000000001"
+                totalSize: 8921
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "401": {$ref: "#/components/responses/Unauthenticated"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "503": {$ref: "#/components/responses/Unavailable"}
+  /:
+    get:
+      tags: [dashboard]
+      operationId: dashboard
+      summary: The dashboard, an HTML page served from the binary. It asks for an API key when the server has them and keeps it in the tab's session storage.
+      security: [{}]
+      responses:
+        "200":
+          description: The page (Content-Security-Policy allows this server only).
+          content:
+            text/html:
+              schema: {type: string}
+  /dashboard/app.js:
+    get:
+      tags: [dashboard]
+      operationId: dashboardScript
+      summary: The dashboard's script.
+      security: [{}]
+      responses:
+        "200":
+          description: The script.
+          content:
+            text/javascript:
+              schema: {type: string}
+  /dashboard/style.css:
+    get:
+      tags: [dashboard]
+      operationId: dashboardStyle
+      summary: The dashboard's style sheet.
+      security: [{}]
+      responses:
+        "200":
+          description: The style sheet.
+          content:
+            text/css:
+              schema: {type: string}
   /healthz:
     get:
       tags: [operations]
@@ -373,6 +441,20 @@ components:
         sites:
           type: array
           items: {$ref: "#/components/schemas/Site"}
+    Place:
+      type: object
+      properties:
+        placeId: {type: integer}
+        location: {$ref: "#/components/schemas/Location"}
+    ListPlacesResponse:
+      type: object
+      properties:
+        places:
+          type: array
+          items: {$ref: "#/components/schemas/Place"}
+        nextPageToken: {type: string, description: "empty on the last page"}
+        modelVersion: {type: string}
+        totalSize: {type: integer}
     Readiness:
       type: object
       properties:

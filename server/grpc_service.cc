@@ -122,4 +122,14 @@ grpc::ServerUnaryReactor* GrpcService::DeleteSite(grpc::CallbackServerContext* c
   return reactor;
 }
 
+grpc::ServerUnaryReactor* GrpcService::ListPlaces(grpc::CallbackServerContext* context,
+                                                  const v1::ListPlacesRequest* request,
+                                                  v1::ListPlacesResponse* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  RequestContext ctx = ContextOf(context);
+  context->AddInitialMetadata("x-request-id", ctx.request_id);
+  reactor->Finish(ToGrpcStatus(service_->ListPlaces(ctx, *request, response)));
+  return reactor;
+}
+
 }  // namespace fabloc::server

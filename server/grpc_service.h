@@ -33,6 +33,9 @@ class GrpcService final : public v1::Localizer::CallbackService {
   grpc::ServerUnaryReactor* DeleteSite(grpc::CallbackServerContext* context,
                                        const v1::DeleteSiteRequest* request,
                                        v1::DeleteSiteResponse* response) override;
+  grpc::ServerUnaryReactor* ListPlaces(grpc::CallbackServerContext* context,
+                                       const v1::ListPlacesRequest* request,
+                                       v1::ListPlacesResponse* response) override;
 
   // The RequestContext of a call: its metadata and deadline.
   static RequestContext ContextOf(grpc::CallbackServerContext* context);

@@ -15,6 +15,7 @@
 #include <sys/socket.h>
 
 #include <atomic>
+#include <charconv>
 #include <chrono>
 #include <condition_variable>
 #include <cstdlib>
@@ -26,6 +27,7 @@
 #include <utility>
 
 #include "core/csv_dataset.h"
+#include "server/dashboard_assets.h"
 #include "server/http_status.h"
 
 namespace fabloc::server {
@@ -227,6 +229,8 @@ struct HttpFacade::Impl {
   void ListSites(const httplib::Request& req, httplib::Response& res);
   void GetSite(const httplib::Request& req, httplib::Response& res);
   void DeleteSite(const httplib::Request& req, httplib::Response& res);
+  void ListPlaces(const httplib::Request& req, httplib::Response& res);
+  void Dashboard(const httplib::Request& req, httplib::Response& res);
   void Healthz(const httplib::Request& req, httplib::Response& res);
   void Ready(const httplib::Request& req, httplib::Response& res);
   void Metrics(const httplib::Request& req, httplib::Response& res);
@@ -246,6 +250,11 @@ constexpr RouteHandler kRouteHandlers[] = {
     {{"GET", "/v1/sites"}, &HttpFacade::Impl::ListSites},
     {{"GET", "/v1/sites/{site}"}, &HttpFacade::Impl::GetSite},
     {{"DELETE", "/v1/sites/{site}"}, &HttpFacade::Impl::DeleteSite},
+    {{"GET", "/v1/sites/{site}/places"}, &HttpFacade::Impl::ListPlaces},
+    // The dashboard's compiled-in assets (server/dashboard_assets.h), one route each.
+    {{"GET", "/"}, &HttpFacade::Impl::Dashboard},
+    {{"GET", "/dashboard/app.js"}, &HttpFacade::Impl::Dashboard},
+    {{"GET", "/dashboard/style.css"}, &HttpFacade::Impl::Dashboard},
     {{"GET", "/healthz"}, &HttpFacade::Impl::Healthz},
     {{"GET", "/readyz"}, &HttpFacade::Impl::Ready},
     {{"GET", "/metrics"}, &HttpFacade::Impl::Metrics},
@@ -334,6 +343,58 @@ void HttpFacade::Impl::DeleteSite(const httplib::Request& req, httplib::Response
   request.set_site(req.matches[1]);
   v1::DeleteSiteResponse response;
   Reply(res, service->DeleteSite(ctx, request, &response), &response);
+}
+
+// ListPlaces' query parameters: pageSize / page_size and pageToken / page_token.
+Status ListPlacesRequestFromQuery(const httplib::Params& params, v1::ListPlacesRequest* request) {
+  for (const auto& [key, value] : params) {
+    if (key == "pageSize" || key == "page_size") {
+      int size = 0;
+      auto [end, ec] = std::from_chars(value.data(), value.data() + value.size(), size);
+      if (value.empty() || ec != std::errc() || end != value.data() + value.size()) {
+        return Status::InvalidArgument("query parameter '" + key + "': '" + value.substr(0, 64) +
+                                       "' is not an integer page size");
+      }
+      request->set_page_size(size);
+    } else if (key == "pageToken" || key == "page_token") {
+      request->set_page_token(value);
+    } else {
+      return Status::InvalidArgument("query parameter '" + key.substr(0, 64) +
+                                     "': not a ListPlaces parameter (pageSize, pageToken)");
+    }
+  }
+  return Status::Ok();
+}
+
+void HttpFacade::Impl::ListPlaces(const httplib::Request& req, httplib::Response& res) {
+  RequestContext ctx = ContextOf(req, res);
+  v1::ListPlacesRequest request;
+  request.set_site(req.matches[1]);
+  v1::ListPlacesResponse response;
+  Status parsed = ListPlacesRequestFromQuery(req.params, &request);
+  if (!parsed.ok()) {
+    service->RecordRefused(ctx, "ListPlaces", parsed);
+    Reply(res, parsed, nullptr);
+    return;
+  }
+  Reply(res, service->ListPlaces(ctx, request, &response), &response);
+}
+
+void HttpFacade::Impl::Dashboard(const httplib::Request& req, httplib::Response& res) {
+  const DashboardAsset* asset = FindDashboardAsset(req.path);
+  if (asset == nullptr) {
+    res.status = 404;
+    res.set_content(ErrorJson(Status::NotFound("no dashboard asset " + req.path.substr(0, 200))), kJson);
+    return;
+  }
+  // The page may load only its own assets and call only this server's API.
+  res.set_header("Content-Security-Policy",
+                 "default-src 'none'; script-src 'self'; style-src 'self'; connect-src 'self'; "
+                 "img-src 'self' data:; base-uri 'none'; form-action 'none'; frame-ancestors 'none'");
+  res.set_header("X-Content-Type-Options", "nosniff");
+  res.set_header("Referrer-Policy", "no-referrer");
+  res.set_header("Cache-Control", "no-cache");
+  res.set_content(std::string(asset->body), std::string(asset->content_type).c_str());
 }
 
 void HttpFacade::Impl::Healthz(const httplib::Request&, httplib::Response& res) {

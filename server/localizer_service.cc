@@ -3,6 +3,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cstdio>
 #include <cstdlib>
@@ -11,6 +12,7 @@
 #include <utility>
 
 #include "core/csv_dataset.h"
+#include "server/page_token.h"
 #include "server/proto_convert.h"
 #include "server/request_validation.h"
 
@@ -18,6 +20,9 @@ namespace fabloc::server {
 namespace {
 
 using Clock = Dispatcher::Clock;
+
+constexpr uint32_t kDefaultPlacesPageSize = 1000;
+constexpr uint32_t kMaxPlacesPageSize = 10000;
 
 double SecondsSince(Clock::time_point start) {
   return std::chrono::duration<double>(Clock::now() - start).count();
@@ -281,6 +286,51 @@ Status LocalizerService::GetSite(const RequestContext& ctx, const v1::GetSiteReq
     return Status::Ok();
   }();
   Finish(ctx, "GetSite", snap ? request.site() : "", s);
+  return s;
+}
+
+Status LocalizerService::ListPlaces(const RequestContext& ctx, const v1::ListPlacesRequest& request,
+                                    v1::ListPlacesResponse* response) {
+  bool known = false;
+  Status s = [&]() -> Status {
+    const std::string& site = request.site();
+    FABLOC_RETURN_IF_ERROR(ValidateSiteName(site));
+    FABLOC_RETURN_IF_ERROR(core_.auth->Authorize(ctx.authorization, Scope::kLocalize, ""));
+    if (request.page_size() < 0) {
+      return Status::InvalidArgument("page_size: " + std::to_string(request.page_size()) +
+                                     " is negative; give 0 for the default or a positive size");
+    }
+    ModelHandle handle = core_.registry->Find(site);
+    if (handle == nullptr) {
+      std::optional<SiteSnapshot> snap = core_.registry->Get(site);
+      if (!snap) return Status::NotFound("site '" + site + "' does not exist");
+      known = true;
+      return Status::Unavailable("site '" + site + "' has no model yet, so no places");
+    }
+    known = true;
+    const std::vector<Location>& places = handle->model->place_locations();
+    const uint32_t total = static_cast<uint32_t>(places.size());
+    uint32_t first = 0;
+    if (!request.page_token().empty()) {
+      StatusOr<uint32_t> offset = DecodePageToken(request.page_token(), handle->version, total, "page_token");
+      if (!offset.ok()) return offset.status();
+      first = *offset;
+    }
+    const uint32_t size = request.page_size() == 0 ? kDefaultPlacesPageSize
+                                                   : std::min<uint32_t>(request.page_size(), kMaxPlacesPageSize);
+    const uint32_t last = std::min(total, first + size);
+    response->mutable_places()->Reserve(static_cast<int>(last - first));
+    for (uint32_t id = first; id < last; ++id) {
+      v1::Place* place = response->add_places();
+      place->set_place_id(id);
+      LocationToProto(places[id], place->mutable_location());
+    }
+    if (last < total) response->set_next_page_token(EncodePageToken(handle->version, last));
+    response->set_model_version(handle->version);
+    response->set_total_size(total);
+    return Status::Ok();
+  }();
+  Finish(ctx, "ListPlaces", known ? request.site() : "", s);
   return s;
 }
 

@@ -5,7 +5,7 @@
 // Train on the training dispatcher, and each calls `done` exactly once (from a pool thread, or
 // from the caller's thread when it is refused at once). ListSites, GetSite and DeleteSite answer
 // on the calling thread. Every method authorizes through the Authenticator first:
-//   Localize: Scope::kLocalize on the site; ListSites, GetSite: Scope::kLocalize, no site;
+//   Localize: Scope::kLocalize on the site; ListSites, GetSite, ListPlaces: Scope::kLocalize, no site;
 //   Train, DeleteSite: Scope::kAdmin on the site.
 // Every answer is counted in Metrics and, with its request id, logged (successful Localize calls
 // at debug level only, so the log keeps up with 10,000 requests per second).
@@ -78,6 +78,10 @@ class LocalizerService {
                    v1::ListSitesResponse* response);
   // Errors: NOT_FOUND for an unknown site.
   Status GetSite(const RequestContext& ctx, const v1::GetSiteRequest& request, v1::Site* response);
+  // A page of the serving model's places. Errors: INVALID_ARGUMENT (page_size, page_token; a token
+  // of another model version), NOT_FOUND (unknown site), UNAVAILABLE (no model yet).
+  Status ListPlaces(const RequestContext& ctx, const v1::ListPlacesRequest& request,
+                    v1::ListPlacesResponse* response);
   // Unloads the site and removes its stored models. Errors: NOT_FOUND for an unknown site,
   // FAILED_PRECONDITION while it trains.
   Status DeleteSite(const RequestContext& ctx, const v1::DeleteSiteRequest& request,

@@ -149,14 +149,12 @@ StatusOr<LocalizeOptions> LocalizeOptionsFromProto(const v1::LocalizeRequest& re
   return o;
 }
 
-namespace {
 void LocationToProto(const Location& l, v1::Location* out) {
   out->set_building(l.building);
   out->set_floor(l.floor);
   out->set_x(l.x);
   out->set_y(l.y);
 }
-}  // namespace
 
 void LocalizeResultToProto(const LocalizeResult& r, v1::LocalizeResponse* out) {
   LocationToProto(r.location, out->mutable_location());

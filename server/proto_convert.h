@@ -36,6 +36,8 @@ StatusOr<TrainOptions> TrainOptionsFromProto(const v1::TrainOptions& options);
 // The answer mode and top_k of a LocalizeRequest.
 StatusOr<LocalizeOptions> LocalizeOptionsFromProto(const v1::LocalizeRequest& request);
 
+void LocationToProto(const Location& location, v1::Location* out);
+
 void LocalizeResultToProto(const LocalizeResult& result, v1::LocalizeResponse* out);
 
 // A site's entry as the API shows it (model facts filled in when a model serves).

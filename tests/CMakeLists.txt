@@ -34,6 +34,17 @@ if(FABLOC_CLIENT_TESTS AND TARGET fabloc-server)
   gtest_discover_tests(client_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
 endif()
 
+# The dashboard and the eval report in headless Chromium (tests/browser/); screenshots go to
+# build/test-artifacts/. tools/install-deps.sh installs node and chromium.
+if(TARGET fabloc-server AND TARGET split_by_user)
+  find_program(FABLOC_NODE node REQUIRED)
+  add_test(NAME browser.dashboard_and_report
+    COMMAND ${FABLOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/dashboard_browser_test.mjs
+      --server $<TARGET_FILE:fabloc-server> --cli $<TARGET_FILE:fabloc> --split $<TARGET_FILE:split_by_user>
+      --source ${PROJECT_SOURCE_DIR} --artifacts ${CMAKE_BINARY_DIR}/test-artifacts)
+  set_tests_properties(browser.dashboard_and_report PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+endif()
+
 # Ordinary builds replay the fuzz corpora and regression inputs (tests/fuzz/CMakeLists.txt).
 if(NOT FABLOC_BUILD_FUZZERS)
   add_subdirectory(fuzz)

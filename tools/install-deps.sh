@@ -15,6 +15,7 @@ test_packages=(
   clang libclang-rt-14-dev
   nginx-light wrk openssl curl procps
   python3 python3-grpcio python3-grpc-tools
+  chromium nodejs fonts-dejavu-core
 )
 
 wanted=("${build_packages[@]}")

@@ -1,0 +1,76 @@
+// TuneDetector's record of what it scored: the surface has one point per setting evaluated, on
+// the paper's lattice, the chosen detector is its best point, and SiteModel::Train hands the same
+// surface on in ModelInfo (and none when the detector is given).
+#include "core/tuning.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+#include <utility>
+
+#include "tests/testing/synthetic_site.h"
+
+namespace fabloc {
+namespace {
+
+std::vector<LabelledScan> Site() {
+  testing::SyntheticSiteOptions o;
+  o.users = 4;
+  o.locations_per_floor = 10;
+  return testing::MakeSyntheticSite(o);
+}
+
+TEST(TuningTest, SurfaceHoldsEveryScoredSettingAndTheChosenOneIsItsBest) {
+  const std::vector<LabelledScan> scans = Site();
+  TrainOptions options;
+  options.threads = 2;
+  StatusOr<TuningResult> tuned = TuneDetector(scans, options);
+  ASSERT_TRUE(tuned.ok()) << tuned.status().ToString();
+  ASSERT_GT(tuned->points_evaluated, 100u);
+  ASSERT_EQ(tuned->surface.size(), tuned->points_evaluated);
+  std::set<std::pair<long, long>> distinct;
+  const TuningPoint* best = nullptr;
+  for (const TuningPoint& p : tuned->surface) {
+    EXPECT_GE(p.ln_pzge, -4.01 - 1e-9);  // 80 lattice steps down from -0.01
+    EXPECT_LE(p.ln_pzge, -0.01 + 1e-9);
+    EXPECT_GE(p.ln_pzgne, -8.0 - 1e-9);
+    EXPECT_LE(p.ln_pzgne, -2.0 + 1e-9);
+    EXPECT_LT(p.ln_pzgne, p.ln_pzge);
+    EXPECT_TRUE(p.spacing == 0.5 || p.spacing == 0.25 || p.spacing == 0.1 || p.spacing == 0.05) << p.spacing;
+    EXPECT_GE(p.score, 0.0);
+    EXPECT_LE(p.score, 1.0);
+    EXPECT_TRUE(distinct.insert({std::lround(p.ln_pzge / 0.05), std::lround(p.ln_pzgne / 0.05)}).second)
+        << "scored twice: " << p.ln_pzge << ", " << p.ln_pzgne;
+    if (best == nullptr || p.score > best->score) best = &p;
+  }
+  bool chosen_on_surface = false;
+  for (const TuningPoint& p : tuned->surface) {
+    if (std::abs(std::exp(p.ln_pzge) - tuned->detector.pzge) < 1e-12 &&
+        std::abs(std::exp(p.ln_pzgne) - tuned->detector.pzgne) < 1e-12) {
+      chosen_on_surface = true;
+      EXPECT_EQ(p.score, best->score) << "the chosen setting is not a best-scoring one";
+    }
+  }
+  EXPECT_TRUE(chosen_on_surface);
+
+  StatusOr<std::shared_ptr<const SiteModel>> model = SiteModel::Train(scans, options);
+  ASSERT_TRUE(model.ok());
+  const ModelInfo& info = (*model)->info();
+  ASSERT_EQ(info.tuning_surface.size(), tuned->surface.size());
+  EXPECT_DOUBLE_EQ(info.detector.pzge, tuned->detector.pzge);
+  EXPECT_DOUBLE_EQ(info.detector.pzgne, tuned->detector.pzgne);
+  EXPECT_EQ((*model)->place_locations().size(), info.places);
+}
+
+TEST(TuningTest, GivenDetectorLeavesNoSurface) {
+  TrainOptions options;
+  options.threads = 1;
+  options.detector = DetectorParams{0.3, 0.01};
+  StatusOr<std::shared_ptr<const SiteModel>> model = SiteModel::Train(Site(), options);
+  ASSERT_TRUE(model.ok());
+  EXPECT_TRUE((*model)->info().tuning_surface.empty());
+}
+
+}  // namespace
+}  // namespace fabloc
