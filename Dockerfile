@@ -63,16 +63,18 @@ EXPOSE 8080 50051
 HEALTHCHECK --interval=15s --timeout=3s --start-period=20s --retries=3 \
   CMD ["bash", "-c", "exec 3<>/dev/tcp/127.0.0.1/8080 && printf 'GET /healthz HTTP/1.0\\r\\nHost: localhost\\r\\n\\r\\n' >&3 && read -r _ status _ <&3 && [[ $status == 200 ]]"]
 STOPSIGNAL SIGTERM
-# Last, so that a new revision rebuilds no layer.
+# Labels last, so that a new revision rebuilds no layer.
+# The build names the commit and the repository it was built from:
+#   --label org.opencontainers.image.revision=$(git rev-parse HEAD)
+#   --label org.opencontainers.image.source=<the repository's URL>
+# (as labels, not build arguments: podman reuses a cached LABEL layer whose ARG changed).
 ARG FABLOC_VERSION=0.1.0
-ARG FABLOC_REVISION=unknown
-ARG FABLOC_SOURCE=unknown
 ARG FABLOC_LICENSES="LicenseRef-fabloc AND CC-BY-4.0"
 LABEL org.opencontainers.image.title="fabloc-server" \
       org.opencontainers.image.description="Indoor localization from one WiFi scan (FAB-MAP on WiFi fingerprints), gRPC and HTTP/JSON" \
       org.opencontainers.image.version="${FABLOC_VERSION}" \
-      org.opencontainers.image.revision="${FABLOC_REVISION}" \
-      org.opencontainers.image.source="${FABLOC_SOURCE}" \
+      org.opencontainers.image.revision="unknown" \
+      org.opencontainers.image.source="unknown" \
       org.opencontainers.image.licenses="${FABLOC_LICENSES}" \
       org.opencontainers.image.base.name="docker.io/library/debian:bookworm-slim"
 ENTRYPOINT ["/usr/local/bin/fabloc-server"]

@@ -132,11 +132,13 @@ revision="$(git rev-parse HEAD 2>/dev/null || echo unknown)"
 source_url="$(git remote get-url origin 2>/dev/null || echo "file://$repo")"
 echo "== Container: podman build --format docker -t $image (version $version, revision ${revision:0:12})"
 build_started=$SECONDS
-# The build's steps, cache hits and links as they happen; the whole log when it fails.
+# The build's steps, cache hits and links as they happen; the whole log when it fails. The labels
+# of this build go in as --label: podman reuses a cached LABEL layer even when its ARG changed.
 set +e
 podman build --format docker --pull=never "${run_options[@]}" -t "$image" -t "$compose_image" \
-  --build-arg FABLOC_VERSION="$version" --build-arg FABLOC_REVISION="$revision" \
-  --build-arg FABLOC_SOURCE="$source_url" . 2>&1 | tee "$work_dir/build.log" |
+  --build-arg FABLOC_VERSION="$version" --label org.opencontainers.image.version="$version" \
+  --label org.opencontainers.image.revision="$revision" --label org.opencontainers.image.source="$source_url" \
+  . 2>&1 | tee "$work_dir/build.log" |
   { grep --line-buffered -E '^(\[[0-9]/[0-9]\] )?STEP |^--> Using cache|^\[ *[0-9]+%\] Linking|^COMMIT|ccache' || true; }
 build_status=${PIPESTATUS[0]}
 set -e
