@@ -155,6 +155,18 @@ check(security.allowPrivilegeEscalation === false, "privilege escalation is not 
 check(security.privileged !== true, "the container is not privileged");
 check((security.capabilities?.drop ?? []).includes("ALL"), "all capabilities are dropped",
   `drops ${JSON.stringify(security.capabilities?.drop)}`);
+// The rest of the Pod Security Standard "restricted": the runtime's seccomp profile, no added
+// capability but NET_BIND_SERVICE, no host namespaces; and no API token the server never uses.
+const seccomp = security.seccompProfile?.type ?? podSecurity.seccompProfile?.type;
+check(seccomp === "RuntimeDefault" || seccomp === "Localhost", "a seccomp profile is set (RuntimeDefault)",
+  `seccompProfile ${seccomp}`);
+check((security.capabilities?.add ?? []).every((c) => c === "NET_BIND_SERVICE"), "no capability is added",
+  `adds ${JSON.stringify(security.capabilities?.add)}`);
+check(!pod.hostNetwork && !pod.hostPID && !pod.hostIPC, "no host network, PID or IPC namespace");
+check(pod.automountServiceAccountToken === false, "no service account token is mounted");
+const namespaceObject = byKind("Namespace").find((n) => n.metadata?.name === namespace);
+check(namespaceObject?.metadata?.labels?.["pod-security.kubernetes.io/enforce"] === "restricted",
+  `namespace ${namespace} enforces the restricted Pod Security Standard`);
 
 // The key file: FABLOC_API_KEYS names a file inside a read-only mount of the Secret.
 const keyFile = envValue("FABLOC_API_KEYS");

@@ -28,11 +28,17 @@ spec:
     spec:
       # SIGTERM drains requests in flight (--drain-seconds, 30 by default) before the process exits.
       terminationGracePeriodSeconds: 45
+      # The Pod Security Standard "restricted" (namespace.yaml enforces it): non-root, the runtime's
+      # seccomp profile, no privilege escalation, no capabilities.
       securityContext:
         runAsNonRoot: true
         runAsUser: 10001
         runAsGroup: 10001
         fsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      # The server never calls the Kubernetes API.
+      automountServiceAccountToken: false
       affinity:
         podAntiAffinity:
           preferredDuringSchedulingIgnoredDuringExecution:
