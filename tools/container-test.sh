@@ -46,6 +46,9 @@ skip() {
   exit 0
 }
 
+# podman without systemd reports each health-check timer it cannot set up; the checks run on
+# demand here, so those lines are noise.
+without_timer_noise() { grep -v 'unable to get systemd connection' >&2 || true; }
 sudo_cmd=()
 if [[ $(id -u) -ne 0 ]]; then
   sudo_cmd=(sudo)
@@ -227,7 +230,7 @@ start_server() {  # NAME: starts the image as Kubernetes runs it; sets http_port
     -v "$work_dir/api-keys.json:/etc/fabloc/api-keys.json:ro" \
     -v "$work_dir/site.csv:/srv/site.csv:ro" \
     -e FABLOC_API_KEYS=/etc/fabloc/api-keys.json -e FABLOC_DEFAULT_SITE_CSV=/srv/site.csv \
-    "$image" >/dev/null || fail "podman run $1 failed"
+    "$image" 2> >(without_timer_noise) >/dev/null || fail "podman run $1 failed"
   http_port="$(host_port "$1" 8080)"
   grpc_port="$(host_port "$1" 50051)"
   [[ -n "$http_port" && -n "$grpc_port" ]] || fail "$1 publishes no ports"
@@ -241,6 +244,11 @@ start_server "$first"
 say "$first: HTTP on 127.0.0.1:$http_port, gRPC on 127.0.0.1:$grpc_port"
 wait_for_code "http://127.0.0.1:$http_port/healthz" 200 60 "$first"
 pass "/healthz answers 200"
+mount_writable() { podman inspect --format "{{range .Mounts}}{{if eq .Destination \"$2\"}}{{.RW}}{{end}}{{end}}" "$1"; }
+[[ "$(mount_writable "$first" /etc/fabloc/api-keys.json)" == false ]] && pass "the API key file is mounted read-only" ||
+  fail "the API key file is not a read-only mount: $(mount_writable "$first" /etc/fabloc/api-keys.json)"
+[[ "$(podman inspect --format '{{.HostConfig.ReadonlyRootfs}}' "$first")" == true ]] && pass "the root file system is read-only" ||
+  fail "the root file system is writable"
 server_uid="$(podman exec "$first" awk '/^Uid:/ { print $2 }' /proc/1/status)"
 [[ -n "$server_uid" && "$server_uid" != 0 ]] && pass "the server (pid 1) runs as uid $server_uid, not root" || fail "the server runs as uid '$server_uid'"
 podman healthcheck run "$first" >/dev/null || fail "podman healthcheck run $first did not pass"
@@ -280,7 +288,7 @@ set -e
   fail "localize over gRPC without a key: exit $grpc_status, $grpc_denied"
 
 stop_started=$SECONDS
-podman stop -t "$grace_seconds" "$first" >/dev/null
+podman stop -t "$grace_seconds" "$first" 2> >(without_timer_noise) >/dev/null
 stop_seconds=$((SECONDS - stop_started))
 exit_code="$(podman inspect --format '{{.State.ExitCode}}' "$first")"
 [[ "$exit_code" == 0 && $stop_seconds -lt $grace_seconds ]] &&
@@ -308,7 +316,7 @@ second_trained_at="$(trained_at "$http_port")"
 [[ "$answer" == *"\"modelVersion\":\"$first_version\""* && "$second_trained_at" == "$first_trained_at" ]] &&
   pass "the second container serves the stored model $first_version (trained at $first_trained_at) without training" ||
   fail "the second container serves another model than $first_version trained at $first_trained_at: $second_trained_at, $answer"
-podman stop -t "$grace_seconds" "$second" >/dev/null
+podman stop -t "$grace_seconds" "$second" 2> >(without_timer_noise) >/dev/null
 
 # --- Compose ----------------------------------------------------------------------------------
 echo "== Compose: deploy/docker-compose.yml under podman-compose"
@@ -347,8 +355,25 @@ pass "campus-b trained through the HTTP API"
 pass "campus-b's new site answers localize over gRPC"
 wait_for_code "http://127.0.0.1:$a_http/readyz" 200 900 "$campus_a"
 pass "compose campus-a is ready with its default site trained from the bundled data"
+for service in campus-a campus-b; do
+  container="$campus_a"
+  [[ $service == campus-b ]] && container="$campus_b"
+  podman healthcheck run "$container" >/dev/null || fail "compose $service: podman healthcheck run did not pass"
+  [[ "$(mount_writable "$container" /run/secrets/fabloc-api-keys)" == false ]] ||
+    fail "compose $service: the key secret is not mounted read-only"
+  [[ "$(podman inspect --format '{{.HostConfig.ReadonlyRootfs}}' "$container")" == true ]] ||
+    fail "compose $service: the root file system is writable"
+  pass "compose $service: healthy, read-only root, key secret mounted read-only"
+done
 code="$(http_code -H 'Content-Type: application/json' -d "$body" "http://127.0.0.1:$a_http/v1/sites/ujiindoorloc:localize")"
 [[ "$code" == 401 ]] && pass "compose campus-a refuses a request without a key (401)" || fail "campus-a without a key answered $code"
+# podman-compose ignores stop_grace_period (podman would kill after 10 s): give it the same.
+compose stop -t "$grace_seconds" >>"$work_dir/compose.log" 2>&1 || fail "podman-compose stop failed"
+for container in "$campus_a" "$campus_b"; do
+  exit_code="$(podman inspect --format '{{.State.ExitCode}}' "$container")"
+  [[ "$exit_code" == 0 ]] || fail "compose: $(podman inspect --format '{{.Name}}' "$container") exited $exit_code on stop"
+done
+pass "compose: both services drained and exited 0 on podman-compose stop"
 compose down -v >>"$work_dir/compose.log" 2>&1 || fail "podman-compose down failed"
 
 echo "container-test: image $(numfmt --to=iec "$image_size") ($image_size bytes), built in ${build_seconds}s"
