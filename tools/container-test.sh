@@ -81,15 +81,18 @@ cleanup() {
   if [[ -e "$compose_file" ]]; then
     podman-compose -p "$run_id" -f "$compose_file" down -v >/dev/null 2>&1 || true
   fi
-  podman ps -a --filter "label=fabloc-container-test=$run_id" -q | xargs -r podman rm -f -t 0 >/dev/null 2>&1 || true
-  podman volume ls --filter "label=fabloc-container-test=$run_id" -q | xargs -r podman volume rm -f >/dev/null 2>&1 || true
-  podman volume ls -q | grep "^${run_id}" | xargs -r podman volume rm -f >/dev/null 2>&1 || true
-  podman network ls -q | grep "^${run_id}" | xargs -r podman network rm -f >/dev/null 2>&1 || true
-  podman pod ls -q --filter "name=${run_id}" | xargs -r podman pod rm -f >/dev/null 2>&1 || true
+  {
+    podman ps -a --filter "label=fabloc-container-test=$run_id" -q | xargs -r podman rm -f -t 0
+    podman volume ls --filter "label=fabloc-container-test=$run_id" -q | xargs -r podman volume rm -f
+    podman volume ls -q | grep "^${run_id}" | xargs -r podman volume rm -f
+    podman network ls -q | grep "^${run_id}" | xargs -r podman network rm -f
+    podman pod ls -q --filter "name=${run_id}" | xargs -r podman pod rm -f
+  } >/dev/null 2>&1 || true
   rm -rf "$work_dir"
   exit "$status"
 }
 trap cleanup EXIT
+trap 'echo "container-test: FAILED: the command on line $LINENO exited $?" >&2' ERR
 
 # Podman's defaults ask for more open files than this machine's hard limit allows, and crun
 # refuses hybrid cgroups: every podman call here (podman-compose's too) uses runc and limits
