@@ -140,14 +140,13 @@ echo "== Container: podman build --format docker -t $image (version $version, re
 build_started=$SECONDS
 # The build's steps, cache hits and links as they happen; the whole log when it fails. The labels
 # of this build go in as --label: podman reuses a cached LABEL layer even when its ARG changed.
-set +e
+build_status=0
 podman build --format docker --pull=never "${run_options[@]}" -t "$image" -t "$compose_image" \
   --build-arg FABLOC_VERSION="$version" --label org.opencontainers.image.version="$version" \
   --label org.opencontainers.image.revision="$revision" --label org.opencontainers.image.source="$source_url" \
   . 2>&1 | tee "$work_dir/build.log" |
-  { grep --line-buffered -E '^(\[[0-9]/[0-9]\] )?STEP |^--> Using cache|^\[ *[0-9]+%\] Linking|^COMMIT|ccache' || true; }
-build_status=${PIPESTATUS[0]}
-set -e
+  { grep --line-buffered -E '^(\[[0-9]/[0-9]\] )?STEP |^--> Using cache|^\[ *[0-9]+%\] Linking|^COMMIT|ccache' || true; } ||
+  build_status=$?
 if [[ $build_status -ne 0 ]]; then
   tail -n 60 "$work_dir/build.log" >&2
   fail "podman build failed with status $build_status (the last lines of its log are above)"
@@ -283,10 +282,9 @@ grpc_answer="$("$fabloc_cli" localize --grpc "127.0.0.1:$grpc_port" --token "$to
   fail "localize over gRPC (build/bin/fabloc) with the key failed"
 [[ "$grpc_answer" == *"$first_version"* ]] && pass "localize over gRPC (the host's fabloc) with the key answers" ||
   fail "localize over gRPC answered another model: $grpc_answer"
-set +e
-grpc_denied="$("$fabloc_cli" localize --grpc "127.0.0.1:$grpc_port" --site ujiindoorloc "${readings[@]}" 2>&1)"
-grpc_status=$?
-set -e
+grpc_status=0
+grpc_denied="$("$fabloc_cli" localize --grpc "127.0.0.1:$grpc_port" --site ujiindoorloc "${readings[@]}" 2>&1)" ||
+  grpc_status=$?
 [[ $grpc_status -ne 0 && "$grpc_denied" == *UNAUTHENTICATED* ]] && pass "localize over gRPC without a key gets UNAUTHENTICATED" ||
   fail "localize over gRPC without a key: exit $grpc_status, $grpc_denied"
 
