@@ -49,10 +49,9 @@ check(objects.length > 0, "the kustomization renders objects", "no object in the
 // API's OpenAPI schema (required fields, types, enums, formats, unknown fields).
 for (const object of objects) {
   const name = `${object.kind}/${object.metadata?.name}`;
-  const group = object.apiVersion?.includes("/") ? object.apiVersion : object.apiVersion;
   let model;
   try {
-    const module = await import(`kubernetes-models/${group}`);
+    const module = await import(`kubernetes-models/${object.apiVersion}`);
     model = module[object.kind];
   } catch (error) {
     model = undefined;
@@ -234,8 +233,7 @@ const preStopSeconds = preStop[0] === "sleep" ? Number(preStop[1]) : 0;
 const grace = pod.terminationGracePeriodSeconds ?? 30;
 check(grace > preStopSeconds + drain,
   `the grace period (${grace} s) is longer than preStop (${preStopSeconds} s) plus the drain (${drain} s)`);
-const preStopBinary = preStop[0];
-check(preStop.length === 0 || preStopBinary === "sleep", "preStop runs a program the image has (sleep)",
+check(preStop.length === 0 || preStop[0] === "sleep", "preStop runs a program the image has (sleep)",
   JSON.stringify(preStop));
 
 console.log(`kubernetes-check: ${failures === 0 ? "all checks passed" : `${failures} failed`}`);
