@@ -49,10 +49,9 @@ check(objects.length > 0, "the kustomization renders objects", "no object in the
 // API's OpenAPI schema (required fields, types, enums, formats, unknown fields).
 for (const object of objects) {
   const name = `${object.kind}/${object.metadata?.name}`;
-  const group = object.apiVersion?.includes("/") ? object.apiVersion : object.apiVersion;
   let model;
   try {
-    const module = await import(`kubernetes-models/${group}`);
+    const module = await import(`kubernetes-models/${object.apiVersion}`);
     model = module[object.kind];
   } catch (error) {
     model = undefined;
@@ -155,6 +154,18 @@ check(security.allowPrivilegeEscalation === false, "privilege escalation is not 
 check(security.privileged !== true, "the container is not privileged");
 check((security.capabilities?.drop ?? []).includes("ALL"), "all capabilities are dropped",
   `drops ${JSON.stringify(security.capabilities?.drop)}`);
+// The rest of the Pod Security Standard "restricted": the runtime's seccomp profile, no added
+// capability but NET_BIND_SERVICE, no host namespaces; and no API token the server never uses.
+const seccomp = security.seccompProfile?.type ?? podSecurity.seccompProfile?.type;
+check(seccomp === "RuntimeDefault" || seccomp === "Localhost", "a seccomp profile is set (RuntimeDefault)",
+  `seccompProfile ${seccomp}`);
+check((security.capabilities?.add ?? []).every((c) => c === "NET_BIND_SERVICE"), "no capability is added",
+  `adds ${JSON.stringify(security.capabilities?.add)}`);
+check(!pod.hostNetwork && !pod.hostPID && !pod.hostIPC, "no host network, PID or IPC namespace");
+check(pod.automountServiceAccountToken === false, "no service account token is mounted");
+const namespaceObject = byKind("Namespace").find((n) => n.metadata?.name === namespace);
+check(namespaceObject?.metadata?.labels?.["pod-security.kubernetes.io/enforce"] === "restricted",
+  `namespace ${namespace} enforces the restricted Pod Security Standard`);
 
 // The key file: FABLOC_API_KEYS names a file inside a read-only mount of the Secret.
 const keyFile = envValue("FABLOC_API_KEYS");
@@ -222,8 +233,7 @@ const preStopSeconds = preStop[0] === "sleep" ? Number(preStop[1]) : 0;
 const grace = pod.terminationGracePeriodSeconds ?? 30;
 check(grace > preStopSeconds + drain,
   `the grace period (${grace} s) is longer than preStop (${preStopSeconds} s) plus the drain (${drain} s)`);
-const preStopBinary = preStop[0];
-check(preStop.length === 0 || preStopBinary === "sleep", "preStop runs a program the image has (sleep)",
+check(preStop.length === 0 || preStop[0] === "sleep", "preStop runs a program the image has (sleep)",
   JSON.stringify(preStop));
 
 console.log(`kubernetes-check: ${failures === 0 ? "all checks passed" : `${failures} failed`}`);
