@@ -5,7 +5,6 @@
 #include "server/proto_json.h"
 
 #include <google/protobuf/util/json_util.h>
-#include <google/protobuf/util/message_differencer.h>
 
 #include <cmath>
 #include <limits>
@@ -54,8 +53,11 @@ Status ParseError(const std::string& json) {
   return ParseProtoJson(json, "request body", &message);
 }
 
-bool Same(const google::protobuf::Message& a, const google::protobuf::Message& b) {
-  return google::protobuf::util::MessageDifferencer::Equals(a, b);
+// Byte for byte (no maps, so serializing is deterministic): doubles exactly, NaN equal to NaN.
+::testing::AssertionResult Same(const google::protobuf::Message& a,
+                                const google::protobuf::Message& b) {
+  if (a.SerializeAsString() == b.SerializeAsString()) return ::testing::AssertionSuccess();
+  return ::testing::AssertionFailure() << a.ShortDebugString() << "\nvs\n" << b.ShortDebugString();
 }
 
 v1::LocalizeResponse FullResponse() {
@@ -74,7 +76,7 @@ v1::LocalizeResponse FullResponse() {
     v1::PlaceMatch* m = r.add_matches();
     m->set_place_id(4000000000u - i);
     m->set_probability(1.0 / (i + 3));
-    m->set_log_likelihood(-1234.5 * i);
+    m->set_log_likelihood(-1234.5 * (i + 1));
     m->mutable_location()->set_x(i);
   }
   return r;
