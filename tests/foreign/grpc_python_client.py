@@ -1,6 +1,6 @@
 #!/usr/bin/python3
 """A gRPC client fabloc did not write: Debian's python3-grpcio, with stubs generated at run time
-from the project's proto/ by grpc_tools.protoc. It checks the standard health service, discovers
+from the project's proto/ by protoc. It checks the standard health service, discovers
 the Localizer through server reflection, trains a site from a UJIIndoorLoc CSV (a client stream),
 lists, gets, localizes and deletes it, and checks the error codes of bad calls.
 
@@ -14,6 +14,7 @@ import argparse
 import csv
 import json
 import os
+import shutil
 import subprocess
 import sys
 
@@ -68,8 +69,17 @@ def check(condition, what):
         raise CheckFailed(what)
 
 
+def protoc_command():
+    """Debian's protoc with its gRPC Python plugin (the compiler the C++ build uses; it knows
+    proto3 `optional`), else grpc_tools' bundled protoc."""
+    protoc, plugin = shutil.which("protoc"), shutil.which("grpc_python_plugin")
+    if protoc and plugin:
+        return [protoc, "--plugin=protoc-gen-grpc_python=" + plugin]
+    return [sys.executable, "-m", "grpc_tools.protoc"]
+
+
 def generate_stubs(proto_dir, work_dir):
-    """Runs grpc_tools.protoc on the project's proto and the two standard ones."""
+    """Compiles Python stubs of the project's proto and the two standard ones."""
     std_dir = os.path.join(work_dir, "std_protos")
     os.makedirs(os.path.join(std_dir, "grpc_std"), exist_ok=True)
     with open(os.path.join(std_dir, "grpc_std", "health.proto"), "w") as f:
@@ -81,8 +91,8 @@ def generate_stubs(proto_dir, work_dir):
     for include, proto in ((proto_dir, "fabloc/v1/localizer.proto"),
                            (std_dir, "grpc_std/health.proto"),
                            (std_dir, "grpc_std/reflection.proto")):
-        subprocess.run([sys.executable, "-m", "grpc_tools.protoc", "-I", include,
-                        "--python_out", out_dir, "--grpc_python_out", out_dir, proto],
+        subprocess.run(protoc_command() + ["-I", include, "--python_out", out_dir,
+                                           "--grpc_python_out", out_dir, proto],
                        check=True)
     sys.path.insert(0, out_dir)
 
