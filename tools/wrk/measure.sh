@@ -7,7 +7,9 @@
 #   gRPC health      grpc.health.v1.Health/Check (`fabloc bench --call health`): fabloc's gRPC
 #                    stack alone
 # then the ratios HTTP localize / healthz and gRPC localize / health, and the server's resident
-# memory. fabloc-server starts with the default site (the bundled UJIIndoorLoc set; trained on first
+# memory. Each fabloc row also gives the server's CPU time per request (user + system, from
+# /proc/PID/stat over the run): on a shared machine requests/s follow whatever else runs, while CPU
+# per request is the server's own cost. fabloc-server starts with the default site (the bundled UJIIndoorLoc set; trained on first
 # start, then loaded from MODEL_DIR) and is measured once /readyz says 200.
 #
 # usage: tools/wrk/measure.sh [BUILD_DIR] [MODEL_DIR] [SECONDS] [CONNECTIONS] [SERVER FLAGS...]
@@ -99,7 +101,14 @@ print(f"{r['requests_per_second']:.0f} {l['p50']:.3f} {l['p99']:.3f}" + (" error
 EOF
 }
 
-declare -A figures
+declare -A figures cpu_us
+ticks_per_second=$(getconf CLK_TCK)
+server_ticks() { awk '{print $14 + $15}' "/proc/$pid/stat"; }
+# Server CPU microseconds per request between two tick counts, for `requests` requests.
+cpu_per_request() {
+  python3 -c "import sys; t0, t1, n, hz = map(float, sys.argv[1:]); print(f'{(t1 - t0) / hz * 1e6 / max(n, 1):.0f}')" \
+    "$1" "$2" "$3" "$ticks_per_second"
+}
 run_wrk() {  # name url [lua script [script args...]]
   local name=$1 url=$2
   shift 2
@@ -109,16 +118,30 @@ run_wrk() {  # name url [lua script [script args...]]
     shift
   fi
   echo "== $name: wrk -t2 -c$connections -d${seconds}s $url"
+  local before
+  before=$(server_ticks)
   wrk -t2 -c"$connections" -d"${seconds}s" --latency "${script[@]}" "$url" -- "$@" >"$work/$name.txt"
+  local after
+  after=$(server_ticks)
   figures[$name]=$(wrk_figures "$work/$name.txt")
+  local total
+  total=$(sed -n 's/^ *\([0-9]*\) requests in .*/\1/p' "$work/$name.txt")
+  [ "$name" = nginx ] || cpu_us[$name]=$(cpu_per_request "$before" "$after" "${total:-0}")
 }
 run_bench() {  # name [bench flags...]
   local name=$1
   shift
   echo "== $name: fabloc bench -c 4 -d $seconds $*"
+  local before
+  before=$(server_ticks)
   "$cli" --json --grpc "127.0.0.1:$grpc" bench --site ujiindoorloc -c 4 -d "$seconds" "$@" \
     >"$work/$name.json"
+  local after
+  after=$(server_ticks)
   figures[$name]=$(bench_figures "$work/$name.json")
+  local total
+  total=$(python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(r['requests_ok'] + r['requests_failed'])" "$work/$name.json")
+  cpu_us[$name]=$(cpu_per_request "$before" "$after" "$total")
 }
 
 run_wrk nginx "http://127.0.0.1:$nginx_port/"
@@ -130,10 +153,10 @@ run_bench grpc_health --call health
 rss "after gRPC load"
 
 echo
-printf '%-16s %12s %9s %9s\n' "what" "requests/s" "p50 ms" "p99 ms"
+printf '%-16s %12s %9s %9s %18s\n' "what" "requests/s" "p50 ms" "p99 ms" "server CPU us/req"
 for name in nginx healthz http_localize grpc_localize grpc_health; do
   read -r rps p50 p99 note <<<"${figures[$name]}"
-  printf '%-16s %12s %9s %9s %s\n' "$name" "$rps" "$p50" "$p99" "${note:-}"
+  printf '%-16s %12s %9s %9s %18s %s\n' "$name" "$rps" "$p50" "$p99" "${cpu_us[$name]:--}" "${note:-}"
 done
 ratio() { python3 -c "import sys; print(f'{float(sys.argv[1]) / float(sys.argv[2]):.2f}')" "$1" "$2"; }
 read -r nginx_rps _ <<<"${figures[nginx]}"
@@ -144,4 +167,5 @@ read -r health_rps _ <<<"${figures[grpc_health]}"
 echo "ratio HTTP localize / healthz:     $(ratio "$http_rps" "$healthz_rps")"
 echo "ratio gRPC localize / gRPC health: $(ratio "$grpc_rps" "$health_rps")"
 echo "ratio healthz / nginx:             $(ratio "$healthz_rps" "$nginx_rps")"
+echo "server CPU per request, localize / stack alone: HTTP $(ratio "${cpu_us[http_localize]}" "${cpu_us[healthz]}"), gRPC $(ratio "${cpu_us[grpc_localize]}" "${cpu_us[grpc_health]}")"
 curl -s "http://127.0.0.1:$http/metrics" | grep -E '^fabloc_(rejected_total|site_model_bytes)' || true
