@@ -1,4 +1,4 @@
-// HttpFacade: routes, JSON <-> proto translation and the wait for asynchronous answers.
+// HttpFacade: routes, replies and the wait for answers (decoding: server/http_request_decoding).
 #include "server/http_facade.h"
 
 // Debian's libcpp-httplib.so is built with OpenSSL; every includer must agree on the class layouts.
