@@ -81,6 +81,59 @@ TEST(CsvDatasetTest, ParsesPlainFileWithQuotedHeaderAndCrlf) {
   std::remove(path.c_str());
 }
 
+// Files are streamed in chunks of 1 MiB (inflated or read): rows that straddle chunks, CRLF
+// endings, trailing blank lines and a gzip file of two members must read exactly as the text does
+// in memory.
+TEST(CsvDatasetTest, StreamedFilesReadLikeTheTextInMemory) {
+  std::string text;
+  for (int c = 0; c < 2000; ++c) text += "WAP" + std::to_string(c) + ",";
+  text += "LONGITUDE,LATITUDE,FLOOR,BUILDINGID,USERID,PHONEID,TIMESTAMP\r\n";
+  for (int row = 0; row < 400; ++row) {
+    for (int c = 0; c < 2000; ++c) {
+      text += (c * 7 + row) % 97 == 0 ? std::to_string(-30 - (c + row) % 70) : std::string("100");
+      text += ',';
+    }
+    text += std::to_string(row * 0.5) + ",4864800," + std::to_string(row % 4) + ",1," +
+            std::to_string(row % 9) + ",3," + std::to_string(1371713733 + row) + "\r\n";
+  }
+  text += "\r\n\n";
+  ASSERT_GT(text.size(), 3u << 20) << "spans several chunks";
+  StatusOr<std::vector<LabelledScan>> expected = ParseUjiCsv(text, "memory");
+  ASSERT_TRUE(expected.ok()) << expected.status().ToString();
+  ASSERT_EQ(expected->size(), 400u);
+  const std::string plain = TempPath("wide.csv");
+  const std::string gzip = TempPath("wide.csv.gz");
+  WritePlain(plain, text);
+  const size_t half = text.size() / 2 + 12345;
+  WriteGzip(gzip, text.substr(0, half));
+  {
+    const std::string second = TempPath("wide-2.csv.gz");
+    WriteGzip(second, text.substr(half));
+    std::ifstream in(second, std::ios::binary);
+    std::ofstream out(gzip, std::ios::binary | std::ios::app);
+    out << in.rdbuf();
+    std::remove(second.c_str());
+  }
+  for (const std::string& path : {plain, gzip}) {
+    StatusOr<std::vector<LabelledScan>> scans = LoadUjiCsvFile(path);
+    ASSERT_TRUE(scans.ok()) << path << ": " << scans.status().ToString();
+    ASSERT_EQ(scans->size(), expected->size()) << path;
+    for (size_t i = 0; i < scans->size(); ++i) {
+      const LabelledScan& a = (*scans)[i];
+      const LabelledScan& b = (*expected)[i];
+      ASSERT_EQ(a.readings.size(), b.readings.size()) << path << " row " << i;
+      for (size_t r = 0; r < a.readings.size(); ++r) {
+        EXPECT_EQ(a.readings[r].bssid, b.readings[r].bssid);
+        EXPECT_EQ(a.readings[r].rssi_dbm, b.readings[r].rssi_dbm);
+      }
+      EXPECT_EQ(a.location.x, b.location.x);
+      EXPECT_EQ(a.user_id, b.user_id);
+      EXPECT_EQ(a.timestamp, b.timestamp);
+    }
+    std::remove(path.c_str());
+  }
+}
+
 TEST(CsvDatasetTest, GzipFileParsesLikePlainFile) {
   std::string path = TempPath("small.csv.data");  // detection is by content, not by name
   WriteGzip(path, kSmall);
