@@ -1,5 +1,6 @@
 # Google Benchmark programs (standalone, never part of the test suite): training on the full
-# UJIIndoorLoc set and per-query localization, fast against reference engine. Run them from
+# UJIIndoorLoc set, per-query localization (fast against reference engine) and a tracked localize
+# against a single-scan one. Run them from
 # build/bin; FABLOC_BENCH_DATA overrides the bundled data file.
 add_library(fabloc_bench_support STATIC bench_support.cc)
 target_include_directories(fabloc_bench_support PUBLIC ${PROJECT_SOURCE_DIR})
@@ -7,7 +8,7 @@ target_link_libraries(fabloc_bench_support PUBLIC fabloc_core benchmark::benchma
 target_compile_definitions(fabloc_bench_support PRIVATE
   FABLOC_BUNDLED_DATA="${PROJECT_SOURCE_DIR}/data/ujiindoorloc-training.csv.gz")
 
-foreach(bench training_bench localize_bench)
+foreach(bench training_bench localize_bench track_bench)
   add_executable(${bench} ${bench}.cc)
   target_link_libraries(${bench} PRIVATE fabloc_bench_support)
 endforeach()

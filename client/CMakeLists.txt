@@ -25,7 +25,8 @@ add_executable(fabloc
   cli_context.cc
   load_generator.cc
   latency_recorder.cc
-  progress_bar.cc)
+  progress_bar.cc
+  track_eval.cc)
 target_link_libraries(fabloc PRIVATE fabloc_client fabloc_core CLI11::CLI11 PkgConfig::FABLOC_HTTPLIB
   nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(fabloc PRIVATE

@@ -73,6 +73,10 @@ class Client {
   virtual StatusOr<fabloc::v1::LocalizeResponse> Localize(
       const fabloc::v1::LocalizeRequest& request) = 0;
 
+  // Many scans in one call, answered in order (with request.track(): as one track).
+  virtual StatusOr<fabloc::v1::LocalizeBatchResponse> LocalizeBatch(
+      const fabloc::v1::LocalizeBatchRequest& request) = 0;
+
   // Uploads `scans` and waits until the server has trained (and saved) the new model.
   virtual StatusOr<fabloc::v1::TrainResponse> Train(const TrainCall& call,
                                                     const std::vector<LabelledScan>& scans) = 0;

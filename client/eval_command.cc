@@ -14,6 +14,7 @@
 #include <utility>
 #include <vector>
 
+#include "client/track_eval.h"
 #include "core/csv_dataset.h"
 #include "core/evaluation.h"
 #include "core/knn.h"
@@ -30,6 +31,7 @@ struct EvalArgs {
   uint64_t seed = 1;
   int k = 11;
   bool json = false;
+  bool track = false;
 };
 
 using Clock = std::chrono::steady_clock;
@@ -146,7 +148,20 @@ int RunEval(const EvalArgs& args) {
     }
     if (i % 64 == 0 || i + 1 == test->size()) progress.Show("localizing", i + 1, test->size());
   }
-  const EvalMetrics m = metrics.Finish();
+  EvalMetrics m = metrics.Finish();
+  nlohmann::json tracking = nlohmann::json::object();
+  if (args.track) {
+    LocalizeOptions lo;
+    lo.answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
+    auto tracked = EvaluateTracks(*model, *test, lo, fallback);
+    if (!tracked.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", tracked.status().message().c_str()), 1;
+    m = tracked->tracked;
+    tracking = {{"tracks", tracked->tracks},
+                {"track_resets", tracked->resets},
+                {"max_track_token_chars", tracked->max_token_chars},
+                {"single_scan_mean_error_m", tracked->single.mean_error_m},
+                {"single_scan_score", tracked->single.score}};
+  }
   nlohmann::json out = {
       {"method", args.method},
       {"score", m.score},
@@ -171,6 +186,7 @@ int RunEval(const EvalArgs& args) {
     out["pzgne"] = pzgne;
     out["bin_width_dbm"] = args.bin_width;
   }
+  out.update(tracking);
   if (args.json) {
     std::printf("%s\n", out.dump().c_str());
     return 0;
@@ -188,6 +204,11 @@ int RunEval(const EvalArgs& args) {
   std::printf("EvAAL error       %.2f m\n", m.evaal_error_m);
   std::printf("places / features %u / %u\n", places, features);
   std::printf("training          %.2f s\n", train_seconds);
+  if (args.track) {
+    std::printf("tracked           %zu tracks; single scans: mean error %.2f m, score %.4f\n",
+                tracking["tracks"].get<size_t>(), tracking["single_scan_mean_error_m"].get<double>(),
+                tracking["single_scan_score"].get<double>());
+  }
   std::printf("query latency     p50 %.4f ms, p99 %.4f ms\n", Percentile(latency_ms, 0.50), Percentile(latency_ms, 0.99));
   return 0;
 }
@@ -210,9 +231,16 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--seed", args->seed, "Seed of the training draws");
   cmd->add_option("--k", args->k, "Neighbours for --method knn")->check(CLI::Range(1, 100));
   cmd->add_flag("--json", args->json, "Print the metrics as one JSON object");
+  cmd->add_flag("--track", args->track,
+                "Score the test scans as tracks (by phone, user, time; new track after 120 s) through track tokens");
   cmd->callback([args, &exit_code] {
     if ((args->pzge > 0.0) != (args->pzgne > 0.0)) {
       std::fprintf(stderr, "fabloc eval: --pzge and --pzgne go together\n");
+      exit_code = 2;
+      return;
+    }
+    if (args->track && args->method == "knn") {
+      std::fprintf(stderr, "fabloc eval: --track needs --method fabmap\n");
       exit_code = 2;
       return;
     }

@@ -77,6 +77,16 @@ StatusOr<fabloc::v1::LocalizeResponse> GrpcClient::Localize(
   return response;
 }
 
+StatusOr<fabloc::v1::LocalizeBatchResponse> GrpcClient::LocalizeBatch(
+    const fabloc::v1::LocalizeBatchRequest& request) {
+  grpc::ClientContext context;
+  PrepareContext(options_, options_.timeout, &context);
+  fabloc::v1::LocalizeBatchResponse response;
+  Status status = FromGrpcStatus(stub_->LocalizeBatch(&context, request, &response), options_.address);
+  if (!status.ok()) return status;
+  return response;
+}
+
 StatusOr<fabloc::v1::TrainResponse> GrpcClient::Train(const TrainCall& call,
                                                       const std::vector<LabelledScan>& scans) {
   grpc::ClientContext context;

@@ -38,6 +38,8 @@ class GrpcClient : public Client {
 
   StatusOr<fabloc::v1::LocalizeResponse> Localize(
       const fabloc::v1::LocalizeRequest& request) override;
+  StatusOr<fabloc::v1::LocalizeBatchResponse> LocalizeBatch(
+      const fabloc::v1::LocalizeBatchRequest& request) override;
   StatusOr<fabloc::v1::TrainResponse> Train(const TrainCall& call,
                                             const std::vector<LabelledScan>& scans) override;
   StatusOr<fabloc::v1::ListSitesResponse> ListSites() override;

@@ -170,6 +170,14 @@ StatusOr<fabloc::v1::LocalizeResponse> HttpClient::Localize(
   return ParseJson<fabloc::v1::LocalizeResponse>(*body, "localize response");
 }
 
+StatusOr<fabloc::v1::LocalizeBatchResponse> HttpClient::LocalizeBatch(
+    const fabloc::v1::LocalizeBatchRequest& request) {
+  StatusOr<std::string> body =
+      Call("POST", SitePath(request.site()) + ":localizeBatch", ToJson(request), options_.timeout);
+  if (!body.ok()) return body.status();
+  return ParseJson<fabloc::v1::LocalizeBatchResponse>(*body, "localizeBatch response");
+}
+
 Status HttpClient::LocalizeJson(const std::string& site, const std::string& json_body,
                                 std::string* response_body) {
   StatusOr<std::string> body = Call("POST", SitePath(site) + ":localize", json_body,

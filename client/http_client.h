@@ -2,6 +2,7 @@
 //
 // Bodies are the proto3 JSON mapping of the same messages the gRPC service takes. Routes:
 //   POST   /v1/sites/{site}:localize   LocalizeRequest  -> LocalizeResponse
+//   POST   /v1/sites/{site}:localizeBatch  LocalizeBatchRequest -> LocalizeBatchResponse
 //   POST   /v1/sites/{site}:train      TrainRequest     -> TrainResponse  (header + all scans)
 //   GET    /v1/sites                                    -> ListSitesResponse
 //   GET    /v1/sites/{site}                             -> Site
@@ -34,6 +35,8 @@ class HttpClient : public Client {
 
   StatusOr<fabloc::v1::LocalizeResponse> Localize(
       const fabloc::v1::LocalizeRequest& request) override;
+  StatusOr<fabloc::v1::LocalizeBatchResponse> LocalizeBatch(
+      const fabloc::v1::LocalizeBatchRequest& request) override;
   StatusOr<fabloc::v1::TrainResponse> Train(const TrainCall& call,
                                             const std::vector<LabelledScan>& scans) override;
   StatusOr<fabloc::v1::ListSitesResponse> ListSites() override;

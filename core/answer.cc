@@ -475,4 +475,46 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
   return result;
 }
 
+// The position weights of the posterior answer: tp * (ll - top) - lambda * distance, where every
+// place not in `matches` is at distance 1. Unvisited places are scanned only when they can still
+// enter the kept set (the last kept weight is at or below their bound, -lambda).
+void CollectPlaceEvidence(const PlaceDatabase& places, const std::vector<double>& ll,
+                          const FingerprintMatches* matches, const AnswerOptions& options, size_t max_places,
+                          std::vector<PlaceEvidence>* out) {
+  out->clear();
+  const uint32_t n = places.num_places();
+  if (n == 0 || max_places == 0) return;
+  const double* known = ll.data();
+  const double top = *std::max_element(known, known + n);
+  if (!std::isfinite(top)) return;
+  const double tp = options.position_temperature;
+  const bool fused = matches != nullptr && options.fingerprint_weight > 0.0;
+  const double lambda = fused ? options.fingerprint_weight : 0.0;
+  thread_local std::vector<std::pair<double, uint32_t>> kept;  // (log-weight, place)
+  kept.clear();
+  size_t visited_count = 0;
+  if (fused) {
+    visited_count = matches->places.size();
+    for (size_t i = 0; i < visited_count; ++i) {
+      const uint32_t p = matches->places[i];
+      const double lw = tp * (known[p] - top) - lambda * matches->distances[i];
+      if (kept.size() < max_places || lw > kept.back().first) KeepLargest(&kept, max_places, lw, p);
+    }
+  }
+  if (!fused || kept.size() < max_places || kept.back().first <= -lambda) {
+    size_t i = 0;
+    for (uint32_t p = 0; p < n; ++p) {
+      if (i < visited_count && matches->places[i] == p) {
+        ++i;
+        continue;
+      }
+      const double lw = tp * (known[p] - top) - lambda;
+      if (!std::isfinite(lw)) continue;
+      if (kept.size() < max_places || lw > kept.back().first) KeepLargest(&kept, max_places, lw, p);
+    }
+  }
+  out->reserve(kept.size());
+  for (const auto& [lw, p] : kept) out->push_back(PlaceEvidence{p, lw});
+}
+
 }  // namespace fabloc

@@ -44,4 +44,18 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
                               const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
                               int top_k);
 
+// One place's evidence from a query, as a log-weight (larger is more likely; only differences count).
+struct PlaceEvidence {
+  uint32_t place = 0;
+  double log_weight = 0.0;
+};
+
+// The per-place evidence the posterior answer weighs a query's places with, for the `max_places`
+// heaviest places, heaviest first (ties to the smaller place). The tracking filter (track_filter.h)
+// takes its observation through this one function only, so how the answer weighs its evidence can
+// change without touching the filter. `matches` as for MakeFastAnswer (null: FAB-MAP alone).
+void CollectPlaceEvidence(const PlaceDatabase& places, const std::vector<double>& log_likelihoods,
+                          const FingerprintMatches* matches, const AnswerOptions& options, size_t max_places,
+                          std::vector<PlaceEvidence>* out);
+
 }  // namespace fabloc

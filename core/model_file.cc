@@ -12,6 +12,7 @@
 #include <set>
 
 #include "core/site_model_impl.h"
+#include "core/track_token.h"
 
 namespace fabloc {
 namespace {
@@ -19,7 +20,9 @@ namespace {
 constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // Version 2 added the posterior answer's fingerprint weight and position temperature; version 1
 // files load with weight 0 and one temperature for both (the FAB-MAP posterior they were tuned with).
-constexpr uint32_t kFormatVersion = 2;
+// Version 3 added the tracking filter's parameters after the places; older files load with the
+// filter off (their sites never had it fitted), so a tracked scan is answered alone.
+constexpr uint32_t kFormatVersion = 3;
 constexpr uint32_t kOldestReadableVersion = 1;
 constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
 constexpr size_t kTrailerBytes = 4;             // CRC-32 of header and payload
@@ -158,6 +161,13 @@ std::string SiteModel::Serialize() const {
   w.PutArray(level_aps);
   w.PutArray(level_values);
   w.PutArray(m.places.locations());
+  w.Put<uint8_t>(m.track.enabled ? 1 : 0);
+  for (double v : {m.track.speed_mps, m.track.min_sigma_m, m.track.floor_penalty, m.track.building_penalty,
+                   m.track.evidence_scale, m.track.mix, m.track.reset_support}) {
+    w.Put(v);
+  }
+  w.Put<uint8_t>(m.track.smooth ? 1 : 0);
+  for (double v : {m.track.accel_sigma, m.track.measurement_sigma_m, m.track.gate}) w.Put(v);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -236,6 +246,21 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
        r.GetArray(&offsets, bytes.size()) && r.GetArray(&level_aps, bytes.size()) &&
        r.GetArray(&level_values, bytes.size()) && r.GetArray(&locations, bytes.size());
   if (!ok) return r.error();
+  if (version >= 3) {
+    uint8_t enabled = 0, smooth = 0;
+    TrackParams& t = impl->track;
+    ok = r.Get(&enabled) && r.Get(&t.speed_mps) && r.Get(&t.min_sigma_m) && r.Get(&t.floor_penalty) &&
+         r.Get(&t.building_penalty) && r.Get(&t.evidence_scale) && r.Get(&t.mix) && r.Get(&t.reset_support) &&
+         r.Get(&smooth) && r.Get(&t.accel_sigma) && r.Get(&t.measurement_sigma_m) && r.Get(&t.gate);
+    if (!ok) return r.error();
+    t.enabled = enabled != 0;
+    t.smooth = smooth != 0;
+    if (enabled > 1 || smooth > 1 || !t.Validate().ok()) {
+      return Status::DataLoss(name + ": corrupt model file: tracking parameters out of range");
+    }
+  } else {
+    impl->track.enabled = false;
+  }
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");
   }
@@ -285,6 +310,7 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   info.tree_edges = tree.num_edges;
   info.detector = impl->detector;
   info.tuned = tuned != 0;
+  impl->track_key = TrackKeyOf(bytes);
   return std::shared_ptr<const SiteModel>(std::make_shared<SiteModel>(std::move(impl)));
 }
 

@@ -6,6 +6,8 @@
 #include <cmath>
 
 #include "core/site_model_impl.h"
+#include "core/track_fitting.h"
+#include "core/track_token.h"
 #include "core/tuning.h"
 
 namespace fabloc {
@@ -156,6 +158,12 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
   if (!impl.ok()) return impl.status();
   (*impl)->answer = answer;
   (*impl)->info.tuned = tuned;
+  if (options.progress) options.progress("tracking", 0, 1);
+  auto track = FitTrackParams(scans, options, detector, answer);
+  if (!track.ok()) return track.status();
+  (*impl)->track = track->params;
+  if (options.progress) options.progress("tracking", 1, 1);
+  (*impl)->track_key = TrackKeyOf(SiteModel(*impl).Serialize());
   (*impl)->info.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return std::shared_ptr<const SiteModel>(std::make_shared<SiteModel>(std::move(impl).value()));
 }

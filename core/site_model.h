@@ -81,6 +81,7 @@ struct PlaceMatch {
 struct LocalizeResult {
   Location location;
   double confidence = 0.0;             // posterior mass of the answered building and floor
+  double accuracy_m = 0.0;
   double new_place_probability = 0.0;  // posterior of the "new place" hypothesis
   std::vector<PlaceMatch> matches;     // best first, LocalizeOptions::top_k of them
   int32_t unknown_bssids = 0;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <string>
 #include <vector>
 
 #include "core/answer.h"
@@ -12,6 +13,7 @@
 #include "core/likelihood_tables.h"
 #include "core/place_database.h"
 #include "core/site_model.h"
+#include "core/track_filter.h"
 
 namespace fabloc {
 
@@ -26,6 +28,8 @@ struct SiteModel::Impl {
   LikelihoodTables tables;
   PlaceFingerprints fingerprints;
   ModelInfo info;
+  TrackParams track;      // the tracking filter's parameters (track_fitting.h)
+  std::string track_key;  // the MAC key of this model's track tokens: a digest of its file bytes
 
   // Fills child_offsets/children from tree.parent.
   void BuildChildren();

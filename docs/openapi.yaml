@@ -61,6 +61,42 @@ paths:
         "403": {$ref: "#/components/responses/PermissionDenied"}
         "404": {$ref: "#/components/responses/NotFound"}
         "503": {$ref: "#/components/responses/Unavailable"}
+  /v1/sites/{site}:localizeBatch:
+    post:
+      tags: [localization]
+      operationId: localizeBatch
+      summary: Locate many scans in one call (at most 1000), answered in order.
+      description: |
+        For backends that replay logs. Without `track` the scans are independent and answered in
+        parallel. With `track: true` they are one track in order: the first scan's `trackToken` (if
+        any) continues an existing track, every later scan continues the one before (later scans
+        must not carry a token), and every answer carries its `trackToken`; send the last one with
+        the next scan of the walk. The first scan that fails fails the call (400 naming `scans[i]`).
+      parameters:
+        - $ref: "#/components/parameters/Site"
+      requestBody:
+        required: true
+        content:
+          application/json:
+            schema:
+              $ref: "#/components/schemas/LocalizeBatchRequest"
+            example:
+              track: true
+              scans:
+                - {timestampMs: "1765000000000", readings: [{bssid: WAP007, rssiDbm: -67}]}
+                - {timestampMs: "1765000005000", readings: [{bssid: WAP007, rssiDbm: -71}]}
+      responses:
+        "200":
+          description: One answer per scan, in order.
+          content:
+            application/json:
+              schema:
+                $ref: "#/components/schemas/LocalizeBatchResponse"
+        "400": {$ref: "#/components/responses/BadRequest"}
+        "401": {$ref: "#/components/responses/Unauthenticated"}
+        "403": {$ref: "#/components/responses/PermissionDenied"}
+        "404": {$ref: "#/components/responses/NotFound"}
+        "503": {$ref: "#/components/responses/Unavailable"}
   /v1/sites/{site}:train:
     post:
       tags: [sites]
@@ -282,6 +318,48 @@ components:
           items: {$ref: "#/components/schemas/Reading"}
         topK: {type: integer, description: "place matches to return (0: none)"}
         answer: {$ref: "#/components/schemas/AnswerMode"}
+        trackToken:
+          type: string
+          maxLength: 1024
+          description: |
+            Tracking: the `trackToken` of this phone's previous answer; the scan continues that
+            track. Opaque (base64url, typically about 150 characters, never more than 1024), bound
+            to the site and model version. A malformed or altered token, or another site's, is a
+            400 naming `track_token`.
+        timestampMs:
+          type: string
+          format: int64
+          description: |
+            When the scan was taken, the phone's clock in Unix milliseconds. Sending it, or a
+            token, asks for a tracked answer; with no token it starts a track.
+    TrackReset:
+      type: object
+      description: Why the request's token did not continue its track; the answer is the scan's own.
+      properties:
+        reason:
+          type: string
+          enum: [REASON_UNSPECIFIED, MODEL_CHANGED, EXPIRED, TIME_WENT_BACKWARDS, GAP, UNEXPLAINED_MOTION]
+          description: |
+            MODEL_CHANGED: the site was retrained since the token was issued. EXPIRED: issued more
+            than 10 minutes ago. TIME_WENT_BACKWARDS: timestampMs before the track's last scan.
+            GAP: more than 120 s since its last scan. UNEXPLAINED_MOTION: the scan is beyond where
+            the track could have walked.
+        message: {type: string}
+    LocalizeBatchRequest:
+      type: object
+      properties:
+        site: {type: string, description: "empty, or the site in the path"}
+        scans:
+          type: array
+          maxItems: 1000
+          items: {$ref: "#/components/schemas/LocalizeRequest"}
+        track: {type: boolean, description: "the scans are one track, in order"}
+    LocalizeBatchResponse:
+      type: object
+      properties:
+        answers:
+          type: array
+          items: {$ref: "#/components/schemas/LocalizeResponse"}
     PlaceMatch:
       type: object
       properties:
@@ -302,6 +380,10 @@ components:
           items: {$ref: "#/components/schemas/PlaceMatch"}
         unknownBssids: {type: integer}
         knownReadings: {type: integer}
+        trackToken:
+          type: string
+          description: "tracking only: send it with the phone's next scan (empty otherwise)"
+        trackReset: {$ref: "#/components/schemas/TrackReset"}
     LabelledScan:
       type: object
       properties:

@@ -87,6 +87,17 @@ grpc::ServerUnaryReactor* GrpcService::Localize(grpc::CallbackServerContext* con
   return reactor;
 }
 
+grpc::ServerUnaryReactor* GrpcService::LocalizeBatch(grpc::CallbackServerContext* context,
+                                                     const v1::LocalizeBatchRequest* request,
+                                                     v1::LocalizeBatchResponse* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  RequestContext ctx = ContextOf(context);
+  context->AddInitialMetadata("x-request-id", ctx.request_id);
+  service_->LocalizeBatch(ctx, request, response,
+                          [reactor](const Status& s) { reactor->Finish(ToGrpcStatus(s)); });
+  return reactor;
+}
+
 grpc::ServerReadReactor<v1::TrainRequest>* GrpcService::Train(grpc::CallbackServerContext* context,
                                                               v1::TrainResponse* response) {
   return new TrainReactor(service_, context, response);

@@ -23,6 +23,9 @@ class GrpcService final : public v1::Localizer::CallbackService {
   grpc::ServerUnaryReactor* Localize(grpc::CallbackServerContext* context,
                                      const v1::LocalizeRequest* request,
                                      v1::LocalizeResponse* response) override;
+  grpc::ServerUnaryReactor* LocalizeBatch(grpc::CallbackServerContext* context,
+                                          const v1::LocalizeBatchRequest* request,
+                                          v1::LocalizeBatchResponse* response) override;
   grpc::ServerReadReactor<v1::TrainRequest>* Train(grpc::CallbackServerContext* context,
                                                    v1::TrainResponse* response) override;
   grpc::ServerUnaryReactor* ListSites(grpc::CallbackServerContext* context,

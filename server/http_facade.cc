@@ -223,6 +223,7 @@ struct HttpFacade::Impl {
 
   void Routes();
   void Localize(const httplib::Request& req, httplib::Response& res);
+  void LocalizeBatch(const httplib::Request& req, httplib::Response& res);
   void Train(const httplib::Request& req, httplib::Response& res);
   void ListSites(const httplib::Request& req, httplib::Response& res);
   void GetSite(const httplib::Request& req, httplib::Response& res);
@@ -242,6 +243,7 @@ struct RouteHandler {
 // The one list of routes: Routes() registers these and HttpFacadeRoutes() reports them.
 constexpr RouteHandler kRouteHandlers[] = {
     {{"POST", "/v1/sites/{site}:localize"}, &HttpFacade::Impl::Localize},
+    {{"POST", "/v1/sites/{site}:localizeBatch"}, &HttpFacade::Impl::LocalizeBatch},
     {{"POST", "/v1/sites/{site}:train"}, &HttpFacade::Impl::Train},
     {{"GET", "/v1/sites"}, &HttpFacade::Impl::ListSites},
     {{"GET", "/v1/sites/{site}"}, &HttpFacade::Impl::GetSite},
@@ -292,6 +294,25 @@ void HttpFacade::Impl::Localize(const httplib::Request& req, httplib::Response& 
     });
   }();
   if (!reached_service) service->RecordRefused(ctx, "Localize", s);
+  Reply(res, s, &response);
+}
+
+void HttpFacade::Impl::LocalizeBatch(const httplib::Request& req, httplib::Response& res) {
+  RequestContext ctx = ContextOf(req, res);
+  const std::string site = req.matches[1];
+  v1::LocalizeBatchRequest request;
+  v1::LocalizeBatchResponse response;
+  bool reached_service = false;
+  Status s = [&]() -> Status {
+    FABLOC_RETURN_IF_ERROR(FromJson(req.body, "LocalizeBatchRequest", &request));
+    FABLOC_RETURN_IF_ERROR(CheckBodySite(request.site(), site, "site"));
+    request.set_site(site);
+    reached_service = true;
+    return WaitFor([&](LocalizerService::Done done) {
+      service->LocalizeBatch(ctx, &request, &response, std::move(done));
+    });
+  }();
+  if (!reached_service) service->RecordRefused(ctx, "LocalizeBatch", s);
   Reply(res, s, &response);
 }
 

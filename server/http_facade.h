@@ -4,6 +4,7 @@
 //
 // Routes:
 //   POST   /v1/sites/{site}:localize  LocalizeRequest JSON            -> LocalizeResponse
+//   POST   /v1/sites/{site}:localizeBatch  LocalizeBatchRequest JSON  -> LocalizeBatchResponse
 //   POST   /v1/sites/{site}:train     TrainBody / TrainRequest JSON,  -> TrainResponse
 //                                     or text/csv (UJIIndoorLoc layout) with TrainOptions fields
 //                                     as query parameters (?pzge=0.3&pzgne=0.001&seed=7)

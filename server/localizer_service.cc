@@ -11,6 +11,7 @@
 #include <utility>
 
 #include "core/csv_dataset.h"
+#include "core/track_session.h"
 #include "server/proto_convert.h"
 #include "server/request_validation.h"
 
@@ -87,8 +88,8 @@ void LocalizerService::Finish(const RequestContext& ctx, const char* method,
 }
 
 Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestContext& ctx,
-                                     const v1::LocalizeRequest& request,
-                                     v1::LocalizeResponse* response) {
+                                     const v1::LocalizeRequest& request, v1::LocalizeResponse* response,
+                                     bool track) {
   const std::string& site = request.site();
   FABLOC_RETURN_IF_ERROR(ValidateSiteName(site));
   FABLOC_RETURN_IF_ERROR(core.auth->Authorize(ctx.authorization, Scope::kLocalize, site));
@@ -106,11 +107,111 @@ Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestConte
   if (!options.ok()) return options.status();
   StatusOr<std::vector<Reading>> readings = ReadingsFromProto(request.readings(), "", false);
   if (!readings.ok()) return readings.status();
-  StatusOr<LocalizeResult> result = handle->model->Localize(*readings, *options);
-  if (!result.ok()) return result.status();
   response->set_model_version(handle->version);
-  LocalizeResultToProto(*result, response);
+  if (!track && request.track_token().empty() && request.timestamp_ms() == 0) {
+    StatusOr<LocalizeResult> result = handle->model->Localize(*readings, *options);
+    if (!result.ok()) return result.status();
+    LocalizeResultToProto(*result, response);
+    return Status::Ok();
+  }
+  TrackScan scan;
+  scan.site = site;
+  scan.model_version = handle->version;
+  scan.token = request.track_token();
+  scan.timestamp_ms = request.timestamp_ms();
+  scan.now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
+                    std::chrono::system_clock::now().time_since_epoch())
+                    .count();
+  StatusOr<TrackStep> step = LocalizeInTrack(*handle->model, scan, *readings, *options);
+  if (!step.ok()) return step.status();
+  TrackStepToProto(*step, response);
   return Status::Ok();
+}
+
+Status LocalizerService::CheckBatch(const RequestContext& ctx, const v1::LocalizeBatchRequest& request) {
+  FABLOC_RETURN_IF_ERROR(ValidateSiteName(request.site()));
+  FABLOC_RETURN_IF_ERROR(core_.auth->Authorize(ctx.authorization, Scope::kLocalize, request.site()));
+  if (request.scans_size() == 0) return Status::InvalidArgument("scans: empty; a batch needs at least one scan");
+  if (request.scans_size() > static_cast<int>(kMaxBatchScans)) {
+    return Status::InvalidArgument("scans: " + std::to_string(request.scans_size()) + " scans; a batch may have at most " +
+                                   std::to_string(kMaxBatchScans));
+  }
+  for (int i = 0; i < request.scans_size(); ++i) {
+    const std::string& scan_site = request.scans(i).site();
+    if (!scan_site.empty() && scan_site != request.site()) {
+      return Status::InvalidArgument("scans[" + std::to_string(i) + "].site: '" + scan_site.substr(0, 64) +
+                                     "' differs from the batch's site '" + request.site() + "'");
+    }
+    if (request.track() && i > 0 && !request.scans(i).track_token().empty()) {
+      return Status::InvalidArgument("scans[" + std::to_string(i) +
+                                     "].track_token: only the first scan of a tracked batch may carry one; "
+                                     "each later scan continues the one before");
+    }
+  }
+  return Status::Ok();
+}
+
+void LocalizerService::LocalizeBatch(const RequestContext& ctx, const v1::LocalizeBatchRequest* request,
+                                     v1::LocalizeBatchResponse* response, Done done) {
+  Status checked = CheckBatch(ctx, *request);
+  if (!checked.ok()) {
+    Finish(ctx, "LocalizeBatch", "", checked);
+    done(checked);
+    return;
+  }
+  const int n = request->scans_size();
+  for (int i = 0; i < n; ++i) response->add_answers();
+  // A track runs in order on one pool thread; independent scans are spread over the pool in
+  // contiguous shares, each answered into its own slot.
+  const int shares = request->track() ? 1 : std::max(1, std::min(n, core_.localize_pool->threads()));
+  struct Batch {
+    RequestContext ctx;
+    const v1::LocalizeBatchRequest* request;
+    v1::LocalizeBatchResponse* response;
+    Done done;
+    std::atomic<int> pending;
+    std::vector<Status> share_status;
+  };
+  auto batch = std::make_shared<Batch>();
+  batch->ctx = ctx;
+  batch->request = request;
+  batch->response = response;
+  batch->done = std::move(done);
+  batch->pending.store(shares);
+  batch->share_status.assign(static_cast<size_t>(shares), Status::Ok());
+  auto finish_share = [this, batch](int share, const Status& s) {
+    batch->share_status[static_cast<size_t>(share)] = s;
+    if (batch->pending.fetch_sub(1, std::memory_order_acq_rel) != 1) return;
+    Status first = Status::Ok();
+    for (const Status& st : batch->share_status) {
+      if (!st.ok()) {
+        first = st;
+        break;
+      }
+    }
+    const std::string label = batch->response->answers_size() > 0 ? batch->response->answers(0).site() : "";
+    Finish(batch->ctx, "LocalizeBatch", first.ok() ? label : "", first);
+    batch->done(first);
+  };
+  for (int share = 0; share < shares; ++share) {
+    const int begin = static_cast<int>(static_cast<int64_t>(n) * share / shares);
+    const int end = static_cast<int>(static_cast<int64_t>(n) * (share + 1) / shares);
+    Status queued = core_.localize_pool->Submit(ctx.deadline, [this, batch, share, begin, end,
+                                                               finish_share](const Status& admission) {
+      if (!admission.ok()) return finish_share(share, admission);
+      const v1::LocalizeBatchRequest& req = *batch->request;
+      v1::LocalizeRequest one;
+      for (int i = begin; i < end; ++i) {
+        one = req.scans(i);
+        one.set_site(req.site());
+        if (req.track() && i > 0) one.set_track_token(batch->response->answers(i - 1).track_token());
+        Status s = RunLocalize(core_, batch->ctx, one, batch->response->mutable_answers(i), req.track());
+        if (!s.ok()) return finish_share(share, s.WithContext("scans[" + std::to_string(i) + "]"));
+      }
+      finish_share(share, Status::Ok());
+    });
+    if (!queued.ok()) finish_share(share, queued);
+  }
 }
 
 void LocalizerService::Localize(const RequestContext& ctx, const v1::LocalizeRequest* request,

@@ -5,7 +5,7 @@
 // Train on the training dispatcher, and each calls `done` exactly once (from a pool thread, or
 // from the caller's thread when it is refused at once). ListSites, GetSite and DeleteSite answer
 // on the calling thread. Every method authorizes through the Authenticator first:
-//   Localize: Scope::kLocalize on the site; ListSites, GetSite: Scope::kLocalize, no site;
+//   Localize, LocalizeBatch: Scope::kLocalize on the site; ListSites, GetSite: Scope::kLocalize, no site;
 //   Train, DeleteSite: Scope::kAdmin on the site.
 // Every answer is counted in Metrics and, with its request id, logged (successful Localize calls
 // at debug level only, so the log keeps up with 10,000 requests per second).
@@ -48,6 +48,8 @@ struct ServiceCore {
   int train_threads = 1;  // TrainOptions::threads of each training
 };
 
+inline constexpr size_t kMaxBatchScans = 1000;
+
 // Thread-safe.
 class LocalizerService {
  public:
@@ -61,9 +63,19 @@ class LocalizerService {
   void Localize(const RequestContext& ctx, const v1::LocalizeRequest* request,
                 v1::LocalizeResponse* response, Done done);
 
-  // Localize's work on the calling thread (what a pool thread runs).
+  // Localize's work on the calling thread (what a pool thread runs). A request with a track_token
+  // or a timestamp_ms, or any request with `track`, is answered in its track (track_session.h)
+  // and gets a track_token; INVALID_ARGUMENT names track_token when the token is refused.
   static Status RunLocalize(const ServiceCore& core, const RequestContext& ctx,
-                            const v1::LocalizeRequest& request, v1::LocalizeResponse* response);
+                            const v1::LocalizeRequest& request, v1::LocalizeResponse* response,
+                            bool track = false);
+
+  // Many scans at once on the localize pool, answered in order (see LocalizeBatchRequest): a
+  // tracked batch runs as one track on one thread, an untracked one is shared over the pool. The
+  // first scan that fails fails the call, its error naming scans[i]. `request` and `response` must
+  // stay valid until `done`. Errors as Localize, and INVALID_ARGUMENT for more than kMaxBatchScans.
+  void LocalizeBatch(const RequestContext& ctx, const v1::LocalizeBatchRequest* request,
+                     v1::LocalizeBatchResponse* response, Done done);
 
   // Trains a new model of input.site() on the training pool, stores it (with --model-dir), swaps
   // it in, and then calls `done`; requests in flight finish on the old model. `response` must stay
@@ -97,6 +109,7 @@ class LocalizerService {
   const ServiceCore& core() const { return core_; }
 
  private:
+  Status CheckBatch(const RequestContext& ctx, const v1::LocalizeBatchRequest& request);
   Status RunTraining(const RequestContext& ctx, const std::string& site,
                      std::vector<LabelledScan> scans, TrainOptions options, bool keep_failed,
                      v1::TrainResponse* response);

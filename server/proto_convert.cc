@@ -174,6 +174,22 @@ void LocalizeResultToProto(const LocalizeResult& r, v1::LocalizeResponse* out) {
   }
 }
 
+void TrackStepToProto(const TrackStep& step, v1::LocalizeResponse* out) {
+  LocalizeResultToProto(step.result, out);
+  out->set_track_token(step.token);
+  if (step.reset == TrackResetReason::kNone) return;
+  v1::TrackReset* reset = out->mutable_track_reset();
+  reset->set_message(step.reset_message);
+  switch (step.reset) {
+    case TrackResetReason::kNone: break;
+    case TrackResetReason::kModelChanged: reset->set_reason(v1::TrackReset::MODEL_CHANGED); break;
+    case TrackResetReason::kExpired: reset->set_reason(v1::TrackReset::EXPIRED); break;
+    case TrackResetReason::kTimeWentBackwards: reset->set_reason(v1::TrackReset::TIME_WENT_BACKWARDS); break;
+    case TrackResetReason::kGap: reset->set_reason(v1::TrackReset::GAP); break;
+    case TrackResetReason::kUnexplainedMotion: reset->set_reason(v1::TrackReset::UNEXPLAINED_MOTION); break;
+  }
+}
+
 void SiteToProto(const SiteSnapshot& site, v1::Site* out) {
   out->set_name(site.name);
   switch (site.state) {

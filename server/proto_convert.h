@@ -11,6 +11,7 @@
 
 #include "core/site_model.h"
 #include "core/status.h"
+#include "core/track_session.h"
 #include "fabloc/v1/localizer.pb.h"
 #include "server/site_registry.h"
 
@@ -37,6 +38,9 @@ StatusOr<TrainOptions> TrainOptionsFromProto(const v1::TrainOptions& options);
 StatusOr<LocalizeOptions> LocalizeOptionsFromProto(const v1::LocalizeRequest& request);
 
 void LocalizeResultToProto(const LocalizeResult& result, v1::LocalizeResponse* out);
+
+// A tracked answer: the result, the next track_token and, when the track restarted, track_reset.
+void TrackStepToProto(const TrackStep& step, v1::LocalizeResponse* out);
 
 // A site's entry as the API shows it (model facts filled in when a model serves).
 void SiteToProto(const SiteSnapshot& site, v1::Site* out);

@@ -23,6 +23,8 @@ using ::testing::HasSubstr;
 
 constexpr size_t kHeaderBytes = 24;  // magic 8, version 4, reserved 4, payload length 8
 constexpr size_t kTrailerBytes = 4;  // CRC-32
+// Version 3's tracking parameters at the end of the payload: two flags and ten f64.
+constexpr size_t kTrackSectionBytes = 2 + 10 * sizeof(double);
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
 constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
 // The answer's temperature: after the bins (lower edge, width, count) and the detector.
@@ -213,7 +215,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 3u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 4u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -232,8 +234,9 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   const std::string current = model->Serialize();
   uint32_t version = 0;
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 2u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 3u) << "the layout in docs/model-format.md changed";
   std::string old = current;
+  old.erase(old.size() - kTrailerBytes - kTrackSectionBytes, kTrackSectionBytes);  // version 3's tracking
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
   std::memcpy(old.data() + 8, &version, sizeof(version));
@@ -243,7 +246,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   const std::string rewritten = (*loaded)->Serialize();
   ASSERT_EQ(rewritten.size(), current.size());
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 2u);
+  EXPECT_EQ(version, 3u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);

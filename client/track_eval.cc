@@ -1,0 +1,54 @@
+// Replaying test scans as tracks; see track_eval.h.
+#include "client/track_eval.h"
+
+#include <algorithm>
+#include <string>
+
+#include "core/track_sequences.h"
+#include "core/track_session.h"
+
+namespace fabloc::cli {
+namespace {
+
+// Dataset timestamps are seconds from any origin (WiFine's start at 0); the API takes Unix ms, where
+// 0 means "no timestamp". Shifting every clock by the same amount keeps the intervals.
+constexpr int64_t kClockOrigin = 1'000'000'000'000;
+
+}  // namespace
+
+StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::vector<LabelledScan>& test,
+                                           const LocalizeOptions& options, const Location& fallback) {
+  TrackedEvaluation out;
+  MetricsAccumulator tracked, single;
+  const std::vector<std::vector<size_t>> tracks = SplitIntoTracks(test);
+  out.tracks = tracks.size();
+  for (const std::vector<size_t>& track : tracks) {
+    std::string token;
+    for (size_t i : track) {
+      const LabelledScan& s = test[i];
+      StatusOr<LocalizeResult> alone = model.Localize(s.readings, options);
+      single.Add(s.location, alone.ok() ? alone->location : fallback);
+      TrackScan scan;
+      scan.site = "eval";
+      scan.model_version = "eval";
+      scan.token = token;
+      scan.timestamp_ms = kClockOrigin + s.timestamp * 1000;
+      scan.now_ms = scan.timestamp_ms;
+      StatusOr<TrackStep> step = LocalizeInTrack(model, scan, s.readings, options);
+      if (!step.ok()) {
+        tracked.Add(s.location, fallback);
+        token.clear();
+        continue;
+      }
+      tracked.Add(s.location, step->result.location);
+      out.resets += step->reset != TrackResetReason::kNone;
+      token = std::move(step->token);
+      out.max_token_chars = std::max(out.max_token_chars, token.size());
+    }
+  }
+  out.tracked = tracked.Finish();
+  out.single = single.Finish();
+  return out;
+}
+
+}  // namespace fabloc::cli

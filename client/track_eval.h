@@ -1,0 +1,31 @@
+// `fabloc eval --track`: the test scans replayed as tracks through the token API's code path
+// (LocalizeInTrack, track_session.h), scored against the same scans answered alone.
+//
+// Tracks are the test scans grouped by phone, then user, in time order, cut where more than
+// kTrackGapSeconds pass (track_sequences.h). Each track starts with no token; every later scan
+// sends the token of the answer before it.
+#pragma once
+
+#include <cstddef>
+#include <vector>
+
+#include "core/evaluation.h"
+#include "core/scan.h"
+#include "core/site_model.h"
+#include "core/status.h"
+
+namespace fabloc::cli {
+
+struct TrackedEvaluation {
+  EvalMetrics tracked;
+  EvalMetrics single;
+  size_t tracks = 0;
+  size_t resets = 0;  // scans a track restarted at (not counting the first of each track)
+  size_t max_token_chars = 0;
+};
+
+// Scans the model refuses are scored at `fallback`, alone and tracked alike.
+StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::vector<LabelledScan>& test,
+                                           const LocalizeOptions& options, const Location& fallback);
+
+}  // namespace fabloc::cli

@@ -1,0 +1,281 @@
+// The tracking filter's step, its estimate and the tracked localize; see track_filter.h.
+#include "core/track_filter.h"
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <utility>
+
+#include "core/site_model_impl.h"
+
+namespace fabloc {
+namespace {
+
+// The evidence a step considers: its heaviest places. The prediction can lift a place by at most
+// log(1 / mix) nats, so places far below these do not matter.
+constexpr size_t kEvidencePlaces = 64;
+
+bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
+
+// How much the transition lets a phone at `from` be at `to` after the spread `sigma`: a Gaussian of
+// the distance, times the floor and building penalties. At most 1.
+double Reach(const Location& from, const Location& to, double inverse_two_sigma2, const TrackParams& params) {
+  const double dx = from.x - to.x, dy = from.y - to.y;
+  double log_reach = -(dx * dx + dy * dy) * inverse_two_sigma2;
+  if (from.building != to.building) log_reach -= params.building_penalty;
+  log_reach -= params.floor_penalty * std::abs(static_cast<double>(from.floor) - static_cast<double>(to.floor));
+  return std::exp(log_reach);
+}
+
+// The posterior over the evidence's places after one step, into `posterior`; true when the
+// prediction supported too little of the evidence and the posterior is the evidence alone.
+bool FilterStep(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
+                const TrackState& previous, double elapsed_s, const TrackParams& params,
+                std::vector<TrackPlace>* posterior) {
+  posterior->clear();
+  if (evidence.empty()) return false;
+  const double best = evidence.front().log_weight;
+  double total = 0.0;
+  for (const PlaceEvidence& e : evidence) {
+    const double w = std::exp(params.evidence_scale * (e.log_weight - best));
+    posterior->push_back(TrackPlace{e.place, w});
+    total += w;
+  }
+  for (TrackPlace& p : *posterior) p.weight /= total;
+  if (previous.empty() || !params.enabled) return false;
+
+  const double sigma = params.min_sigma_m + params.speed_mps * std::max(0.0, elapsed_s);
+  const double inverse_two_sigma2 = 1.0 / (2.0 * sigma * sigma);
+  thread_local std::vector<double> predicted;
+  predicted.assign(posterior->size(), 0.0);
+  double support = 0.0;
+  for (size_t j = 0; j < posterior->size(); ++j) {
+    const Location& to = locations[(*posterior)[j].place];
+    double reach = 0.0;
+    for (const TrackPlace& from : previous.places) {
+      reach += from.weight * Reach(locations[from.place], to, inverse_two_sigma2, params);
+    }
+    predicted[j] = reach;
+    support += (*posterior)[j].weight * reach;
+  }
+  if (support < params.reset_support) return true;  // the posterior stays the scan's own evidence
+  total = 0.0;
+  for (size_t j = 0; j < posterior->size(); ++j) {
+    TrackPlace& p = (*posterior)[j];
+    p.weight *= (1.0 - params.mix) * predicted[j] + params.mix;
+    total += p.weight;
+  }
+  for (TrackPlace& p : *posterior) p.weight /= total;
+  return false;
+}
+
+// The tracked posterior's answer: see AdvanceTrack.
+void TrackedEstimate(const std::vector<Location>& locations, const std::vector<TrackPlace>& posterior,
+                     int position_places, LocalizeResult* result) {
+  if (posterior.empty()) return;
+  // (building, floor) masses; a site has a handful of floors.
+  std::vector<std::pair<std::pair<int32_t, int32_t>, double>> floors;
+  for (const TrackPlace& p : posterior) {
+    const Location& l = locations[p.place];
+    auto it = std::find_if(floors.begin(), floors.end(),
+                           [&](const auto& f) { return f.first == std::make_pair(l.building, l.floor); });
+    if (it == floors.end()) {
+      floors.push_back({{l.building, l.floor}, p.weight});
+    } else {
+      it->second += p.weight;
+    }
+  }
+  std::sort(floors.begin(), floors.end());
+  std::vector<std::pair<int32_t, double>> buildings;
+  for (const auto& [key, mass] : floors) {
+    if (buildings.empty() || buildings.back().first != key.first) {
+      buildings.push_back({key.first, mass});
+    } else {
+      buildings.back().second += mass;
+    }
+  }
+  auto heavier = [](const auto& a, const auto& b) { return a.second < b.second; };
+  const int32_t building = std::max_element(buildings.begin(), buildings.end(), heavier)->first;
+  int32_t floor = 0;
+  double floor_mass = -1.0;
+  for (const auto& [key, mass] : floors) {
+    if (key.first == building && mass > floor_mass) floor = key.second, floor_mass = mass;
+  }
+  // The posterior comes heaviest first only where the prediction kept the evidence's order: sort
+  // the floor's places by weight (ties to the smaller place, so every replica averages alike).
+  std::vector<TrackPlace> on_floor;
+  for (const TrackPlace& p : posterior) {
+    const Location& l = locations[p.place];
+    if (l.building == building && l.floor == floor) on_floor.push_back(p);
+  }
+  std::sort(on_floor.begin(), on_floor.end(), [](const TrackPlace& a, const TrackPlace& b) {
+    return a.weight > b.weight || (a.weight == b.weight && a.place < b.place);
+  });
+  on_floor.resize(std::min(on_floor.size(), static_cast<size_t>(std::max(1, position_places))));
+  double wx = 0.0, wy = 0.0, wsum = 0.0;
+  for (const TrackPlace& p : on_floor) {
+    wx += p.weight * locations[p.place].x;
+    wy += p.weight * locations[p.place].y;
+    wsum += p.weight;
+  }
+  result->location = Location{building, floor, wx / wsum, wy / wsum};
+  result->confidence = floor_mass;
+  double spread = 0.0;
+  for (const TrackPlace& p : posterior) {
+    const Location& l = locations[p.place];
+    const double dx = l.x - result->location.x, dy = l.y - result->location.y;
+    spread += p.weight * (dx * dx + dy * dy);
+  }
+  result->accuracy_m = std::sqrt(spread);
+}
+
+// The heaviest places of `posterior`, renormalised.
+TrackState CarriedState(const std::vector<TrackPlace>& posterior, int64_t timestamp_ms) {
+  TrackState state;
+  state.timestamp_ms = timestamp_ms;
+  state.places = posterior;
+  std::sort(state.places.begin(), state.places.end(), [](const TrackPlace& a, const TrackPlace& b) {
+    return a.weight > b.weight || (a.weight == b.weight && a.place < b.place);
+  });
+  if (state.places.size() > kMaxTrackPlaces) state.places.resize(kMaxTrackPlaces);
+  double total = 0.0;
+  for (const TrackPlace& p : state.places) total += p.weight;
+  if (!(total > 0.0)) {
+    state.places.clear();
+    return state;
+  }
+  for (TrackPlace& p : state.places) p.weight /= total;
+  return state;
+}
+
+// Velocities beyond this are not walks; the smoother's estimate is clamped to it.
+constexpr double kMaxWalkingSpeed = 3.0;
+// The velocity's spread when a track (re)starts: standing still or walking, either way.
+constexpr double kStartVelocitySigma = 1.0;
+
+TrackMotion StartMotion(const Location& at, const TrackParams& params) {
+  TrackMotion m;
+  m.x = at.x;
+  m.y = at.y;
+  m.var_position = params.measurement_sigma_m * params.measurement_sigma_m;
+  m.var_velocity = kStartVelocitySigma * kStartVelocitySigma;
+  return m;
+}
+
+// One constant-velocity Kalman step on both axes towards the answer `at`, `dt` seconds after
+// `m`. False (and `m` untouched) when `at` lies outside the gate of the prediction.
+bool SmoothTowards(const Location& at, double dt, const TrackParams& params, TrackMotion* m) {
+  const double q = params.accel_sigma * params.accel_sigma;
+  const double px = m->x + m->vx * dt, py = m->y + m->vy * dt;
+  const double pp = m->var_position + 2.0 * dt * m->cov_position_velocity + dt * dt * m->var_velocity +
+                    q * dt * dt * dt / 3.0;
+  const double pv = m->cov_position_velocity + dt * m->var_velocity + q * dt * dt / 2.0;
+  const double vv = m->var_velocity + q * dt;
+  const double r = params.measurement_sigma_m * params.measurement_sigma_m;
+  const double s = pp + r;
+  const double ix = at.x - px, iy = at.y - py;
+  if ((ix * ix + iy * iy) / s > params.gate * params.gate) return false;
+  const double kp = pp / s, kv = pv / s;
+  m->x = px + kp * ix;
+  m->y = py + kp * iy;
+  m->vx = m->vx + kv * ix;
+  m->vy = m->vy + kv * iy;
+  const double speed = std::hypot(m->vx, m->vy);
+  if (speed > kMaxWalkingSpeed) {
+    m->vx *= kMaxWalkingSpeed / speed;
+    m->vy *= kMaxWalkingSpeed / speed;
+  }
+  m->var_position = (1.0 - kp) * pp;
+  m->cov_position_velocity = (1.0 - kp) * pv;
+  m->var_velocity = vv - kv * pv;
+  return true;
+}
+
+}  // namespace
+
+Status TrackParams::Validate() const {
+  if (!Positive(speed_mps)) return Status::InvalidArgument("track speed_mps must be positive");
+  if (!Positive(min_sigma_m)) return Status::InvalidArgument("track min_sigma_m must be positive");
+  if (!(floor_penalty >= 0.0) || !std::isfinite(floor_penalty)) {
+    return Status::InvalidArgument("track floor_penalty must be finite and not negative");
+  }
+  if (!(building_penalty >= 0.0) || !std::isfinite(building_penalty)) {
+    return Status::InvalidArgument("track building_penalty must be finite and not negative");
+  }
+  if (!Positive(evidence_scale)) return Status::InvalidArgument("track evidence_scale must be positive");
+  if (!(mix > 0.0 && mix <= 1.0)) return Status::InvalidArgument("track mix must be in (0, 1]");
+  if (!(reset_support >= 0.0 && reset_support < 1.0)) {
+    return Status::InvalidArgument("track reset_support must be in [0, 1)");
+  }
+  if (!Positive(accel_sigma)) return Status::InvalidArgument("track accel_sigma must be positive");
+  if (!Positive(measurement_sigma_m)) return Status::InvalidArgument("track measurement_sigma_m must be positive");
+  if (!Positive(gate)) return Status::InvalidArgument("track gate must be positive");
+  return Status::Ok();
+}
+
+bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
+                  const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
+                  int position_places, LocalizeResult* answer, TrackState* next) {
+  thread_local std::vector<TrackPlace> posterior;
+  const LocalizeResult single = *answer;
+  bool restarted = FilterStep(locations, evidence, previous, elapsed_s, params, &posterior);
+  *next = CarriedState(posterior, timestamp_ms);
+  const bool continues = params.enabled && !previous.empty();
+  // mix = 1 leaves the places' weights to the scan alone (the smoother may still follow the answers).
+  if (continues && !restarted && !posterior.empty() && params.mix < 1.0) {
+    TrackedEstimate(locations, posterior, position_places, answer);
+  }
+  if (!params.enabled || !params.smooth) return restarted;
+  // The smoother follows the answer within a building; a restart, a new building or a scan outside
+  // its gate starts it again at the answer, which is then the scan's own.
+  TrackMotion motion = previous.motion;
+  const bool smoothed = continues && !restarted && previous.has_motion &&
+                        SmoothTowards(answer->location, std::max(0.0, elapsed_s), params, &motion);
+  if (continues && previous.has_motion && !smoothed && !restarted) {
+    // Outside the gate: the scan is beyond where the walk could be. Restart from the scan alone.
+    restarted = true;
+    *answer = single;
+    FilterStep(locations, evidence, TrackState(), 0.0, params, &posterior);
+    *next = CarriedState(posterior, timestamp_ms);
+  }
+  if (smoothed) {
+    answer->location.x = motion.x;
+    answer->location.y = motion.y;
+    answer->accuracy_m = std::sqrt(2.0 * motion.var_position);
+  } else {
+    motion = StartMotion(answer->location, params);
+  }
+  next->has_motion = true;
+  next->motion = motion;
+  return restarted;
+}
+
+StatusOr<TrackedAnswer> LocalizeTracked(const SiteModel& model, const std::vector<Reading>& readings,
+                                        const LocalizeOptions& options, const TrackState& previous,
+                                        double elapsed_s, int64_t timestamp_ms) {
+  if (options.top_k < 0) return Status::InvalidArgument("top_k must not be negative");
+  const SiteModel::Impl& impl = model.impl();
+  auto query = impl.encoder.Encode(readings);
+  if (!query.ok()) return query.status();
+  thread_local std::vector<double> log_likelihoods;
+  thread_local FingerprintMatches matches;
+  thread_local std::vector<PlaceEvidence> evidence;
+  FastLogLikelihoods(impl, *query, &log_likelihoods);
+  const FingerprintMatches* used = impl.AnswerMatches(*query, options.answer, impl.answer, &matches);
+  TrackedAnswer answer;
+  answer.result = MakeFastAnswer(impl.places, log_likelihoods, used, options.answer, impl.answer, options.top_k);
+  answer.result.unknown_bssids = query->unknown_bssids;
+  answer.result.known_readings = query->known_readings;
+  // The tracked evidence is the posterior answer's whatever the answer mode asked for.
+  const FingerprintMatches* evidence_matches =
+      options.answer == AnswerMode::kPosterior ? used
+                                               : impl.AnswerMatches(*query, AnswerMode::kPosterior, impl.answer, &matches);
+  CollectPlaceEvidence(impl.places, log_likelihoods, evidence_matches, impl.answer, kEvidencePlaces, &evidence);
+  answer.motion_reset = AdvanceTrack(impl.places.locations(), evidence, previous, elapsed_s, timestamp_ms, impl.track,
+                                     impl.answer.position_places, &answer.result, &answer.state);
+  return answer;
+}
+
+const TrackParams& TrackParamsOf(const SiteModel& model) { return model.impl().track; }
+
+}  // namespace fabloc

@@ -1,0 +1,94 @@
+// The tracking filter: a posterior over a site's places carried from one scan of a walk to the next.
+//
+// Each step predicts where the phone can be now from where it was (a walking-speed transition whose
+// spread grows with the elapsed time; floor and building changes allowed but penalised), then
+// weighs that prediction with the scan's own per-place evidence (CollectPlaceEvidence, answer.h)
+// raised to a fitted power, mixed with a uniform share so a scan can always pull the track away.
+// Real sequences are not all walks (phones shared, clocks wrong): when the evidence falls where the
+// prediction gives almost no support (a jump beyond walking speed), the filter restarts from the
+// scan alone, and the answer of a fresh track is exactly the single-scan answer. The parameters are
+// fitted per site (track_fitting.h); a site whose held-out walks do not gain is served with the
+// filter off, which answers every scan as alone.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "core/answer.h"
+#include "core/scan.h"
+#include "core/site_model.h"
+#include "core/status.h"
+
+namespace fabloc {
+
+struct TrackParams {
+  bool enabled = true;
+  double speed_mps = 1.5;          // the transition's spread grows by this much per elapsed second
+  double min_sigma_m = 4.0;        // its spread at no elapsed time
+  double floor_penalty = 3.0;      // nats per floor changed
+  double building_penalty = 8.0;   // nats for a change of building
+  double evidence_scale = 0.5;     // the power the scan's evidence is raised to
+  double mix = 0.1;                // uniform share of the prediction: how far a scan alone can pull
+                                   // (1: the places' weights are the scan's alone)
+  double reset_support = 0.01;     // below this share of the evidence predicted, the track restarts
+  // The position smoother on the answers (a constant-velocity Kalman filter per axis): the
+  // walker's acceleration noise, the answers' own error, and the gate (in standard deviations of
+  // the predicted answer) beyond which a scan restarts the track.
+  bool smooth = false;
+  double accel_sigma = 0.3;         // m/s^2
+  double measurement_sigma_m = 6.0;
+  double gate = 3.0;
+  Status Validate() const;
+};
+
+// The smoother's state: position and velocity, and their covariance, the same for both axes.
+struct TrackMotion {
+  double x = 0.0, y = 0.0, vx = 0.0, vy = 0.0;
+  double var_position = 0.0, cov_position_velocity = 0.0, var_velocity = 0.0;
+};
+
+// One carried place and its posterior weight (the weights of a state sum to 1).
+struct TrackPlace {
+  uint32_t place = 0;
+  double weight = 0.0;
+};
+
+// What a track carries between scans: the heaviest places of its posterior (at most
+// kMaxTrackPlaces) and when the last scan was taken (the phone's clock, 0 when unknown).
+inline constexpr size_t kMaxTrackPlaces = 12;
+struct TrackState {
+  std::vector<TrackPlace> places;
+  int64_t timestamp_ms = 0;
+  bool has_motion = false;  // `motion` holds the smoother's state (it was on for the last scan)
+  TrackMotion motion;
+  bool empty() const { return places.empty(); }
+};
+
+// One step of a track on a scan's evidence already collected (CollectPlaceEvidence, heaviest
+// first): `previous` is the state after the last scan (empty: a fresh track), `elapsed_s` the time
+// since it. `answer` holds the scan's single-scan answer on entry; when the filter is on and the
+// track goes on, its location, confidence and accuracy_m become the tracked posterior's (the
+// heaviest building and floor, the position averaged over that floor's `position_places` heaviest
+// places), and with `smooth` the position is then the smoother's. `next` receives the state to carry. Returns true when the prediction did not support
+// the evidence and the track restarted from this scan.
+bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
+                  const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
+                  int position_places, LocalizeResult* answer, TrackState* next);
+
+struct TrackedAnswer {
+  LocalizeResult result;
+  TrackState state;
+  bool motion_reset = false;  // the scan was beyond what the track could explain; it restarted
+};
+
+// Locates one scan of a track: the single-scan answer (matches, new-place probability, counts)
+// with location, confidence and accuracy from the filtered posterior. A fresh or restarted track,
+// or a site whose filter is off, answers the single-scan location. Errors as SiteModel::Localize.
+StatusOr<TrackedAnswer> LocalizeTracked(const SiteModel& model, const std::vector<Reading>& readings,
+                                        const LocalizeOptions& options, const TrackState& previous,
+                                        double elapsed_s, int64_t timestamp_ms);
+
+// The filter parameters a model was trained with (fitted, or the defaults).
+const TrackParams& TrackParamsOf(const SiteModel& model);
+
+}  // namespace fabloc

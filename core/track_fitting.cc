@@ -1,0 +1,162 @@
+// Fitting the tracking filter on held-out training sequences; see track_fitting.h.
+#include "core/track_fitting.h"
+
+#include <algorithm>
+#include <utility>
+
+#include "core/evaluation.h"
+#include "core/site_model_impl.h"
+#include "core/track_sequences.h"
+
+namespace fabloc {
+namespace {
+
+constexpr double kHeldOutShare = 0.25;
+constexpr size_t kMinSteps = 30;          // fewer held-out steps than this fit nothing
+constexpr size_t kMaxReplayedScans = 6000;  // bounds the fit's time on large sites
+constexpr size_t kEvidencePlaces = 64;
+constexpr double kRequiredGain = 0.01;    // of the single-scan mean error
+
+// One held-out scan, localized once: its truth, timestamp, single-scan answer and evidence.
+struct Replay {
+  Location truth;
+  int64_t timestamp_s = 0;
+  LocalizeResult single;
+  std::vector<PlaceEvidence> evidence;
+};
+
+struct Score {
+  double mean_error_m = 0.0;
+  double score = 0.0;
+};
+
+Score ReplayTracks(const std::vector<std::vector<Replay>>& tracks, const std::vector<Location>& locations,
+                   const TrackParams& params, int position_places) {
+  MetricsAccumulator metrics;
+  for (const std::vector<Replay>& track : tracks) {
+    TrackState state;
+    for (size_t k = 0; k < track.size(); ++k) {
+      const Replay& r = track[k];
+      LocalizeResult answer = r.single;
+      const double elapsed = k == 0 ? 0.0 : static_cast<double>(r.timestamp_s - track[k - 1].timestamp_s);
+      TrackState next;
+      AdvanceTrack(locations, r.evidence, state, elapsed, r.timestamp_s * 1000, params, position_places, &answer,
+                   &next);
+      state = std::move(next);
+      metrics.Add(r.truth, answer.location);
+    }
+  }
+  const EvalMetrics m = metrics.Finish();
+  return Score{m.mean_error_m, m.score};
+}
+
+std::vector<TrackParams> PlaceGrid() {
+  std::vector<TrackParams> grid;
+  for (double speed : {0.5, 1.0, 2.0, 4.0})
+    for (double scale : {0.15, 0.3, 0.6, 1.0})
+      for (double mix : {0.02, 0.1, 0.3})
+        for (double reset : {0.002, 0.02})
+          for (double floor_penalty : {1.5, 4.0}) {
+            TrackParams p;
+            p.speed_mps = speed;
+            p.evidence_scale = scale;
+            p.mix = mix;
+            p.reset_support = reset;
+            p.floor_penalty = floor_penalty;
+            grid.push_back(p);
+          }
+  return grid;
+}
+
+}  // namespace
+
+StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const TrainOptions& options,
+                                  const DetectorParams& detector, const AnswerOptions& answer) {
+  TrackFit fit;
+  const HeldOutSplit split = SplitByUserOrPhone(scans, kHeldOutShare, options.split.seed ^ 0x7ac4ULL);
+  if (split.held_out.empty() || split.train.size() < 2) return fit;
+  std::vector<LabelledScan> held_out;
+  for (size_t i : split.held_out) held_out.push_back(scans[i]);
+  std::vector<std::vector<size_t>> tracks = SplitIntoTracks(held_out);
+  // Whole tracks, longest first, until the replay budget is spent: single scans teach nothing.
+  std::stable_sort(tracks.begin(), tracks.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  size_t replayed = 0, steps = 0;
+  size_t used = 0;
+  for (; used < tracks.size() && tracks[used].size() > 1 && replayed < kMaxReplayedScans; ++used) {
+    replayed += tracks[used].size();
+    steps += tracks[used].size() - 1;
+  }
+  tracks.resize(used);
+  if (steps < kMinSteps) return fit;
+
+  std::vector<LabelledScan> train;
+  train.reserve(split.train.size());
+  for (size_t i : split.train) train.push_back(scans[i]);
+  TrainOptions fold_options = options;
+  fold_options.progress = nullptr;
+  // A held-out fold the model cannot be built from (its users hear nothing the others do) teaches
+  // nothing: the defaults stay.
+  auto model = BuildModelImpl(train, fold_options, detector);
+  if (!model.ok()) return fit;
+  std::vector<LabelledScan>().swap(train);
+  SiteModel::Impl& impl = **model;
+  impl.answer = answer;
+
+  std::vector<std::vector<Replay>> replays;
+  std::vector<double> ll;
+  FingerprintMatches matches;
+  for (const std::vector<size_t>& track : tracks) {
+    std::vector<Replay>& out = replays.emplace_back();
+    for (size_t i : track) {
+      auto query = impl.encoder.Encode(held_out[i].readings);
+      if (!query.ok()) return query.status().WithContext("tracking fit: held-out scan");
+      FastLogLikelihoods(impl, *query, &ll);
+      const FingerprintMatches* used_matches = impl.AnswerMatches(*query, AnswerMode::kPosterior, answer, &matches);
+      Replay r;
+      r.truth = held_out[i].location;
+      r.timestamp_s = held_out[i].timestamp;
+      r.single = MakeFastAnswer(impl.places, ll, used_matches, AnswerMode::kPosterior, answer, 0);
+      CollectPlaceEvidence(impl.places, ll, used_matches, answer, kEvidencePlaces, &r.evidence);
+      out.push_back(std::move(r));
+    }
+  }
+
+  const std::vector<Location>& locations = impl.places.locations();
+  TrackParams off;
+  off.enabled = false;
+  const Score single = ReplayTracks(replays, locations, off, answer.position_places);
+  fit.fitted = true;
+  fit.held_out_steps = steps;
+  fit.single_mean_error_m = single.mean_error_m;
+  fit.single_score = single.score;
+  // The place filter first (mix = 1 leaves it out), then the smoother on top of the best of it.
+  TrackParams chosen;
+  chosen.mix = 1.0;
+  Score best = ReplayTracks(replays, locations, chosen, answer.position_places);
+  auto consider = [&](const TrackParams& candidate) {
+    const Score s = ReplayTracks(replays, locations, candidate, answer.position_places);
+    if (s.score + 1e-12 < single.score) return;
+    if (s.mean_error_m < best.mean_error_m) best = s, chosen = candidate;
+  };
+  for (const TrackParams& candidate : PlaceGrid()) consider(candidate);
+  const TrackParams places = chosen;
+  for (double accel : {0.1, 0.3, 1.0})
+    for (double sigma : {3.0, 6.0, 10.0})
+      for (double gate : {2.5, 4.0}) {
+        TrackParams candidate = places;
+        candidate.smooth = true;
+        candidate.accel_sigma = accel;
+        candidate.measurement_sigma_m = sigma;
+        candidate.gate = gate;
+        consider(candidate);
+      }
+  if (!(best.mean_error_m <= single.mean_error_m * (1.0 - kRequiredGain)) || best.score + 1e-12 < single.score) {
+    chosen = off, best = single;
+  }
+  fit.params = chosen;
+  fit.tracked_mean_error_m = best.mean_error_m;
+  fit.tracked_score = best.score;
+  return fit;
+}
+
+}  // namespace fabloc

@@ -1,0 +1,32 @@
+// Fitting the tracking filter's parameters (track_filter.h) on a site's own training sequences.
+//
+// Whole users (or phones) are held out of the training scans (SplitByUserOrPhone), a model is built
+// from the rest with the site's detector and answer settings, and the held-out scans, cut into
+// tracks (track_sequences.h), are replayed through the filter for every setting of a grid. The
+// setting with the lowest mean error whose building-and-floor score is no lower than answering each
+// scan alone wins, if it beats single scans by at least 1 %; otherwise the filter is switched off,
+// so a site whose sequences are not walks is answered scan by scan. Training data without
+// sequences (no timestamps, or too few steps within the gap), or whose held-out fold cannot train
+// a model, keeps the defaults.
+#pragma once
+
+#include <vector>
+
+#include "core/answer.h"
+#include "core/site_model.h"
+#include "core/track_filter.h"
+
+namespace fabloc {
+
+struct TrackFit {
+  TrackParams params;
+  bool fitted = false;  // false: too few held-out steps; params are the defaults
+  size_t held_out_steps = 0;
+  double single_mean_error_m = 0.0, tracked_mean_error_m = 0.0;  // on the held-out tracks
+  double single_score = 0.0, tracked_score = 0.0;
+};
+
+StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const TrainOptions& options,
+                                  const DetectorParams& detector, const AnswerOptions& answer);
+
+}  // namespace fabloc

@@ -1,0 +1,199 @@
+// The tracking filter on synthetic tracks: a walk it makes more accurate, a teleport it restarts
+// at, and the switch that turns it off.
+#include "core/track_filter.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+namespace fabloc {
+namespace {
+
+// Places every metre along a 200 m corridor on floor 0, and the same corridor on floor 1.
+std::vector<Location> Corridor() {
+  std::vector<Location> places;
+  for (int floor = 0; floor < 2; ++floor) {
+    for (int x = 0; x <= 200; ++x) places.push_back(Location{0, floor, static_cast<double>(x), 0.0});
+  }
+  return places;
+}
+
+// Evidence of a scan taken at `truth` whose fingerprint looks like it came from `seen` (x metres
+// along floor `floor`): the places near `seen` weigh most.
+std::vector<PlaceEvidence> EvidenceAround(const std::vector<Location>& places, double seen, int floor) {
+  std::vector<PlaceEvidence> evidence;
+  for (uint32_t p = 0; p < places.size(); ++p) {
+    const double d = places[p].x - seen;
+    const double lw = -d * d / (2.0 * 4.0 * 4.0) - (places[p].floor == floor ? 0.0 : 6.0);
+    evidence.push_back(PlaceEvidence{p, lw});
+  }
+  std::sort(evidence.begin(), evidence.end(), [](const PlaceEvidence& a, const PlaceEvidence& b) {
+    return a.log_weight > b.log_weight || (a.log_weight == b.log_weight && a.place < b.place);
+  });
+  evidence.resize(64);
+  return evidence;
+}
+
+// The single-scan answer to that evidence: its heaviest place.
+LocalizeResult SingleAnswer(const std::vector<Location>& places, const std::vector<PlaceEvidence>& evidence) {
+  LocalizeResult r;
+  r.location = places[evidence.front().place];
+  return r;
+}
+
+TrackParams WalkParams() {
+  TrackParams p;
+  p.speed_mps = 1.5;
+  p.min_sigma_m = 3.0;
+  p.evidence_scale = 0.3;  // the evidence's 4 m spread over the scans' 7 m noise
+  p.mix = 0.05;
+  p.reset_support = 0.01;
+  return p;
+}
+
+struct WalkErrors {
+  double single_m = 0.0, tracked_m = 0.0;
+  int restarts = 0;
+};
+
+// A walk at 1 m/s along the corridor with a scan every 2 s whose fingerprint is off by 7 m (sd).
+WalkErrors NoisyWalk(const TrackParams& params) {
+  const std::vector<Location> places = Corridor();
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> noise(0.0, 7.0);
+  TrackState state;
+  WalkErrors errors;
+  int steps = 0;
+  for (double t = 0.0; t < 150.0; t += 2.0) {
+    const double truth = 20.0 + 1.0 * t;
+    const double seen = std::clamp(truth + noise(rng), 0.0, 200.0);
+    const std::vector<PlaceEvidence> evidence = EvidenceAround(places, seen, 0);
+    LocalizeResult answer = SingleAnswer(places, evidence);
+    errors.single_m += std::abs(answer.location.x - truth);
+    TrackState next;
+    errors.restarts += AdvanceTrack(places, evidence, state, steps == 0 ? 0.0 : 2.0,
+                                    static_cast<int64_t>(t * 1000), params, 4, &answer, &next);
+    EXPECT_EQ(answer.location.floor, 0);
+    EXPECT_LE(next.places.size(), kMaxTrackPlaces);
+    errors.tracked_m += std::abs(answer.location.x - truth);
+    state = next;
+    ++steps;
+  }
+  errors.single_m /= steps;
+  errors.tracked_m /= steps;
+  return errors;
+}
+
+TEST(TrackFilterTest, FilteringANoisyWalkLowersItsError) {
+  const WalkErrors e = NoisyWalk(WalkParams());
+  // A walk, however noisy its scans, is not motion beyond walking speed.
+  EXPECT_LE(e.restarts, 2);
+  EXPECT_LT(e.tracked_m, 0.7 * e.single_m) << "single " << e.single_m << " m, tracked " << e.tracked_m;
+}
+
+TEST(TrackFilterTest, SmoothingTheWalkLowersItsErrorFurther) {
+  TrackParams smooth = WalkParams();
+  smooth.smooth = true;
+  smooth.accel_sigma = 0.3;
+  smooth.measurement_sigma_m = 5.0;
+  smooth.gate = 4.0;
+  const WalkErrors places_only = NoisyWalk(WalkParams());
+  const WalkErrors e = NoisyWalk(smooth);
+  EXPECT_LE(e.restarts, 2);
+  EXPECT_LT(e.tracked_m, places_only.tracked_m) << "single " << e.single_m << " m";
+  EXPECT_LT(e.tracked_m, 0.65 * e.single_m) << "single " << e.single_m << " m, tracked " << e.tracked_m;
+}
+
+TEST(TrackFilterTest, TheSmootherRestartsAtAJumpItsGateRefuses) {
+  const std::vector<Location> places = Corridor();
+  TrackParams params = WalkParams();
+  params.smooth = true;
+  params.mix = 1.0;  // the smoother alone decides
+  params.reset_support = 0.0;
+  TrackState state;
+  for (int k = 0; k < 5; ++k) {
+    const std::vector<PlaceEvidence> evidence = EvidenceAround(places, 30.0 + k, 0);
+    LocalizeResult answer = SingleAnswer(places, evidence);
+    TrackState next;
+    ASSERT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 2000 * k, params, 4, &answer, &next));
+    EXPECT_TRUE(next.has_motion);
+    state = next;
+  }
+  const std::vector<PlaceEvidence> far = EvidenceAround(places, 120.0, 0);
+  const LocalizeResult single = SingleAnswer(places, far);
+  LocalizeResult answer = single;
+  TrackState next;
+  EXPECT_TRUE(AdvanceTrack(places, far, state, 2.0, 10000, params, 4, &answer, &next));
+  EXPECT_EQ(answer.location.x, single.location.x);
+  EXPECT_EQ(next.motion.x, single.location.x);
+}
+
+TEST(TrackFilterTest, ATeleportRestartsTheTrackAtTheScan) {
+  const std::vector<Location> places = Corridor();
+  TrackState state;
+  for (int k = 0; k < 5; ++k) {
+    std::vector<PlaceEvidence> evidence = EvidenceAround(places, 30.0 + k, 0);
+    LocalizeResult answer = SingleAnswer(places, evidence);
+    TrackState next;
+    ASSERT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 2000 * k, WalkParams(), 4, &answer, &next));
+    state = next;
+  }
+  // 140 m in 2 s: no walk explains it.
+  const std::vector<PlaceEvidence> far = EvidenceAround(places, 170.0, 1);
+  const LocalizeResult single = SingleAnswer(places, far);
+  LocalizeResult answer = single;
+  TrackState next;
+  EXPECT_TRUE(AdvanceTrack(places, far, state, 2.0, 10000, WalkParams(), 4, &answer, &next));
+  EXPECT_EQ(answer.location.x, single.location.x);
+  EXPECT_EQ(answer.location.floor, 1);
+  // The track goes on from there: the next nearby scan is not a restart.
+  state = next;
+  const std::vector<PlaceEvidence> near = EvidenceAround(places, 171.0, 1);
+  answer = SingleAnswer(places, near);
+  EXPECT_FALSE(AdvanceTrack(places, near, state, 2.0, 12000, WalkParams(), 4, &answer, &next));
+  EXPECT_NEAR(answer.location.x, 170.5, 2.0);
+}
+
+TEST(TrackFilterTest, AStepWithinWalkingReachIsNotARestart) {
+  const std::vector<Location> places = Corridor();
+  TrackState state;
+  LocalizeResult answer = SingleAnswer(places, EvidenceAround(places, 50.0, 0));
+  AdvanceTrack(places, EvidenceAround(places, 50.0, 0), state, 0.0, 0, WalkParams(), 4, &answer, &state);
+  // 10 m in 10 s.
+  answer = SingleAnswer(places, EvidenceAround(places, 60.0, 0));
+  TrackState next;
+  EXPECT_FALSE(AdvanceTrack(places, EvidenceAround(places, 60.0, 0), state, 10.0, 10000, WalkParams(), 4, &answer,
+                            &next));
+}
+
+TEST(TrackFilterTest, TheFilterOffAnswersEveryScanAlone) {
+  const std::vector<Location> places = Corridor();
+  TrackParams off = WalkParams();
+  off.enabled = false;
+  TrackState state;
+  for (int k = 0; k < 6; ++k) {
+    const std::vector<PlaceEvidence> evidence = EvidenceAround(places, 40.0 + 3.0 * (k % 2), 0);
+    const LocalizeResult single = SingleAnswer(places, evidence);
+    LocalizeResult answer = single;
+    TrackState next;
+    EXPECT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 2000 * k, off, 4, &answer, &next));
+    EXPECT_EQ(answer.location.x, single.location.x);
+    EXPECT_FALSE(next.empty());  // the track is still carried, so turning it on later continues it
+    state = next;
+  }
+}
+
+TEST(TrackFilterTest, ValidateRefusesOutOfRangeParameters) {
+  EXPECT_TRUE(TrackParams{}.Validate().ok());
+  TrackParams p;
+  p.mix = 0.0;
+  EXPECT_FALSE(p.Validate().ok());
+  p = TrackParams{};
+  p.speed_mps = std::nan("");
+  EXPECT_FALSE(p.Validate().ok());
+}
+
+}  // namespace
+}  // namespace fabloc

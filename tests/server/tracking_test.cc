@@ -1,0 +1,310 @@
+// Tracking through the real server: track tokens round trip over gRPC and HTTP, bad tokens are
+// refused naming track_token, a retrain resets a track, LocalizeBatch answers like the single
+// calls, and two replicas behind nginx answer alternate scans of a track exactly as one replica
+// answers them all.
+#include <algorithm>
+#include <fstream>
+#include <iterator>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include "client/client.h"
+#include "core/track_sequences.h"
+#include "tests/testing/http_call.h"
+#include "tests/testing/nginx_balancer.h"
+#include "tests/testing/server_process.h"
+#include "tests/testing/uji_subset.h"
+
+namespace fabloc::server {
+namespace {
+
+using client::Protocol;
+using testing::ServerProcess;
+
+constexpr char kSite[] = "campus";
+constexpr size_t kRows = 400;
+constexpr int64_t kStart = 1'765'000'000'000;
+
+std::unique_ptr<client::Client> Connect(Protocol protocol, const std::string& address) {
+  client::ClientOptions options;
+  options.address = address;
+  options.timeout = std::chrono::seconds(60);
+  StatusOr<std::unique_ptr<client::Client>> made = client::NewClient(protocol, options);
+  EXPECT_TRUE(made.ok()) << made.status().ToString();
+  return made.ok() ? std::move(made).value() : nullptr;
+}
+
+std::string Train(client::Client* client, const std::string& site, const std::vector<LabelledScan>& scans) {
+  client::TrainCall call;
+  call.site = site;
+  call.options.set_pzge(testing::kTestPzge);
+  call.options.set_pzgne(testing::kTestPzgne);
+  StatusOr<fabloc::v1::TrainResponse> trained = client->Train(call, scans);
+  EXPECT_TRUE(trained.ok()) << trained.status().ToString();
+  return trained.ok() ? trained->site().model_version() : "";
+}
+
+fabloc::v1::LocalizeRequest Request(const LabelledScan& scan, int64_t timestamp_ms, const std::string& token) {
+  fabloc::v1::LocalizeRequest request;
+  request.set_site(kSite);
+  for (const Reading& reading : scan.readings) {
+    fabloc::v1::Reading* r = request.add_readings();
+    r->set_bssid(reading.bssid);
+    r->set_rssi_dbm(reading.rssi_dbm);
+  }
+  request.set_timestamp_ms(timestamp_ms);
+  request.set_track_token(token);
+  return request;
+}
+
+// A walk: the longest track of the training slice (one user's scans in time order), every other
+// scan, with phone timestamps 3 s apart.
+std::vector<LabelledScan> Walk(const std::vector<LabelledScan>& scans, size_t length) {
+  std::vector<std::vector<size_t>> tracks = SplitIntoTracks(scans);
+  const auto longest = std::max_element(tracks.begin(), tracks.end(),
+                                        [](const auto& a, const auto& b) { return a.size() < b.size(); });
+  std::vector<LabelledScan> walk;
+  for (size_t k = 0; k < longest->size() && walk.size() < length; k += 2) walk.push_back(scans[(*longest)[k]]);
+  return walk;
+}
+
+// Localizes `walk` as one track, scan k through clients[k % clients.size()].
+std::vector<fabloc::v1::LocalizeResponse> Follow(const std::vector<client::Client*>& clients,
+                                                 const std::vector<LabelledScan>& walk) {
+  std::vector<fabloc::v1::LocalizeResponse> answers;
+  std::string token;
+  for (size_t k = 0; k < walk.size(); ++k) {
+    StatusOr<fabloc::v1::LocalizeResponse> answer =
+        clients[k % clients.size()]->Localize(Request(walk[k], kStart + 3000 * static_cast<int64_t>(k), token));
+    EXPECT_TRUE(answer.ok()) << "scan " << k << ": " << answer.status().ToString();
+    if (!answer.ok()) break;
+    EXPECT_FALSE(answer->track_token().empty());
+    EXPECT_LT(answer->track_token().size(), 1024u);
+    token = answer->track_token();
+    answers.push_back(*answer);
+  }
+  return answers;
+}
+
+void ExpectSameAnswers(const std::vector<fabloc::v1::LocalizeResponse>& a,
+                       const std::vector<fabloc::v1::LocalizeResponse>& b) {
+  ASSERT_EQ(a.size(), b.size());
+  for (size_t k = 0; k < a.size(); ++k) {
+    EXPECT_EQ(a[k].location().building(), b[k].location().building()) << "scan " << k;
+    EXPECT_EQ(a[k].location().floor(), b[k].location().floor()) << "scan " << k;
+    EXPECT_DOUBLE_EQ(a[k].location().x(), b[k].location().x()) << "scan " << k;
+    EXPECT_DOUBLE_EQ(a[k].location().y(), b[k].location().y()) << "scan " << k;
+    EXPECT_DOUBLE_EQ(a[k].confidence(), b[k].confidence()) << "scan " << k;
+    EXPECT_EQ(a[k].has_track_reset(), b[k].has_track_reset()) << "scan " << k;
+  }
+}
+
+// A LocalizeRequest JSON body with one reading and `token`.
+std::string RawRequest(const std::string& bssid, const std::string& token) {
+  nlohmann::json reading = nlohmann::json::object();
+  reading["bssid"] = bssid;
+  reading["rssiDbm"] = -60;
+  nlohmann::json body = nlohmann::json::object();
+  body["readings"] = nlohmann::json::array({reading});
+  body["trackToken"] = token;
+  return body.dump();
+}
+
+class TrackingTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    csv_ = work_.path() + "/site.csv";
+    ASSERT_TRUE(testing::WriteUjiSubset(csv_, kRows));
+    scans_ = testing::ReadScans(csv_);
+    walk_ = Walk(scans_, 12);
+    ASSERT_GE(walk_.size(), 6u);
+  }
+  testing::ScopedTempDir work_{"fabloc-tracking"};
+  std::string csv_;
+  std::vector<LabelledScan> scans_;
+  std::vector<LabelledScan> walk_;
+};
+
+TEST_F(TrackingTest, TokensRoundTripOverGrpcAndHttpWithTheSameAnswers) {
+  auto server = ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  auto grpc = Connect(Protocol::kGrpc, server->grpc_target());
+  auto http = Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(server->http_port()));
+  ASSERT_FALSE(Train(grpc.get(), kSite, scans_).empty()) << server->Log();
+
+  const std::vector<fabloc::v1::LocalizeResponse> over_grpc = Follow({grpc.get()}, walk_);
+  const std::vector<fabloc::v1::LocalizeResponse> over_http = Follow({http.get()}, walk_);
+  ExpectSameAnswers(over_grpc, over_http);
+  // Mixing the protocols within one track changes nothing either.
+  ExpectSameAnswers(over_grpc, Follow({grpc.get(), http.get()}, walk_));
+  // A request without token or timestamp is a plain single-scan answer with no token.
+  StatusOr<fabloc::v1::LocalizeResponse> plain = grpc->Localize(Request(walk_[0], 0, ""));
+  ASSERT_TRUE(plain.ok());
+  EXPECT_TRUE(plain->track_token().empty());
+  EXPECT_DOUBLE_EQ(plain->location().x(), over_grpc[0].location().x());
+
+  // The raw HTTP JSON names the fields as the OpenAPI document does.
+  const testing::HttpAnswer raw = testing::HttpCall(
+      server->http_base(), "POST", std::string("/v1/sites/") + kSite + ":localize",
+      R"({"readings": [{"bssid": ")" + walk_[1].readings[0].bssid + R"(", "rssiDbm": -60}], "timestampMs": ")" +
+          std::to_string(kStart + 3000) + R"(", "trackToken": ")" + over_grpc[0].track_token() + R"("})");
+  ASSERT_EQ(raw.status, 200) << raw;
+  const nlohmann::json body = nlohmann::json::parse(raw.body);
+  EXPECT_FALSE(body["trackToken"].get<std::string>().empty());
+}
+
+TEST_F(TrackingTest, AlteredTruncatedAndOtherSitesTokensAreRefusedNamingTrackToken) {
+  auto server = ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  auto grpc = Connect(Protocol::kGrpc, server->grpc_target());
+  auto http = Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(server->http_port()));
+  ASSERT_FALSE(Train(grpc.get(), kSite, scans_).empty()) << server->Log();
+  ASSERT_FALSE(Train(grpc.get(), "library", scans_).empty()) << server->Log();
+
+  StatusOr<fabloc::v1::LocalizeResponse> first = grpc->Localize(Request(walk_[0], kStart, ""));
+  ASSERT_TRUE(first.ok()) << first.status().ToString();
+  std::string token = first->track_token();
+  std::string altered = token;
+  altered[altered.size() / 2] = altered[altered.size() / 2] == 'Q' ? 'R' : 'Q';
+  fabloc::v1::LocalizeRequest other_site = Request(walk_[0], kStart, "");
+  other_site.set_site("library");
+  StatusOr<fabloc::v1::LocalizeResponse> library = grpc->Localize(other_site);
+  ASSERT_TRUE(library.ok());
+
+  for (const std::string& bad : {altered, token.substr(0, token.size() - 4), library->track_token(),
+                                 std::string("%%%not-base64%%%")}) {
+    for (client::Client* client : {grpc.get(), http.get()}) {
+      StatusOr<fabloc::v1::LocalizeResponse> refused = client->Localize(Request(walk_[1], kStart + 3000, bad));
+      ASSERT_FALSE(refused.ok()) << client::ProtocolName(client->protocol());
+      EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
+      EXPECT_NE(refused.status().message().find("track_token"), std::string::npos) << refused.status().message();
+    }
+    const testing::HttpAnswer raw = testing::HttpCall(
+        server->http_base(), "POST", std::string("/v1/sites/") + kSite + ":localize",
+        RawRequest(walk_[1].readings[0].bssid, bad));
+    EXPECT_EQ(raw.status, 400) << raw;
+    EXPECT_EQ(raw.error_code, "INVALID_ARGUMENT");
+    EXPECT_NE(raw.error_message.find("track_token"), std::string::npos) << raw;
+  }
+}
+
+TEST_F(TrackingTest, ATokenCarriedAcrossARetrainStartsAFreshTrackAndSaysSo) {
+  auto server = ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  auto grpc = Connect(Protocol::kGrpc, server->grpc_target());
+  const std::string first_version = Train(grpc.get(), kSite, scans_);
+  ASSERT_FALSE(first_version.empty()) << server->Log();
+  StatusOr<fabloc::v1::LocalizeResponse> before = grpc->Localize(Request(walk_[0], kStart, ""));
+  ASSERT_TRUE(before.ok());
+
+  std::vector<LabelledScan> half(scans_.begin(), scans_.begin() + kRows / 2);
+  const std::string second_version = Train(grpc.get(), kSite, half);
+  ASSERT_NE(second_version, first_version);
+  StatusOr<fabloc::v1::LocalizeResponse> after =
+      grpc->Localize(Request(walk_[1], kStart + 3000, before->track_token()));
+  ASSERT_TRUE(after.ok()) << after.status().ToString();
+  ASSERT_TRUE(after->has_track_reset());
+  EXPECT_EQ(after->track_reset().reason(), fabloc::v1::TrackReset::MODEL_CHANGED);
+  EXPECT_NE(after->track_reset().message().find(first_version), std::string::npos);
+  EXPECT_EQ(after->model_version(), second_version);
+  // The answer is the scan's own on the new model, and the new token continues on it.
+  StatusOr<fabloc::v1::LocalizeResponse> alone = grpc->Localize(Request(walk_[1], 0, ""));
+  ASSERT_TRUE(alone.ok());
+  EXPECT_DOUBLE_EQ(after->location().x(), alone->location().x());
+  StatusOr<fabloc::v1::LocalizeResponse> next =
+      grpc->Localize(Request(walk_[2], kStart + 6000, after->track_token()));
+  ASSERT_TRUE(next.ok());
+  EXPECT_FALSE(next->has_track_reset());
+}
+
+TEST_F(TrackingTest, LocalizeBatchAnswersInOrderLikeTheSingleCalls) {
+  auto server = ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  auto grpc = Connect(Protocol::kGrpc, server->grpc_target());
+  auto http = Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(server->http_port()));
+  ASSERT_FALSE(Train(grpc.get(), kSite, scans_).empty()) << server->Log();
+  const std::vector<fabloc::v1::LocalizeResponse> single = Follow({grpc.get()}, walk_);
+
+  for (client::Client* client : {grpc.get(), http.get()}) {
+    fabloc::v1::LocalizeBatchRequest tracked;
+    tracked.set_site(kSite);
+    tracked.set_track(true);
+    for (size_t k = 0; k < walk_.size(); ++k) {
+      *tracked.add_scans() = Request(walk_[k], kStart + 3000 * static_cast<int64_t>(k), "");
+      tracked.mutable_scans(static_cast<int>(k))->clear_site();
+    }
+    StatusOr<fabloc::v1::LocalizeBatchResponse> batch = client->LocalizeBatch(tracked);
+    ASSERT_TRUE(batch.ok()) << batch.status().ToString();
+    ExpectSameAnswers(std::vector<fabloc::v1::LocalizeResponse>(batch->answers().begin(), batch->answers().end()),
+                      single);
+
+    fabloc::v1::LocalizeBatchRequest independent;
+    independent.set_site(kSite);
+    for (const LabelledScan& scan : walk_) *independent.add_scans() = Request(scan, 0, "");
+    StatusOr<fabloc::v1::LocalizeBatchResponse> answers = client->LocalizeBatch(independent);
+    ASSERT_TRUE(answers.ok()) << answers.status().ToString();
+    ASSERT_EQ(answers->answers_size(), static_cast<int>(walk_.size()));
+    for (size_t k = 0; k < walk_.size(); ++k) {
+      StatusOr<fabloc::v1::LocalizeResponse> alone = grpc->Localize(Request(walk_[k], 0, ""));
+      ASSERT_TRUE(alone.ok());
+      EXPECT_DOUBLE_EQ(answers->answers(static_cast<int>(k)).location().x(), alone->location().x()) << k;
+      EXPECT_TRUE(answers->answers(static_cast<int>(k)).track_token().empty());
+    }
+
+    fabloc::v1::LocalizeBatchRequest too_many;
+    too_many.set_site(kSite);
+    for (int k = 0; k < 1001; ++k) *too_many.add_scans() = Request(walk_[0], 0, "");
+    StatusOr<fabloc::v1::LocalizeBatchResponse> refused = client->LocalizeBatch(too_many);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(refused.status().message().find("1000"), std::string::npos);
+
+    fabloc::v1::LocalizeBatchRequest bad_scan = independent;
+    bad_scan.mutable_scans(2)->mutable_readings(0)->set_rssi_dbm(5000);
+    refused = client->LocalizeBatch(bad_scan);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_NE(refused.status().message().find("scans[2]"), std::string::npos) << refused.status().message();
+  }
+}
+
+TEST_F(TrackingTest, TwoReplicasBehindNginxAnswerAlternateScansLikeOneReplica) {
+  testing::ScopedTempDir models("fabloc-tracking-models");
+  std::vector<std::unique_ptr<ServerProcess>> replicas;
+  for (int i = 0; i < 2; ++i) {
+    testing::ServerProcessOptions options;
+    options.model_dir = models.path();
+    options.args = {"--watch-interval-ms", "200", "--threads", "2"};
+    replicas.push_back(ServerProcess::Start(options));
+    ASSERT_NE(replicas.back(), nullptr);
+  }
+  std::unique_ptr<testing::NginxBalancer> nginx = testing::NginxBalancer::Start(
+      {"127.0.0.1:" + std::to_string(replicas[0]->http_port()),
+       "127.0.0.1:" + std::to_string(replicas[1]->http_port())},
+      {replicas[0]->grpc_target(), replicas[1]->grpc_target()});
+  ASSERT_NE(nginx, nullptr);
+  auto through_nginx = Connect(Protocol::kGrpc, nginx->grpc_address());
+  const std::string version = Train(through_nginx.get(), kSite, scans_);
+  ASSERT_FALSE(version.empty()) << nginx->ErrorLog();
+
+  std::vector<std::unique_ptr<client::Client>> direct;
+  for (const auto& replica : replicas) direct.push_back(Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(replica->http_port())));
+  for (size_t i = 0; i < direct.size(); ++i) {
+    EXPECT_TRUE(testing::WaitFor([&] {
+      StatusOr<fabloc::v1::Site> site = direct[i]->GetSite(kSite);
+      return site.ok() && site->model_version() == version;
+    })) << "replica " << i << " never served " << version << "\n" << replicas[i]->Log();
+  }
+
+  const std::vector<fabloc::v1::LocalizeResponse> one = Follow({direct[0].get()}, walk_);
+  ExpectSameAnswers(Follow({direct[0].get(), direct[1].get()}, walk_), one);
+  ExpectSameAnswers(Follow({direct[1].get(), direct[0].get()}, walk_), one);
+  auto http_nginx = Connect(Protocol::kHttp, nginx->http_address());
+  ExpectSameAnswers(Follow({through_nginx.get(), http_nginx.get()}, walk_), one);
+}
+
+}  // namespace
+}  // namespace fabloc::server
