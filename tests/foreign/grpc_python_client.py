@@ -159,7 +159,7 @@ def run(args):
         for service in file.service:
             if file.package + "." + service.name == "fabloc.v1.Localizer":
                 methods = sorted(m.name for m in service.method)
-    check(methods == ["DeleteSite", "GetSite", "ListSites", "Localize", "Train"],
+    check(methods == ["DeleteSite", "GetSite", "ListSites", "Localize", "LocalizeBatch", "Train"],
           f"reflected Localizer methods are {methods}")
     seen["reflection"] = {"services": services, "localizer_methods": methods}
 
@@ -186,6 +186,11 @@ def run(args):
     check(len(answer.matches) == 3, f"Localize gave {len(answer.matches)} matches, asked for 3")
     check(answer.known_readings == len(probe.readings),
           f"{answer.known_readings} known readings of {len(probe.readings)}")
+    batch = stub.LocalizeBatch(pb.LocalizeBatchRequest(site=args.site, track=True, scans=[
+        pb.LocalizeRequest(readings=probe.readings, timestamp_ms=1765000000000),
+        pb.LocalizeRequest(readings=probe.readings, timestamp_ms=1765000003000)]), timeout=10)
+    check(len(batch.answers) == 2, f"LocalizeBatch gave {len(batch.answers)} answers for 2 scans")
+    check(all(a.track_token for a in batch.answers), "a tracked LocalizeBatch answer has no track_token")
     seen["localize"] = {
         "building": answer.location.building, "floor": answer.location.floor,
         "x": answer.location.x, "y": answer.location.y, "confidence": answer.confidence,
