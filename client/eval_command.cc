@@ -19,6 +19,7 @@
 #include <vector>
 
 #include "client/eval_report.h"
+#include "client/track_eval.h"
 #include "core/answer_quality.h"
 #include "core/csv_dataset.h"
 #include "core/evaluation.h"
@@ -39,6 +40,7 @@ struct EvalArgs {
   bool json = false;
   std::string report_dir;  // --report: write DIR/index.html and DIR/predictions.csv
   std::string compare;     // --compare knn: evaluate the kNN baseline too, beside the method
+  bool track = false;      // --track: score the test scans as tracks through track tokens
 };
 
 using Clock = std::chrono::steady_clock;
@@ -177,7 +179,20 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
     }
     if (i % 64 == 0 || i + 1 == test->size()) progress.Show("localizing", i + 1, test->size());
   }
-  const EvalMetrics m = metrics.Finish();
+  EvalMetrics m = metrics.Finish();
+  nlohmann::json tracking = nlohmann::json::object();
+  if (args.track && model) {
+    LocalizeOptions lo;
+    lo.answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
+    auto tracked = EvaluateTracks(*model, *test, lo, fallback);
+    if (!tracked.ok()) return tracked.status();
+    m = tracked->tracked;
+    tracking = {{"tracks", tracked->tracks},
+                {"track_resets", tracked->resets},
+                {"max_track_token_chars", tracked->max_token_chars},
+                {"single_scan_mean_error_m", tracked->single.mean_error_m},
+                {"single_scan_score", tracked->single.score}};
+  }
   nlohmann::json out = {
       {"method", args.method},
       {"score", m.score},
@@ -210,6 +225,7 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
     out["pzgne"] = pzgne;
     out["bin_width_dbm"] = args.bin_width;
   }
+  out.update(tracking);
   return MethodEval{std::move(out), m, std::move(latency_ms), std::move(predictions), std::move(model)};
 }
 
@@ -303,6 +319,11 @@ int RunEval(const EvalArgs& args) {
   std::printf("EvAAL error       %.2f m\n", m.evaal_error_m);
   std::printf("places / features %u / %u\n", places, features);
   std::printf("training          %.2f s\n", train_seconds);
+  if (out.contains("tracks")) {
+    std::printf("tracked           %zu tracks; single scans: mean error %.2f m, score %.4f\n",
+                out["tracks"].get<size_t>(), out["single_scan_mean_error_m"].get<double>(),
+                out["single_scan_score"].get<double>());
+  }
   std::printf("query latency     p50 %.4f ms, p99 %.4f ms\n", Percentile(latency_ms, 0.50), Percentile(latency_ms, 0.99));
   if (out.contains("accuracy_coverage")) {
     std::printf("accuracy_m        covers %.3f of the scans (mean radius %.2f m; target 0.68)\n",
@@ -346,9 +367,16 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
                   "Also write DIR/index.html (a self-contained report) and DIR/predictions.csv");
   cmd->add_option("--compare", args->compare, "Also evaluate this method beside --method (knn)")
       ->check(CLI::IsMember({"knn"}));
+  cmd->add_flag("--track", args->track,
+                "Score the test scans as tracks (by phone, user, time; new track after 120 s) through track tokens");
   cmd->callback([args, &exit_code] {
     if ((args->pzge > 0.0) != (args->pzgne > 0.0)) {
       std::fprintf(stderr, "fabloc eval: --pzge and --pzgne go together\n");
+      exit_code = 2;
+      return;
+    }
+    if (args->track && args->method == "knn") {
+      std::fprintf(stderr, "fabloc eval: --track needs --method fabmap\n");
       exit_code = 2;
       return;
     }

@@ -81,6 +81,7 @@ struct PlaceMatch {
 struct LocalizeResult {
   Location location;
   double confidence = 0.0;             // posterior mass of the answered building and floor
+  double accuracy_m = 0.0;
   double new_place_probability = 0.0;  // posterior of the "new place" hypothesis
   // Radius (m) around `location` holding the true position 68 % of the time, calibrated on held-out
   // training scans; 0 when the model carries no calibration (files before format version 3).

@@ -24,6 +24,8 @@ using ::testing::HasSubstr;
 
 constexpr size_t kHeaderBytes = 24;  // magic 8, version 4, reserved 4, payload length 8
 constexpr size_t kTrailerBytes = 4;  // CRC-32
+// Version 4's tracking parameters at the end of the payload: two flags and ten f64.
+constexpr size_t kTrackSectionBytes = 2 + 10 * sizeof(double);
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
 constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
 // Where version 3 put the new-place exclusion radius and the accuracy radii: after the position
@@ -218,7 +220,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 4u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 5u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -231,8 +233,18 @@ TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
 
 // The bytes version 3 added: the exclusion radius and the accuracy radii in the options block, and
 // the sample locations after the place locations. Removing them gives the version 2 layout.
-std::string AsVersionTwo(const SiteModel& model) {
+// The model's file as version 3 wrote it: without the tracking parameters (resealed).
+std::string AsVersionThree(const SiteModel& model) {
   std::string bytes = model.Serialize();
+  bytes.erase(bytes.size() - kTrailerBytes - kTrackSectionBytes, kTrackSectionBytes);
+  const uint32_t version = 3;
+  std::memcpy(bytes.data() + 8, &version, sizeof(version));
+  Reseal(&bytes);
+  return bytes;
+}
+
+std::string AsVersionTwo(const SiteModel& model) {
+  std::string bytes = AsVersionThree(model);
   const SiteModel::Impl& impl = model.impl();
   auto calibration_bytes = [](const AccuracyCalibration& c) {
     return 4 + 8 * (c.spread_edges.size() + c.radius_m.size());
@@ -273,7 +285,26 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 3u);
+  EXPECT_EQ(version, 4u);
+}
+
+// Version 3 files (before the tracking filter) load with the filter off and answer single scans
+// exactly as before.
+TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  auto loaded = SiteModel::Deserialize(AsVersionThree(*model), "v3.fabloc");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_FALSE((*loaded)->impl().track.enabled);
+  LocalizeOptions posterior;
+  auto scans = testing::MakeSyntheticSite({});
+  for (size_t i = 0; i < scans.size(); i += 7) {
+    auto a = model->Localize(scans[i].readings, posterior);
+    auto b = (*loaded)->Localize(scans[i].readings, posterior);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->location.x, b->location.x);
+    EXPECT_EQ(a->accuracy_m, b->accuracy_m);
+  }
 }
 
 // Version 1 files (before the posterior's fingerprint weight) still load, with the weight 0 they
@@ -284,7 +315,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 3u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 4u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -294,7 +325,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 3u);
+  EXPECT_EQ(version, 4u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);
