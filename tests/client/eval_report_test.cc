@@ -47,8 +47,8 @@ class EvalReportTest : public ::testing::Test {
   void SetUp() override {
     train_ = work_.path() + "/train.csv";
     test_ = work_.path() + "/test.csv";
-    ASSERT_TRUE(testing::WriteUjiSubset(train_, 900));
-    ASSERT_TRUE(testing::WriteUjiSubset(test_, 150, 900));
+    ASSERT_TRUE(testing::WriteUjiSubset(train_, 1500));
+    ASSERT_TRUE(testing::WriteUjiSubset(test_, 200, 1500));
   }
 
   testing::CommandResult Eval(std::vector<std::string> extra) {
