@@ -159,7 +159,7 @@ def run(args):
         for service in file.service:
             if file.package + "." + service.name == "fabloc.v1.Localizer":
                 methods = sorted(m.name for m in service.method)
-    check(methods == ["DeleteSite", "GetSite", "ListSites", "Localize", "Train"],
+    check(methods == ["DeleteSite", "GetSite", "ListPlaces", "ListSites", "Localize", "Train"],
           f"reflected Localizer methods are {methods}")
     seen["reflection"] = {"services": services, "localizer_methods": methods}
 
@@ -178,6 +178,9 @@ def run(args):
     check(args.site in names, f"ListSites gave {names}")
     site = stub.GetSite(pb.GetSiteRequest(site=args.site), timeout=10)
     check(site.model_version == version, f"GetSite version {site.model_version} != {version}")
+    places = stub.ListPlaces(pb.ListPlacesRequest(site=args.site, page_size=5), timeout=10)
+    check(len(places.places) == min(5, site.places) and places.total_size == site.places,
+          f"ListPlaces gave {len(places.places)} of {places.total_size} places, the site has {site.places}")
 
     probe = scans[0]
     answer = stub.Localize(pb.LocalizeRequest(site=args.site, readings=probe.readings, top_k=3),
