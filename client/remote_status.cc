@@ -3,6 +3,8 @@
 
 #include <string>
 
+#include <google/protobuf/io/coded_stream.h>
+#include <google/protobuf/wire_format_lite.h>
 #include <nlohmann/json.hpp>
 
 namespace fabloc::client {
@@ -73,6 +75,36 @@ StatusCode StatusCodeFromHttp(int http_status) {
   }
 }
 
+namespace {
+
+// The length-delimited field `field` of the protobuf message `bytes` (the first such), or nullopt.
+std::optional<std::string> LengthDelimitedField(std::string_view bytes, uint32_t field) {
+  google::protobuf::io::CodedInputStream in(reinterpret_cast<const uint8_t*>(bytes.data()),
+                                            static_cast<int>(bytes.size()));
+  while (uint32_t tag = in.ReadTag()) {
+    const uint32_t wire_type = tag & 7;
+    if ((tag >> 3) == field && wire_type == 2) {
+      uint32_t length = 0;
+      std::string value;
+      if (!in.ReadVarint32(&length) || !in.ReadString(&value, static_cast<int>(length))) break;
+      return value;
+    }
+    if (!google::protobuf::internal::WireFormatLite::SkipField(&in, tag)) break;
+  }
+  return std::nullopt;
+}
+
+}  // namespace
+
+std::string ReasonFromGrpcDetails(std::string_view details) {
+  // google.rpc.Status.details (3) -> Any.value (2) -> ErrorInfo.reason (1).
+  std::optional<std::string> any = LengthDelimitedField(details, 3);
+  if (!any) return "";
+  std::optional<std::string> info = LengthDelimitedField(*any, 2);
+  if (!info) return "";
+  return LengthDelimitedField(*info, 1).value_or("");
+}
+
 Status FromGrpcStatus(const grpc::Status& status, std::string_view address) {
   StatusCode code = FromGrpcCode(status.error_code());
   if (code == StatusCode::kOk) return Status::Ok();
@@ -80,12 +112,15 @@ Status FromGrpcStatus(const grpc::Status& status, std::string_view address) {
   if (code == StatusCode::kUnavailable || code == StatusCode::kDeadlineExceeded) {
     message = "gRPC server " + std::string(address) + ": " + message;
   }
-  return Status(code, std::move(message));
+  const std::string reason = ReasonFromGrpcDetails(status.error_details());
+  Status out(code, std::move(message));
+  return reason.empty() ? out : out.WithReason(reason);
 }
 
 Status FromHttpError(int http_status, std::string_view body) {
   StatusCode code = StatusCodeFromHttp(http_status);
   std::string message = "HTTP " + std::to_string(http_status);
+  std::string reason;
   nlohmann::json parsed = nlohmann::json::parse(body, nullptr, /*allow_exceptions=*/false);
   if (parsed.is_object() && parsed.contains("error") && parsed["error"].is_object()) {
     const nlohmann::json& error = parsed["error"];
@@ -95,11 +130,15 @@ Status FromHttpError(int http_status, std::string_view body) {
     if (error.contains("message") && error["message"].is_string()) {
       message = error["message"].get<std::string>();
     }
+    if (error.contains("reason") && error["reason"].is_string()) {
+      reason = error["reason"].get<std::string>();
+    }
   } else if (!body.empty()) {
     message += ": " + FirstLine(body);
   }
   if (code == StatusCode::kOk) code = StatusCode::kInternal;
-  return Status(code, std::move(message));
+  Status out(code, std::move(message));
+  return reason.empty() ? out : out.WithReason(reason);
 }
 
 }  // namespace fabloc::client

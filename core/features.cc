@@ -1,6 +1,8 @@
 // Vocabulary and thermometer encoding; see features.h.
 #include "core/features.h"
 
+#include "core/bssid.h"
+
 #include <algorithm>
 #include <cmath>
 #include <set>
@@ -32,11 +34,15 @@ Status BinOptions::Validate() const {
 
 Vocabulary::Vocabulary(std::vector<std::string> bssids) : bssids_(std::move(bssids)) {
   index_.reserve(bssids_.size());
-  for (size_t i = 0; i < bssids_.size(); ++i) index_.emplace(bssids_[i], static_cast<int32_t>(i));
+  for (size_t i = 0; i < bssids_.size(); ++i) {
+    if (NeedsCanonicalBssid(bssids_[i])) bssids_[i] = CanonicalBssid(bssids_[i]);
+    index_.emplace(bssids_[i], static_cast<int32_t>(i));
+  }
 }
 
 int32_t Vocabulary::Find(const std::string& bssid) const {
   auto it = index_.find(bssid);
+  if (it == index_.end() && NeedsCanonicalBssid(bssid)) it = index_.find(CanonicalBssid(bssid));
   return it == index_.end() ? -1 : it->second;
 }
 
@@ -93,7 +99,7 @@ std::vector<uint32_t> FeatureEncoder::SetFeatures(const EncodedScan& scan) const
 Vocabulary VocabularyFromScans(const std::vector<LabelledScan>& scans) {
   std::set<std::string> seen;
   for (const LabelledScan& scan : scans) {
-    for (const Reading& r : scan.readings) seen.insert(r.bssid);
+    for (const Reading& r : scan.readings) seen.insert(CanonicalBssid(r.bssid));
   }
   return Vocabulary(std::vector<std::string>(seen.begin(), seen.end()));
 }

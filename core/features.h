@@ -30,6 +30,7 @@ struct BinOptions {
 };
 
 // The access points (BSSIDs) a site knows, fixed at training time. Immutable after construction.
+// MAC-48 names are kept in their canonical spelling (core/bssid.h), and Find accepts any spelling.
 class Vocabulary {
  public:
   Vocabulary() = default;
@@ -83,7 +84,7 @@ class FeatureEncoder {
   int bins_per_ap_ = 0;
 };
 
-// The vocabulary of a training set: every BSSID heard in it, sorted.
+// The vocabulary of a training set: every BSSID heard in it (MAC-48 spellings merged), sorted.
 Vocabulary VocabularyFromScans(const std::vector<LabelledScan>& scans);
 
 }  // namespace fabloc

@@ -11,6 +11,7 @@
 #include <iterator>
 #include <set>
 
+#include "core/bssid.h"
 #include "core/site_model_impl.h"
 
 namespace fabloc {
@@ -220,9 +221,14 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   std::vector<std::string> bssids(vocab_size);
   for (auto& b : bssids) {
     if (!r.GetString(&b)) return r.error();
+    // Files written before BSSIDs had one spelling may hold "AA:BB:CC:00:00:01"; it loads as the
+    // canonical "aa:bb:cc:00:00:01", the spelling every scan is looked up in.
+    b = CanonicalBssid(b);
   }
   if (std::set<std::string>(bssids.begin(), bssids.end()).size() != bssids.size()) {
-    return Status::DataLoss(name + ": corrupt model file: duplicate BSSID in vocabulary");
+    return Status::DataLoss(name +
+                            ": corrupt model file: duplicate BSSID in vocabulary (MAC-48 "
+                            "addresses compared in one spelling)");
   }
   impl->encoder = FeatureEncoder(Vocabulary(std::move(bssids)), info.bins);
   const uint64_t m = impl->encoder.num_features();

@@ -31,7 +31,16 @@ std::string Status::ToString() const {
 
 Status Status::WithContext(const std::string& prefix) const {
   if (ok()) return *this;
-  return Status(code_, prefix + ": " + message_);
+  Status out(code_, prefix + ": " + message_);
+  out.reason_ = reason_;
+  return out;
+}
+
+Status Status::WithReason(std::string reason) const {
+  if (ok()) return *this;
+  Status out = *this;
+  out.reason_ = std::move(reason);
+  return out;
 }
 
 }  // namespace fabloc

@@ -1,8 +1,10 @@
 // Status and StatusOr: how every fallible operation in fabloc reports failure.
 //
 // Errors travel as values, never as exceptions across module edges. A Status is a code plus a
-// message that names what was wrong and with which input ("file x.csv line 12 column WAP007: ...").
-// The server translates codes once at each edge (gRPC status, HTTP status).
+// message that names what was wrong and with which input ("file x.csv line 12 column WAP007: ...")
+// and, optionally, a reason: a stable upper-case name finer than the code that a client may branch
+// on ("NO_KNOWN_ACCESS_POINT" and "SITE_NOT_FOUND" are both NOT_FOUND). The server translates code
+// and reason once at each edge (gRPC status, HTTP status); server/error_reason.h lists the reasons.
 #pragma once
 
 #include <cassert>
@@ -63,9 +65,15 @@ class Status {
   // Returns a copy whose message is "prefix: message" (for adding context on the way up).
   Status WithContext(const std::string& prefix) const;
 
+  // The reason given with WithReason, or empty.
+  const std::string& reason() const { return reason_; }
+  // Returns a copy carrying `reason` (an upper-case name such as "SITE_NOT_FOUND"). OK stays OK.
+  Status WithReason(std::string reason) const;
+
  private:
   StatusCode code_ = StatusCode::kOk;
   std::string message_;
+  std::string reason_;
 };
 
 // Either a value or a non-OK Status. Accessing the value of an error is a programming error.

@@ -17,10 +17,13 @@ info:
     `admin`) for the site; train and delete need scope `admin`. /healthz, /readyz and /metrics are
     open.
 
-    Errors: a real HTTP status and the body `{"error": {"code": "NOT_FOUND", "message": "..."}}`,
-    where `code` is the gRPC-style status name and `message` names the field or input that was
-    wrong. 503 answers (a full localize queue, a site still training its first model) carry
-    `Retry-After`. Every response carries `X-Request-Id` (the caller's, when it sent a usable one).
+    Errors: a real HTTP status and the body
+    `{"error": {"code": "NOT_FOUND", "reason": "SITE_NOT_FOUND", "message": "..."}}`, where `code`
+    is the gRPC-style status name, `reason` a stable, finer cause to branch on (the list is the
+    Error schema's; gRPC carries the same reason as a google.rpc.ErrorInfo in the status details)
+    and `message` names the field or input that was wrong. 503 answers (a full localize or
+    training queue, a site still training its first model) carry `Retry-After`. Every response
+    carries `X-Request-Id` (the caller's, when it sent a usable one).
 servers:
   - url: http://127.0.0.1:8080
 security:
@@ -73,8 +76,19 @@ paths:
         optionally USERID, PHONEID, TIMESTAMP). TrainOptions fields may also be given as query
         parameters, by proto or JSON name; they override the body's. Requests in flight keep
         being answered by the old model until the new one is swapped in.
+
+        A training waits its turn when every training slot is busy (--train-threads run at once,
+        --train-queue more may wait); only when the queue is full is it refused (503, reason
+        TRAIN_QUEUE_FULL). `X-Request-Timeout-Ms` bounds the wait: a training still waiting then is
+        answered 504. gRPC's deadline and cancellation do the same for the Train stream, whose
+        initial metadata `x-train-queue-position` says how many trainings were ahead of it and
+        trailing metadata `x-train-queue-wait-ms` how long it waited.
       parameters:
         - $ref: "#/components/parameters/Site"
+        - name: X-Request-Timeout-Ms
+          in: header
+          description: How long the training may wait for a training slot, in milliseconds.
+          schema: {type: integer, minimum: 1}
         - {name: bin_width_dbm, in: query, schema: {type: number}}
         - {name: pzge, in: query, schema: {type: number}}
         - {name: pzgne, in: query, schema: {type: number}}
@@ -98,6 +112,13 @@ paths:
       responses:
         "200":
           description: The site as it now serves.
+          headers:
+            X-Train-Queue-Position:
+              description: Trainings ahead of this one when it was admitted (0 = started at once).
+              schema: {type: integer}
+            X-Train-Queue-Wait-Ms:
+              description: How long it waited for its training slot.
+              schema: {type: integer}
           content:
             application/json:
               schema:
@@ -231,12 +252,18 @@ components:
         application/json:
           schema: {$ref: "#/components/schemas/Error"}
     NotFound:
-      description: The site does not exist.
+      description: >
+        The site does not exist (reason SITE_NOT_FOUND), or, for localize, none of the scan's
+        access points is in the site's vocabulary, so there is no evidence to locate it by
+        (reason NO_KNOWN_ACCESS_POINT).
       content:
         application/json:
           schema: {$ref: "#/components/schemas/Error"}
     Unavailable:
-      description: The localize queue is full, or the site has no model yet; retry after Retry-After.
+      description: >
+        The localize queue is full (reason QUEUE_FULL), every training slot and queue place is
+        taken (TRAIN_QUEUE_FULL), or the site has no model yet (SITE_NOT_SERVING); retry after
+        Retry-After.
       headers:
         Retry-After:
           schema: {type: integer}
@@ -250,11 +277,28 @@ components:
       properties:
         error:
           type: object
-          required: [code, message]
+          required: [code, reason, message]
           properties:
             code:
               type: string
               example: NOT_FOUND
+            reason:
+              type: string
+              description: >
+                A finer cause than the code (server/error_reason.h); errors without one repeat the
+                code's name. SITE_NOT_FOUND: no such site. NO_KNOWN_ACCESS_POINT: no reading of
+                the scan is of an access point the site knows. ROUTE_NOT_FOUND: no such HTTP route.
+                SITE_NOT_SERVING: the site has no model (its first training runs, or it failed).
+                SITE_TRAINING: the site is training (a second training, or a delete, must wait).
+                SITE_DELETING: the site is being deleted. QUEUE_FULL: the localize queue is full.
+                TRAIN_QUEUE_FULL: every training slot and queue place is taken. STORAGE_FAILED:
+                the model directory refused a write or delete (the previous model keeps serving).
+              enum: [SITE_NOT_FOUND, NO_KNOWN_ACCESS_POINT, ROUTE_NOT_FOUND, SITE_NOT_SERVING,
+                     SITE_TRAINING, SITE_DELETING, QUEUE_FULL, TRAIN_QUEUE_FULL, STORAGE_FAILED,
+                     CANCELLED, INVALID_ARGUMENT, DEADLINE_EXCEEDED, NOT_FOUND, ALREADY_EXISTS,
+                     PERMISSION_DENIED, RESOURCE_EXHAUSTED, FAILED_PRECONDITION, ABORTED,
+                     UNIMPLEMENTED, INTERNAL, UNAVAILABLE, DATA_LOSS, UNAUTHENTICATED]
+              example: SITE_NOT_FOUND
             message:
               type: string
               example: site 'campus-b' does not exist

@@ -1,17 +1,15 @@
-// Authenticator and SighupReloader: parsing the API key file, checking bearer tokens in constant
+// Authenticator: parsing the API key file, checking bearer tokens in constant
 // time, and reloading the file on SIGHUP.
 #include "server/auth.h"
 
 #include <fcntl.h>
 #include <openssl/crypto.h>
 #include <openssl/evp.h>
-#include <poll.h>
 #include <unistd.h>
 
 #include <array>
 #include <cctype>
 #include <cerrno>
-#include <csignal>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -296,93 +294,6 @@ StatusOr<std::string> Authenticator::Authenticate(std::string_view authorization
 Status Authenticator::Authorize(std::string_view authorization, Scope scope,
                                 std::string_view site) const {
   return Authenticate(authorization, scope, site).status();
-}
-
-namespace {
-
-// The write end of the running SighupReloader's pipe, for the signal handler; -1 when none.
-std::atomic<int> g_sighup_fd{-1};
-struct sigaction g_previous_sighup;
-
-void OnSighup(int) {
-  const int saved_errno = errno;
-  const int fd = g_sighup_fd.load();
-  if (fd >= 0) {
-    const char byte = 'h';
-    [[maybe_unused]] ssize_t n = write(fd, &byte, 1);
-  }
-  errno = saved_errno;
-}
-
-}  // namespace
-
-StatusOr<std::unique_ptr<SighupReloader>> SighupReloader::Start(Authenticator* authenticator) {
-  int fds[2];
-  if (pipe2(fds, O_CLOEXEC | O_NONBLOCK) != 0) {
-    return Status::Internal(std::string("SIGHUP reloader: pipe: ") + std::strerror(errno));
-  }
-  int expected = -1;
-  if (!g_sighup_fd.compare_exchange_strong(expected, fds[1])) {
-    close(fds[0]);
-    close(fds[1]);
-    return Status::FailedPrecondition("SIGHUP reloader: one is already running");
-  }
-  struct sigaction action {};
-  action.sa_handler = OnSighup;
-  sigemptyset(&action.sa_mask);
-  action.sa_flags = SA_RESTART;
-  if (sigaction(SIGHUP, &action, &g_previous_sighup) != 0) {
-    g_sighup_fd.store(-1);
-    close(fds[0]);
-    close(fds[1]);
-    return Status::Internal(std::string("SIGHUP reloader: sigaction: ") + std::strerror(errno));
-  }
-  auto reloader = std::unique_ptr<SighupReloader>(new SighupReloader(authenticator, fds[0], fds[1]));
-  reloader->thread_ = std::thread([r = reloader.get()] { r->Run(); });
-  return reloader;
-}
-
-SighupReloader::SighupReloader(Authenticator* authenticator, int read_fd, int write_fd)
-    : authenticator_(authenticator), read_fd_(read_fd), write_fd_(write_fd) {}
-
-SighupReloader::~SighupReloader() {
-  sigaction(SIGHUP, &g_previous_sighup, nullptr);
-  g_sighup_fd.store(-1);
-  const char quit = 'q';
-  while (write(write_fd_, &quit, 1) < 0 && (errno == EINTR || errno == EAGAIN)) {
-  }
-  if (thread_.joinable()) thread_.join();
-  close(read_fd_);
-  close(write_fd_);
-}
-
-void SighupReloader::Run() {
-  for (;;) {
-    pollfd pfd{read_fd_, POLLIN, 0};
-    if (poll(&pfd, 1, -1) < 0) {
-      if (errno == EINTR) continue;
-      spdlog::error("SIGHUP reloader: poll failed: {}", std::strerror(errno));
-      return;
-    }
-    char bytes[64];
-    ssize_t n = read(read_fd_, bytes, sizeof bytes);
-    if (n <= 0) continue;
-    bool reload = false;
-    for (ssize_t i = 0; i < n; ++i) {
-      if (bytes[i] == 'q') return;
-      reload = true;
-    }
-    if (!reload) continue;
-    Status status = authenticator_->Reload();
-    if (status.ok()) {
-      spdlog::info("SIGHUP: reloaded API keys from {}: {} keys", authenticator_->path(),
-                   authenticator_->key_count());
-    } else {
-      spdlog::error("SIGHUP: API keys not reloaded, the previous {} keys stay in force: {}",
-                    authenticator_->key_count(), status.message());
-    }
-    reloads_.fetch_add(1);
-  }
 }
 
 }  // namespace fabloc::server

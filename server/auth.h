@@ -16,15 +16,14 @@
 // An admin key may also localize. An empty `site` skips the site check (site-less operation).
 //
 // Reloading: Reload() re-reads the file; requests in flight keep the key set they started with.
-// On SIGHUP, either the server's own signal thread calls Reload(), or the server starts a
-// SighupReloader (below), which does it from a thread of its own. Use exactly one of the two.
+// On SIGHUP the server's signal loop (server_main.cc, sigwait) calls Server::ReloadApiKeys, which
+// calls Reload().
 #pragma once
 
 #include <atomic>
 #include <memory>
 #include <string>
 #include <string_view>
-#include <thread>
 
 #include "core/status.h"
 
@@ -78,30 +77,6 @@ class Authenticator {
   const bool enabled_;
   // Swapped whole by Reload; readers take a reference and never block on a reload.
   std::atomic<std::shared_ptr<const KeySet>> keys_;
-};
-
-// Calls authenticator->Reload() whenever the process receives SIGHUP, from a thread of its own,
-// and logs the outcome (key count, or the error; never a token). Installs a SIGHUP handler that
-// only writes one byte to a pipe. At most one SighupReloader may exist at a time.
-// Not thread-safe (create and destroy it from one thread); the authenticator must outlive it.
-class SighupReloader {
- public:
-  static StatusOr<std::unique_ptr<SighupReloader>> Start(Authenticator* authenticator);
-  // Restores the previous SIGHUP disposition and joins the thread.
-  ~SighupReloader();
-
-  // Reloads completed so far (successful or not); lets tests wait for one.
-  uint64_t reloads() const { return reloads_.load(); }
-
- private:
-  SighupReloader(Authenticator* authenticator, int read_fd, int write_fd);
-  void Run();
-
-  Authenticator* const authenticator_;
-  const int read_fd_;
-  const int write_fd_;
-  std::atomic<uint64_t> reloads_{0};
-  std::thread thread_;
 };
 
 }  // namespace fabloc::server

@@ -13,7 +13,10 @@ Dispatcher::Dispatcher(Options options) : options_([&] {
 }()) {
   // Threads count as idle from the start, so a dispatcher without a queue accepts work at once
   // even before its threads have reached their first wait.
-  idle_ = options_.threads;
+  {
+    MutexLock lock(&mu_);
+    idle_ = options_.threads;
+  }
   threads_.reserve(options_.threads);
   for (int i = 0; i < options_.threads; ++i) threads_.emplace_back([this] { WorkerLoop(); });
 }
@@ -22,7 +25,7 @@ Dispatcher::~Dispatcher() { Shutdown(); }
 
 Status Dispatcher::Submit(Clock::time_point deadline, Task task) {
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     if (stopping_) return Status::Unavailable(options_.name + " dispatcher is shutting down");
     // Queued tasks count against idle threads first, so `idle_ + capacity` bounds what waits.
     if (queue_.size() >= options_.queue_capacity + static_cast<size_t>(idle_)) {
@@ -38,17 +41,20 @@ Status Dispatcher::Submit(Clock::time_point deadline, Task task) {
   return Status::Ok();
 }
 
-void Dispatcher::WorkerLoop() {
-  std::unique_lock<std::mutex> lock(mu_);
-  for (;;) {
-    cv_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
-    if (queue_.empty()) return;  // stopping, and everything accepted has run
-    --idle_;
-    Item item = std::move(queue_.front());
-    queue_.pop_front();
-    queued_.store(queue_.size(), std::memory_order_relaxed);
-    lock.unlock();
+bool Dispatcher::Take(Item* item) {
+  MutexLock lock(&mu_);
+  while (!stopping_ && queue_.empty()) lock.Wait(&cv_);
+  if (queue_.empty()) return false;  // stopping, and everything accepted has run
+  --idle_;
+  *item = std::move(queue_.front());
+  queue_.pop_front();
+  queued_.store(queue_.size(), std::memory_order_relaxed);
+  return true;
+}
 
+void Dispatcher::WorkerLoop() {
+  Item item;
+  while (Take(&item)) {
     busy_.fetch_add(1, std::memory_order_relaxed);
     if (Clock::now() > item.deadline) {
       item.task(Status::DeadlineExceeded("deadline passed while the request waited in the " +
@@ -58,7 +64,7 @@ void Dispatcher::WorkerLoop() {
     }
     item.task = nullptr;  // release captures before counting the thread idle again
     busy_.fetch_sub(1, std::memory_order_relaxed);
-    lock.lock();
+    MutexLock lock(&mu_);
     ++idle_;
   }
 }
@@ -66,7 +72,7 @@ void Dispatcher::WorkerLoop() {
 void Dispatcher::Shutdown() {
   std::call_once(shutdown_once_, [this] {
     {
-      std::lock_guard<std::mutex> lock(mu_);
+      MutexLock lock(&mu_);
       stopping_ = true;
     }
     cv_.notify_all();

@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "core/status.h"
+#include "server/thread_annotations.h"
 
 namespace fabloc::server {
 
@@ -69,11 +70,14 @@ class Dispatcher {
   // Constant after construction.
   const Options options_;
 
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<Item> queue_;  // guarded by mu_
-  int idle_ = 0;            // guarded by mu_: threads not running a task
-  bool stopping_ = false;   // guarded by mu_
+  // Waits for the next task; false when stopping and everything accepted has run.
+  bool Take(Item* item) FABLOC_EXCLUDES(mu_);
+
+  Mutex mu_;
+  std::condition_variable_any cv_;
+  std::deque<Item> queue_ FABLOC_GUARDED_BY(mu_);
+  int idle_ FABLOC_GUARDED_BY(mu_) = 0;  // threads not running a task
+  bool stopping_ FABLOC_GUARDED_BY(mu_) = false;
 
   std::atomic<size_t> queued_{0};
   std::atomic<size_t> busy_{0};

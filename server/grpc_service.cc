@@ -1,7 +1,11 @@
 // GrpcService: the gRPC edge of the Localizer service.
 #include "server/grpc_service.h"
 
+#include <atomic>
 #include <chrono>
+#include <memory>
+#include <optional>
+#include <string>
 
 #include "server/grpc_status.h"
 
@@ -15,7 +19,10 @@ std::string_view Metadata(const grpc::CallbackServerContext* context, const char
   return std::string_view(it->second.data(), it->second.size());
 }
 
-// Reads a Train stream into a TrainingInput, then hands it to LocalizerService::Train.
+// Reads a Train stream into a TrainingInput, then hands it to LocalizerService::Train. The call is
+// authorized once, when its header arrives. While the training waits for a slot the client has the
+// initial metadata "x-train-queue-position" (trainings ahead of it); the trailing metadata
+// "x-train-queue-wait-ms" says how long it waited.
 class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
  public:
   TrainReactor(LocalizerService* service, grpc::CallbackServerContext* context,
@@ -34,13 +41,35 @@ class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
         return;
       }
       // The client finished its stream.
-      service_->Train(ctx_, std::move(input_), response_,
-                      [this](const Status& s) { Finish(ToGrpcStatus(s)); });
+      if (!grant_) {
+        Status missing = Status::InvalidArgument("header: missing; a Train call needs header.site");
+        service_->RecordRefused(ctx_, "Train", missing);
+        Finish(ToGrpcStatus(missing));
+        return;
+      }
+      TrainObserver observer;
+      observer.queued = [this](int ahead) {
+        context_->AddInitialMetadata("x-train-queue-position", std::to_string(ahead));
+        StartSendInitialMetadata();
+      };
+      observer.started = [this](std::chrono::milliseconds waited) {
+        context_->AddTrailingMetadata("x-train-queue-wait-ms", std::to_string(waited.count()));
+      };
+      observer.cancelled = [cancelled = cancelled_] { return cancelled->load(); };
+      service_->Train(ctx_, *grant_, std::move(input_), response_,
+                      [this](const Status& s) { Finish(ToGrpcStatus(s)); }, std::move(observer));
       return;
     }
     const bool first = input_.messages() == 0;
     Status s = input_.AddMessage(message_);
-    if (s.ok() && first) s = service_->AuthorizeTrain(ctx_, input_.site());
+    if (s.ok() && first) {
+      StatusOr<TrainGrant> grant = service_->AuthorizeTrain(ctx_, input_.site());
+      if (grant.ok()) {
+        grant_.emplace(std::move(*grant));
+      } else {
+        s = grant.status();
+      }
+    }
     if (!s.ok()) {
       service_->RecordRefused(ctx_, "Train", s);
       Finish(ToGrpcStatus(s));
@@ -49,6 +78,9 @@ class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
     message_.Clear();
     StartRead(&message_);
   }
+
+  // The client cancelled, or its deadline passed: a training still waiting for its slot gives it up.
+  void OnCancel() override { cancelled_->store(true); }
 
   void OnDone() override { delete this; }
 
@@ -59,6 +91,9 @@ class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
   v1::TrainResponse* const response_;
   v1::TrainRequest message_;
   TrainingInput input_;
+  std::optional<TrainGrant> grant_;
+  // Shared with the training's observer, which may outlive this reactor by a moment.
+  std::shared_ptr<std::atomic<bool>> cancelled_ = std::make_shared<std::atomic<bool>>(false);
 };
 
 }  // namespace

@@ -26,6 +26,7 @@
 #include <utility>
 
 #include "core/csv_dataset.h"
+#include "server/error_reason.h"
 #include "server/http_status.h"
 
 namespace fabloc::server {
@@ -184,6 +185,48 @@ Status TrainingInputOf(const httplib::Request& req, const std::string& site, Tra
   return input->AddScans(is_stream ? stream.scans() : body.scans());
 }
 
+// The queue headers of a Train answer: X-Train-Queue-Position, the trainings ahead of it when it
+// was admitted, and X-Train-Queue-Wait-Ms, how long it waited for its slot.
+class TrainQueueHeaders {
+ public:
+  TrainObserver Observer(std::shared_ptr<TrainQueueHeaders> self) {
+    TrainObserver observer;
+    observer.queued = [self](int ahead) { self->ahead_.store(ahead); };
+    observer.started = [self](std::chrono::milliseconds waited) {
+      self->waited_ms_.store(waited.count());
+    };
+    return observer;
+  }
+  void Write(httplib::Response& res) const {
+    if (const int ahead = ahead_.load(); ahead >= 0) {
+      res.set_header("X-Train-Queue-Position", std::to_string(ahead));
+    }
+    if (const int64_t waited = waited_ms_.load(); waited >= 0) {
+      res.set_header("X-Train-Queue-Wait-Ms", std::to_string(waited));
+    }
+  }
+
+ private:
+  std::atomic<int> ahead_{-1};
+  std::atomic<int64_t> waited_ms_{-1};
+};
+
+// An HTTP client's deadline for a Train: "X-Request-Timeout-Ms: <ms>" (HTTP has no deadline of its
+// own; gRPC's grpc-timeout plays this part). A training still waiting for its slot then is refused
+// with DEADLINE_EXCEEDED.
+Status TrainDeadlineOf(const httplib::Request& req, RequestContext* ctx) {
+  if (!req.has_header("X-Request-Timeout-Ms")) return Status::Ok();
+  const std::string text = req.get_header_value("X-Request-Timeout-Ms");
+  char* end = nullptr;
+  const long long ms = std::strtoll(text.c_str(), &end, 10);
+  if (text.empty() || *end != '\0' || ms <= 0) {
+    return Status::InvalidArgument("header X-Request-Timeout-Ms: '" + text.substr(0, 32) +
+                                   "' is not a positive number of milliseconds");
+  }
+  ctx->deadline = ctx->start + std::chrono::milliseconds(ms);
+  return Status::Ok();
+}
+
 // The local port of socket `fd`, or 0 when it is not a connected TCP socket.
 int ConnectedLocalPort(int fd) {
   sockaddr_storage local{};
@@ -300,17 +343,23 @@ void HttpFacade::Impl::Train(const httplib::Request& req, httplib::Response& res
   const std::string site = req.matches[1];
   v1::TrainResponse response;
   bool reached_service = false;
+  // Where the training stood: set on the pool thread before the answer, read after it.
+  auto queue = std::make_shared<TrainQueueHeaders>();
   Status s = [&]() -> Status {
-    // Authorize before spending time on a large body.
-    FABLOC_RETURN_IF_ERROR(service->AuthorizeTrain(ctx, site));
+    // The one authorization of the call, before any time is spent on a large body.
+    StatusOr<TrainGrant> grant = service->AuthorizeTrain(ctx, site);
+    if (!grant.ok()) return grant.status();
+    FABLOC_RETURN_IF_ERROR(TrainDeadlineOf(req, &ctx));
     TrainingInput input;
     FABLOC_RETURN_IF_ERROR(TrainingInputOf(req, site, &input));
     reached_service = true;
     return WaitFor([&](LocalizerService::Done done) {
-      service->Train(ctx, std::move(input), &response, std::move(done));
+      service->Train(ctx, *grant, std::move(input), &response, std::move(done),
+                     queue->Observer(queue));
     });
   }();
   if (!reached_service) service->RecordRefused(ctx, "Train", s);
+  queue->Write(res);
   Reply(res, s, &response);
 }
 
@@ -346,12 +395,9 @@ void HttpFacade::Impl::Metrics(const httplib::Request&, httplib::Response& res) 
 
 void HttpFacade::Impl::Ready(const httplib::Request&, httplib::Response& res) {
   nlohmann::json sites = nlohmann::json::array();
-  bool ready = true;
-  for (const SiteSnapshot& snap : service->core().registry->List()) {
-    // A site that failed, or the default site still in its first training, holds readiness back;
-    // a new site whose first training was asked for through the API does not.
-    ready &= snap.state == SiteState::kServing ||
-             (snap.state == SiteState::kTraining && !snap.blocks_readiness);
+  const Readiness readiness = service->CheckReadiness();
+  const bool ready = readiness.ready;
+  for (const SiteSnapshot& snap : readiness.sites) {
     nlohmann::json site = {{"name", snap.name}, {"state", SiteStateName(snap.state)}};
     if (snap.served) site["modelVersion"] = snap.served->version;
     if (snap.retraining) site["retraining"] = true;
@@ -383,8 +429,10 @@ void HttpFacade::Impl::Routes() {
     if (!res.body.empty()) return;
     StatusCode code = StatusCode::kInvalidArgument;
     std::string message;
+    std::string finer_reason;
     if (res.status == 404) {
       code = StatusCode::kNotFound;
+      finer_reason = reason::kRouteNotFound;
       message = "no route for " + req.method + " " + req.path.substr(0, 200);
     } else if (res.status == 413) {
       message = "request body larger than the limit of " + std::to_string(options.max_body_bytes) +
@@ -398,7 +446,7 @@ void HttpFacade::Impl::Routes() {
                 req.path.substr(0, 200);
       if (res.status >= 500) code = StatusCode::kInternal;
     }
-    res.set_content(ErrorJson(Status(code, message)), kJson);
+    res.set_content(ErrorJson(Status(code, message).WithReason(finer_reason)), kJson);
   });
   http->set_exception_handler(
       [](const httplib::Request& req, httplib::Response& res, std::exception_ptr ep) {

@@ -13,8 +13,9 @@
 //   GET    /healthz   200 while the process runs
 //   GET    /readyz    200 when every site is SERVING, else 503; the body lists each site's state
 //   GET    /metrics   Prometheus text
-// Errors: the HTTP code of the Status (http_status.h) and {"error": {"code", "message"}}; 503 with
-// Retry-After when a queue is full; 404 for an unknown route. "Authorization: Bearer <token>" feeds
+// Errors: the HTTP code of the Status (http_status.h) and {"error": {"code", "reason", "message"}};
+// 503 with Retry-After when a queue is full; 404 for an unknown route. A Train answer carries
+// X-Train-Queue-Position and X-Train-Queue-Wait-Ms; X-Request-Timeout-Ms bounds its wait. "Authorization: Bearer <token>" feeds
 // RequestContext.authorization; "X-Request-Id" is taken when usable and always echoed back.
 //
 // Localize runs on the shared localize dispatcher; the httplib thread that read the request waits

@@ -3,6 +3,8 @@
 
 #include <nlohmann/json.hpp>
 
+#include "server/error_reason.h"
+
 namespace fabloc::server {
 
 int HttpStatusCode(StatusCode code) {
@@ -31,9 +33,12 @@ int RetryAfterSeconds(StatusCode code) {
 }
 
 std::string ErrorJson(const Status& status) {
-  nlohmann::json body = {
-      {"error", {{"code", StatusCodeName(status.code())}, {"message", status.message()}}}};
-  return body.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+  // Ordered: code, reason, message, as the documents show them.
+  nlohmann::ordered_json body = {
+      {"error", {{"code", StatusCodeName(status.code())},
+                 {"reason", ReasonOf(status)},
+                 {"message", status.message()}}}};
+  return body.dump(-1, ' ', false, nlohmann::ordered_json::error_handler_t::replace);
 }
 
 }  // namespace fabloc::server

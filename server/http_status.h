@@ -1,8 +1,9 @@
 // Translating fabloc::Status into an HTTP status code and the JSON error body of the facade.
 //
-// Every HTTP error carries {"error": {"code": "NOT_FOUND", "message": "..."}}, the same code name
-// and message a gRPC client gets. RESOURCE_EXHAUSTED (queue full, training slots taken) and
-// UNAVAILABLE answer 503 and want a Retry-After header (RetryAfterSeconds).
+// Every HTTP error carries {"error": {"code": "NOT_FOUND", "reason": "SITE_NOT_FOUND", "message":
+// "..."}}, the same code name, reason (server/error_reason.h) and message a gRPC client gets.
+// RESOURCE_EXHAUSTED (queue full, training slots taken) and UNAVAILABLE answer 503 and want a
+// Retry-After header (RetryAfterSeconds).
 #pragma once
 
 #include <string>
@@ -17,7 +18,7 @@ int HttpStatusCode(StatusCode code);
 // Seconds for a Retry-After header, or 0 when the answer should carry none.
 int RetryAfterSeconds(StatusCode code);
 
-// {"error":{"code":"INVALID_ARGUMENT","message":"..."}} (valid JSON whatever the message holds).
+// {"error":{"code":"INVALID_ARGUMENT","reason":"INVALID_ARGUMENT","message":"..."}} (valid JSON whatever the message holds).
 std::string ErrorJson(const Status& status);
 
 }  // namespace fabloc::server

@@ -11,6 +11,7 @@
 #include <utility>
 
 #include "core/csv_dataset.h"
+#include "server/error_reason.h"
 #include "server/proto_convert.h"
 #include "server/request_validation.h"
 
@@ -40,13 +41,6 @@ ProgressFn ThrottledProgress(std::string request_id, std::string site) {
     state->last = now;
     spdlog::info("[{}] site '{}': training: {} {}/{}", request_id, site, stage, done, total);
   };
-}
-
-// The next in-memory version of `site` when there is no model directory.
-std::string NextMemoryVersion(const SiteRegistry& registry, const std::string& site) {
-  ModelHandle current = registry.Find(site);
-  uint64_t n = current ? std::strtoull(current->version.c_str(), nullptr, 10) : 0;
-  return ModelStore::FormatVersion(n + 1);
 }
 
 }  // namespace
@@ -95,11 +89,15 @@ Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestConte
   ModelHandle handle = core.registry->Find(site);
   if (handle == nullptr) {
     std::optional<SiteSnapshot> snap = core.registry->Get(site);
-    if (!snap) return Status::NotFound("site '" + site + "' does not exist");
-    if (snap->state == SiteState::kTraining) {
-      return Status::Unavailable("site '" + site + "' has no model yet: its first training is running");
+    if (!snap) {
+      return Status::NotFound("site '" + site + "' does not exist").WithReason(reason::kSiteNotFound);
     }
-    return Status::Unavailable("site '" + site + "' has no servable model: " + snap->error);
+    if (snap->state == SiteState::kTraining) {
+      return Status::Unavailable("site '" + site + "' has no model yet: its first training is running")
+          .WithReason(reason::kSiteNotServing);
+    }
+    return Status::Unavailable("site '" + site + "' has no servable model: " + snap->error)
+        .WithReason(reason::kSiteNotServing);
   }
   response->set_site(site);  // from here on the site is a known one (a metrics label)
   StatusOr<LocalizeOptions> options = LocalizeOptionsFromProto(request);
@@ -108,6 +106,14 @@ Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestConte
   if (!readings.ok()) return readings.status();
   StatusOr<LocalizeResult> result = handle->model->Localize(*readings, *options);
   if (!result.ok()) return result.status();
+  // Without one known access point the posterior is the prior: any place it named would be a guess.
+  if (result->known_readings == 0) {
+    return Status::NotFound("site '" + site + "' knows none of the " +
+                            std::to_string(readings->size()) +
+                            " access points of this scan (version " + handle->version +
+                            " of its model); no location can be given")
+        .WithReason(reason::kNoKnownAccessPoint);
+  }
   response->set_model_version(handle->version);
   LocalizeResultToProto(*result, response);
   return Status::Ok();
@@ -129,33 +135,43 @@ void LocalizerService::Localize(const RequestContext& ctx, const v1::LocalizeReq
     call->done(s);
   });
   if (!queued.ok()) {
+    if (queued.code() == StatusCode::kResourceExhausted) queued = queued.WithReason(reason::kQueueFull);
     Finish(call->ctx, "Localize", "", queued);
     call->done(queued);
   }
 }
 
-Status LocalizerService::AuthorizeTrain(const RequestContext& ctx, std::string_view site) const {
+StatusOr<TrainGrant> LocalizerService::AuthorizeTrain(const RequestContext& ctx,
+                                                      std::string_view site) const {
   FABLOC_RETURN_IF_ERROR(ValidateSiteName(site, "header.site"));
-  return core_.auth->Authorize(ctx.authorization, Scope::kAdmin, site);
+  FABLOC_RETURN_IF_ERROR(core_.auth->Authorize(ctx.authorization, Scope::kAdmin, site));
+  return TrainGrant(std::string(site));
 }
 
-void LocalizerService::Train(const RequestContext& ctx, TrainingInput input,
-                             v1::TrainResponse* response, Done done) {
+void LocalizerService::Train(const RequestContext& ctx, const TrainGrant& grant,
+                             TrainingInput input, v1::TrainResponse* response, Done done,
+                             TrainObserver observer) {
   struct Job {
     RequestContext ctx;
     TrainingInput input;
     TrainOptions options;
     v1::TrainResponse* response;
     Done done;
+    TrainObserver observer;
+    std::unique_ptr<TrainingLease> lease;
   };
-  auto job = std::make_shared<Job>(Job{ctx, std::move(input), {}, response, std::move(done)});
-  const std::string site = job->input.site();
+  auto job = std::make_shared<Job>(
+      Job{ctx, std::move(input), {}, response, std::move(done), std::move(observer), nullptr});
+  const std::string site = grant.site();
   const std::string label = core_.registry->Find(site) ? site : "";
   Status checked = [&]() -> Status {
     if (!job->input.has_header()) {
       return Status::InvalidArgument("header: missing; a Train call needs header.site");
     }
-    FABLOC_RETURN_IF_ERROR(AuthorizeTrain(ctx, site));
+    if (job->input.site() != site) {
+      return Status::InvalidArgument("header.site: '" + job->input.site().substr(0, 64) +
+                                     "' is not the site this call was authorized for, '" + site + "'");
+    }
     StatusOr<TrainOptions> options = TrainOptionsFromProto(job->input.options());
     if (!options.ok()) return options.status();
     job->options = std::move(*options);
@@ -163,57 +179,44 @@ void LocalizerService::Train(const RequestContext& ctx, TrainingInput input,
       return Status::InvalidArgument("scans: " + std::to_string(job->input.scans().size()) +
                                      " given; training needs at least 2 labelled scans");
     }
-    return core_.registry->BeginTraining(site);
+    StatusOr<std::unique_ptr<TrainingLease>> lease = core_.trainings->Admit(site, false);
+    if (!lease.ok()) return lease.status();
+    job->lease = std::move(*lease);
+    return Status::Ok();
   }();
   if (!checked.ok()) {
     Finish(ctx, "Train", label, checked);
     job->done(checked);
     return;
   }
-  const Status busy = Status::ResourceExhausted("every training slot is busy (" +
-                                                std::to_string(core_.train_pool->threads()) +
-                                                " at once); retry later");
-  if (!TryTakeTrainingSlot()) {
-    core_.registry->EndTraining(site, Status::Ok(), false);
-    Finish(ctx, "Train", label, busy);
-    job->done(busy);
-    return;
+  const int ahead = job->lease->ahead_at_admission();
+  if (ahead > 0) {
+    spdlog::info("[{}] site '{}': training queued behind {} other(s)", ctx.request_id, site, ahead);
   }
+  if (job->observer.queued) job->observer.queued(ahead);
   Status queued = core_.train_pool->Submit([this, job, site](const Status& admission) {
     Status s = admission;
+    if (s.ok()) s = job->lease->AwaitSlot(job->ctx.deadline, job->observer.cancelled);
     if (s.ok()) {
-      s = RunTraining(job->ctx, site, std::move(job->input.scans()), std::move(job->options),
-                      false, job->response);
-    } else {
-      core_.registry->EndTraining(site, Status::Ok(), false);
+      if (job->observer.started) job->observer.started(job->lease->waited());
+      s = RunTraining(job->ctx, job->lease.get(), std::move(job->input.scans()),
+                      std::move(job->options), job->response);
     }
-    ReleaseTrainingSlot();
+    job->lease.reset();  // the slot and the site are free before the client hears the answer
     Finish(job->ctx, "Train", core_.registry->Find(site) ? site : "", s);
     job->done(s);
   });
   if (!queued.ok()) {
-    ReleaseTrainingSlot();
-    core_.registry->EndTraining(site, Status::Ok(), false);
-    const Status refused = queued.code() == StatusCode::kResourceExhausted ? busy : queued;
-    Finish(ctx, "Train", label, refused);
-    job->done(refused);
+    job->lease.reset();
+    Finish(ctx, "Train", label, queued);
+    job->done(queued);
   }
 }
 
-bool LocalizerService::TryTakeTrainingSlot() {
-  int running = trainings_running_.load(std::memory_order_acquire);
-  while (running < core_.train_pool->threads()) {
-    if (trainings_running_.compare_exchange_weak(running, running + 1,
-                                                 std::memory_order_acq_rel)) {
-      return true;
-    }
-  }
-  return false;
-}
-
-Status LocalizerService::RunTraining(const RequestContext& ctx, const std::string& site,
+Status LocalizerService::RunTraining(const RequestContext& ctx, TrainingLease* lease,
                                      std::vector<LabelledScan> scans, TrainOptions options,
-                                     bool keep_failed, v1::TrainResponse* response) {
+                                     v1::TrainResponse* response) {
+  const std::string& site = lease->site();
   const Clock::time_point start = Clock::now();
   const size_t scan_count = scans.size();
   options.threads = core_.train_threads;
@@ -229,26 +232,21 @@ Status LocalizerService::RunTraining(const RequestContext& ctx, const std::strin
   std::vector<LabelledScan>().swap(scans);  // the scans are no longer needed; free them now
   if (!model.ok()) {
     Status s = model.status().WithContext("training site '" + site + "'");
-    core_.registry->EndTraining(site, s, keep_failed);
+    lease->RecordFailure(s);
     return s;
   }
-  std::string version;
-  if (core_.store != nullptr) {
-    StatusOr<std::string> saved = core_.store->Save(site, **model);
-    if (!saved.ok()) {
-      core_.registry->EndTraining(site, saved.status(), keep_failed);
-      return saved.status();
-    }
-    version = *saved;
-  } else {
-    version = NextMemoryVersion(*core_.registry, site);
-  }
-  core_.registry->Install(site, *model, version);
-  core_.registry->EndTraining(site, Status::Ok(), keep_failed);
+  Stage("train:trained", site);
+  StatusOr<std::string> version = lease->Commit(*model);
+  if (!version.ok()) return version.status();
   const double seconds = SecondsSince(start);
-  spdlog::info("[{}] site '{}': version {} serving ({} places, {} access points, {:.1f} s)",
-               ctx.request_id, site, version, (*model)->info().places,
-               (*model)->info().access_points, seconds);
+  if (lease->installed()) {
+    spdlog::info("[{}] site '{}': version {} serving ({} places, {} access points, {:.1f} s)",
+                 ctx.request_id, site, *version, (*model)->info().places,
+                 (*model)->info().access_points, seconds);
+  } else {
+    spdlog::warn("[{}] site '{}': version {} stored, but a newer version already serves; kept it",
+                 ctx.request_id, site, *version);
+  }
   if (response != nullptr) {
     if (std::optional<SiteSnapshot> snap = core_.registry->Get(site)) {
       SiteToProto(*snap, response->mutable_site());
@@ -276,7 +274,10 @@ Status LocalizerService::GetSite(const RequestContext& ctx, const v1::GetSiteReq
     FABLOC_RETURN_IF_ERROR(ValidateSiteName(request.site()));
     FABLOC_RETURN_IF_ERROR(core_.auth->Authorize(ctx.authorization, Scope::kLocalize, ""));
     snap = core_.registry->Get(request.site());
-    if (!snap) return Status::NotFound("site '" + request.site() + "' does not exist");
+    if (!snap) {
+      return Status::NotFound("site '" + request.site() + "' does not exist")
+          .WithReason(reason::kSiteNotFound);
+    }
     SiteToProto(*snap, response);
     return Status::Ok();
   }();
@@ -291,22 +292,30 @@ Status LocalizerService::DeleteSite(const RequestContext& ctx, const v1::DeleteS
   Status s = [&]() -> Status {
     FABLOC_RETURN_IF_ERROR(ValidateSiteName(site));
     FABLOC_RETURN_IF_ERROR(core_.auth->Authorize(ctx.authorization, Scope::kAdmin, site));
-    std::optional<SiteSnapshot> snap = core_.registry->Get(site);
-    const bool stored = core_.store != nullptr && core_.store->HasSite(site);
-    if (!snap && !stored) return Status::NotFound("site '" + site + "' does not exist");
-    known = true;
-    if (snap && (snap->retraining || snap->state == SiteState::kTraining)) {
-      return Status::FailedPrecondition("site '" + site +
-                                        "' is training; delete it when the training has finished");
-    }
-    if (stored) {
-      Status removed = core_.store->DeleteSite(site);
-      if (!removed.ok() && removed.code() != StatusCode::kNotFound) return removed;
-    }
-    Status unloaded = core_.registry->Remove(site);
-    if (!unloaded.ok() && unloaded.code() != StatusCode::kNotFound) return unloaded;
-    spdlog::info("[{}] site '{}': deleted", ctx.request_id, site);
-    return Status::Ok();
+    // From here to EndDelete no training of the site starts and no model of it is installed, so
+    // the check, the files and the registry entry go together.
+    FABLOC_RETURN_IF_ERROR(core_.registry->BeginDelete(site));
+    bool removed = false;
+    Status deleted = [&]() -> Status {
+      const bool loaded = core_.registry->Get(site).has_value();
+      const bool stored = core_.store != nullptr && core_.store->HasSite(site);
+      if (!loaded && !stored) {
+        return Status::NotFound("site '" + site + "' does not exist").WithReason(reason::kSiteNotFound);
+      }
+      known = true;
+      Stage("delete:begun", site);
+      if (stored) {
+        Status files = core_.store->DeleteSite(site);
+        if (!files.ok() && files.code() != StatusCode::kNotFound) {
+          return files.WithReason(reason::kStorageFailed);
+        }
+      }
+      removed = true;
+      return Status::Ok();
+    }();
+    core_.registry->EndDelete(site, removed);
+    if (deleted.ok()) spdlog::info("[{}] site '{}': deleted", ctx.request_id, site);
+    return deleted;
   }();
   Finish(ctx, "DeleteSite", known ? site : "", s);
   return s;
@@ -321,39 +330,40 @@ Status LocalizerService::TrainDefaultSite(const std::string& site, const std::st
   }
   StatusOr<TrainOptions> options = TrainOptionsFromProto(proto_options);
   if (!options.ok()) return options.status().WithContext("--default-site " + site);
-  FABLOC_RETURN_IF_ERROR(core_.registry->BeginTraining(site, /*blocks_readiness=*/true));
+  StatusOr<std::unique_ptr<TrainingLease>> admitted = core_.trainings->Admit(site, true);
+  if (!admitted.ok()) return admitted.status().WithContext("--default-site " + site);
+  std::shared_ptr<TrainingLease> lease = std::move(*admitted);
   RequestContext ctx;
   ctx.request_id = "startup-" + site;
   ctx.protocol = "startup";
-  TrainOptions train_options = *options;
-  if (!TryTakeTrainingSlot()) {
-    const Status busy = Status::ResourceExhausted("every training slot is busy");
-    core_.registry->EndTraining(site, busy, true);
-    return busy;
-  }
-  Status queued = core_.train_pool->Submit([this, ctx, site, csv_path, train_options](
-                                               const Status& admission) {
+  Status queued = core_.train_pool->Submit([this, ctx, lease, csv_path, train_options = *options](
+                                               const Status& admission) mutable {
     Status s = admission;
+    if (s.ok()) s = lease->AwaitSlot(Clock::time_point::max());
     if (s.ok()) {
-      spdlog::info("[{}] site '{}': reading {}", ctx.request_id, site, csv_path);
+      spdlog::info("[{}] site '{}': reading {}", ctx.request_id, lease->site(), csv_path);
       StatusOr<std::vector<LabelledScan>> scans = LoadUjiCsvFile(csv_path);
-      if (scans.ok()) {
-        s = RunTraining(ctx, site, std::move(*scans), train_options, true, nullptr);
-      } else {
-        s = scans.status();
-        core_.registry->EndTraining(site, s, true);
-      }
-    } else {
-      core_.registry->EndTraining(site, s, true);
+      s = scans.ok() ? RunTraining(ctx, lease.get(), std::move(*scans), train_options, nullptr)
+                     : scans.status();
     }
-    ReleaseTrainingSlot();
-    if (!s.ok()) spdlog::error("[{}] site '{}': {}", ctx.request_id, site, s.ToString());
+    if (!s.ok()) {
+      lease->RecordFailure(s);
+      spdlog::error("[{}] site '{}': {}", ctx.request_id, lease->site(), s.ToString());
+    }
+    lease.reset();
   });
-  if (!queued.ok()) {
-    ReleaseTrainingSlot();
-    core_.registry->EndTraining(site, queued, true);
-  }
+  if (!queued.ok()) lease->RecordFailure(queued);
   return queued;
+}
+
+Readiness LocalizerService::CheckReadiness() const {
+  Readiness readiness;
+  readiness.sites = core_.registry->List();
+  for (const SiteSnapshot& snap : readiness.sites) {
+    readiness.ready &= snap.state == SiteState::kServing ||
+                       (snap.state == SiteState::kTraining && !snap.blocks_readiness);
+  }
+  return readiness;
 }
 
 }  // namespace fabloc::server

@@ -6,7 +6,10 @@
 // from the caller's thread when it is refused at once). ListSites, GetSite and DeleteSite answer
 // on the calling thread. Every method authorizes through the Authenticator first:
 //   Localize: Scope::kLocalize on the site; ListSites, GetSite: Scope::kLocalize, no site;
-//   Train, DeleteSite: Scope::kAdmin on the site.
+//   Train, DeleteSite: Scope::kAdmin on the site. Train is authorized once, by AuthorizeTrain when
+//   the call starts (before its upload is read); Train itself takes the TrainGrant it issued.
+// Trainings wait their turn in a bounded queue (server/training_lease.h). Readiness (what /readyz
+// and gRPC health report) is decided here too.
 // Every answer is counted in Metrics and, with its request id, logged (successful Localize calls
 // at debug level only, so the log keeps up with 10,000 requests per second).
 #pragma once
@@ -25,6 +28,7 @@
 #include "server/model_store.h"
 #include "server/site_registry.h"
 #include "server/training_input.h"
+#include "server/training_lease.h"
 
 namespace fabloc::server {
 
@@ -42,10 +46,46 @@ struct ServiceCore {
   SiteRegistry* registry = nullptr;
   const ModelStore* store = nullptr;  // null: models live in memory only
   Dispatcher* localize_pool = nullptr;
+  // Runs admitted trainings: a thread per training place (slots + queue), so a waiting training
+  // waits on a thread of its own and never holds up a running one.
   Dispatcher* train_pool = nullptr;
+  TrainingLeases* trainings = nullptr;
   const Authenticator* auth = nullptr;  // never null; Authenticator::Disabled() when auth is off
   Metrics* metrics = nullptr;
   int train_threads = 1;  // TrainOptions::threads of each training
+  // Tests only: called at the points where a lifecycle race would strike ("delete:begun" after a
+  // delete's check and before its files go; "train:trained" after a training and before its
+  // commit), so a test can force the interleaving there. Empty in the server.
+  std::function<void(std::string_view stage, const std::string& site)> stage_hook;
+};
+
+// Proof that a caller may train one site. Only LocalizerService::AuthorizeTrain issues it.
+class TrainGrant {
+ public:
+  const std::string& site() const { return site_; }
+
+ private:
+  friend class LocalizerService;
+  explicit TrainGrant(std::string site) : site_(std::move(site)) {}
+  std::string site_;
+};
+
+// What an edge hears while its training waits, and how it says its client left. Members may be
+// empty.
+struct TrainObserver {
+  // Admitted, with `ahead` trainings before it (0: it starts at once). Runs on the caller's
+  // thread before Train returns.
+  std::function<void(int ahead)> queued;
+  // It got its slot after waiting `waited`. Runs on a training thread.
+  std::function<void(std::chrono::milliseconds waited)> started;
+  // Polled while it waits; true ends the wait with CANCELLED.
+  std::function<bool()> cancelled;
+};
+
+// Whether the server is ready to serve, and every site's state behind that answer.
+struct Readiness {
+  bool ready = true;
+  std::vector<SiteSnapshot> sites;
 };
 
 // Thread-safe.
@@ -65,14 +105,18 @@ class LocalizerService {
   static Status RunLocalize(const ServiceCore& core, const RequestContext& ctx,
                             const v1::LocalizeRequest& request, v1::LocalizeResponse* response);
 
-  // Trains a new model of input.site() on the training pool, stores it (with --model-dir), swaps
-  // it in, and then calls `done`; requests in flight finish on the old model. `response` must stay
+  // Trains a new model of the granted site once a training slot is free (waiting in the queue
+  // meanwhile, until ctx.deadline or `observer.cancelled`), stores it (with --model-dir), swaps it
+  // in, and then calls `done`; requests in flight finish on the old model. `response` must stay
   // valid until `done`. Errors: INVALID_ARGUMENT, ABORTED (the site is already training),
-  // RESOURCE_EXHAUSTED (every training slot is taken), and the core's training errors.
-  void Train(const RequestContext& ctx, TrainingInput input, v1::TrainResponse* response, Done done);
+  // FAILED_PRECONDITION (it is being deleted), RESOURCE_EXHAUSTED (every slot and queue place is
+  // taken), DEADLINE_EXCEEDED / CANCELLED (while it waited), and the core's training errors.
+  void Train(const RequestContext& ctx, const TrainGrant& grant, TrainingInput input,
+             v1::TrainResponse* response, Done done, TrainObserver observer = {});
 
-  // The Train check a stream makes as soon as its header arrives, before the upload.
-  Status AuthorizeTrain(const RequestContext& ctx, std::string_view site) const;
+  // The one authorization of a Train call, made as soon as its site is known (HTTP: the path;
+  // gRPC: the stream's header), before the upload is read.
+  StatusOr<TrainGrant> AuthorizeTrain(const RequestContext& ctx, std::string_view site) const;
 
   Status ListSites(const RequestContext& ctx, const v1::ListSitesRequest& request,
                    v1::ListSitesResponse* response);
@@ -88,6 +132,10 @@ class LocalizerService {
   Status TrainDefaultSite(const std::string& site, const std::string& csv_path,
                           const v1::TrainOptions& options);
 
+  // Ready when every site serves, or trains for the first time through the API; a site that
+  // failed, or the default site in its first training, holds readiness back.
+  Readiness CheckReadiness() const;
+
   // Counts and logs a request an edge refused before it reached a method here (a body that is not
   // JSON, a malformed Train stream), so metrics and the log see every answer.
   void RecordRefused(const RequestContext& ctx, const char* method, const Status& status) const {
@@ -97,20 +145,16 @@ class LocalizerService {
   const ServiceCore& core() const { return core_; }
 
  private:
-  Status RunTraining(const RequestContext& ctx, const std::string& site,
-                     std::vector<LabelledScan> scans, TrainOptions options, bool keep_failed,
+  Status RunTraining(const RequestContext& ctx, TrainingLease* lease,
+                     std::vector<LabelledScan> scans, TrainOptions options,
                      v1::TrainResponse* response);
   void Finish(const RequestContext& ctx, const char* method, std::string_view site_label,
               const Status& status) const;
-
-  // Training slots are counted here, not by the training pool's idle threads: a pool thread is
-  // still busy for a moment after it answers, and a Train sent right after the previous one
-  // finished would be refused. At most train_pool->threads() are taken.
-  bool TryTakeTrainingSlot();
-  void ReleaseTrainingSlot() { trainings_running_.fetch_sub(1, std::memory_order_acq_rel); }
+  void Stage(std::string_view stage, const std::string& site) const {
+    if (core_.stage_hook) core_.stage_hook(stage, site);
+  }
 
   const ServiceCore core_;
-  std::atomic<int> trainings_running_{0};
 };
 
 // A fresh request id ("5f3a9c1e-000042"), unique within the process and unlikely across replicas.

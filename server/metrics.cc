@@ -41,7 +41,7 @@ std::string Num(double v) {
 void Metrics::Record(std::string_view protocol, std::string_view method, std::string_view site,
                      StatusCode code, double seconds) {
   size_t bucket = std::lower_bound(kBuckets.begin(), kBuckets.end(), seconds) - kBuckets.begin();
-  std::lock_guard<std::mutex> lock(mu_);
+  MutexLock lock(&mu_);
   ++counts_[{std::string(protocol), std::string(method), std::string(site), code}];
   auto key = std::make_tuple(std::string(protocol), std::string(method), std::string(site));
   Histogram& h = latency_[key];
@@ -55,7 +55,7 @@ std::string Metrics::Render(const std::vector<PoolGauges>& pools,
   std::string out;
   out.reserve(4096);
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     out += "# HELP fabloc_requests_total Requests answered, by protocol, method, site and code.\n";
     out += "# TYPE fabloc_requests_total counter\n";
     for (const auto& [key, n] : counts_) {

@@ -13,13 +13,13 @@
 #include <array>
 #include <cstdint>
 #include <map>
-#include <mutex>
 #include <string>
 #include <string_view>
 #include <tuple>
 #include <vector>
 
 #include "core/status.h"
+#include "server/thread_annotations.h"
 #include "server/site_registry.h"
 
 namespace fabloc::server {
@@ -56,10 +56,10 @@ class Metrics {
   };
   using SeriesKey = std::tuple<std::string, std::string, std::string>;  // protocol, method, site
 
-  mutable std::mutex mu_;
-  std::map<std::tuple<std::string, std::string, std::string, StatusCode>, uint64_t>
-      counts_;                                   // guarded by mu_
-  std::map<SeriesKey, Histogram, std::less<>> latency_;  // guarded by mu_
+  mutable Mutex mu_;
+  std::map<std::tuple<std::string, std::string, std::string, StatusCode>, uint64_t> counts_
+      FABLOC_GUARDED_BY(mu_);
+  std::map<SeriesKey, Histogram, std::less<>> latency_ FABLOC_GUARDED_BY(mu_);
 };
 
 }  // namespace fabloc::server

@@ -32,6 +32,8 @@ void ModelDirWatcher::SyncSite(const std::string& site) {
   std::optional<SiteSnapshot> snap = registry_->Get(site);
   if (snap && (snap->retraining || snap->state == SiteState::kTraining)) return;
   const std::string loaded = snap && snap->served ? snap->served->version : "";
+  // Taken before loading: a removal of any site after this point makes the load stale.
+  const uint64_t removals = registry_->removals();
   std::vector<StoredVersion> versions = store_->ListVersions(site);
   std::string refused;  // the newer versions this pass refused, kept as the site's error
   for (const StoredVersion& v : versions) {
@@ -39,7 +41,12 @@ void ModelDirWatcher::SyncSite(const std::string& site) {
     if (IsKnownBad(v.path)) continue;
     StatusOr<std::shared_ptr<const SiteModel>> model = LoadModelFile(v.path);
     if (model.ok()) {
-      registry_->Install(site, *model, v.version);
+      if (loaded_hook_) loaded_hook_(site, v.version);
+      if (!registry_->InstallIfNewer(site, *model, v.version, removals)) {
+        spdlog::info("site '{}': not installing version {} from {}: a newer version serves, or the "
+                     "site was deleted, while it loaded", site, v.version, v.path);
+        return;
+      }
       if (!refused.empty()) registry_->RecordFailure(site, refused);
       const ModelInfo& info = (*model)->info();
       spdlog::info("site '{}': loaded version {} from {} ({} places, {} access points, {} bytes)",
@@ -56,7 +63,7 @@ void ModelDirWatcher::SyncSite(const std::string& site) {
 }
 
 void ModelDirWatcher::SyncOnce() {
-  std::lock_guard<std::mutex> lock(sync_mu_);
+  MutexLock lock(&sync_mu_);
   StatusOr<std::vector<std::string>> sites = store_->ListSites();
   if (!sites.ok()) {
     spdlog::error("model directory sync: {}", sites.status().ToString());
@@ -81,18 +88,21 @@ void ModelDirWatcher::SyncOnce() {
 
 void ModelDirWatcher::Start(std::chrono::milliseconds interval) {
   thread_ = std::thread([this, interval] {
-    std::unique_lock<std::mutex> lock(mu_);
-    while (!cv_.wait_for(lock, interval, [this] { return stop_; })) {
-      lock.unlock();
+    for (;;) {
+      {
+        MutexLock lock(&mu_);
+        const auto wake = std::chrono::steady_clock::now() + interval;
+        while (!stop_ && std::chrono::steady_clock::now() < wake) lock.WaitUntil(&cv_, wake);
+        if (stop_) return;
+      }
       SyncOnce();
-      lock.lock();
     }
   });
 }
 
 void ModelDirWatcher::Stop() {
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     stop_ = true;
   }
   cv_.notify_all();

@@ -2,6 +2,8 @@
 #include "server/model_store.h"
 
 #include <fcntl.h>
+#include <signal.h>
+#include <spdlog/spdlog.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -40,26 +42,60 @@ bool ParseVersionFile(const std::string& name, uint64_t* number) {
   return n > 0;
 }
 
-Status SyncDirectory(const std::string& dir) {
-  int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd < 0) return Status::Internal("open directory " + dir + ": " + ErrnoText(errno));
-  int rc = ::fsync(fd);
-  int err = errno;
-  ::close(fd);
-  if (rc != 0) return Status::Internal("fsync directory " + dir + ": " + ErrnoText(err));
-  return Status::Ok();
+std::string HostName() {
+  char name[256] = {};
+  if (::gethostname(name, sizeof name - 1) != 0 || name[0] == '\0') return "unknown-host";
+  return name;
 }
 
+// "<pid>-<salt>-<n>@<host>": unique across the replicas sharing a directory, and telling a later
+// start which process of which host wrote it.
 std::string UniqueSuffix() {
   static std::atomic<uint64_t> counter{0};
   static const uint64_t salt = std::random_device{}();
   return std::to_string(::getpid()) + "-" + std::to_string(salt % 1000000) + "-" +
-         std::to_string(counter.fetch_add(1));
+         std::to_string(counter.fetch_add(1)) + "@" + HostName();
+}
+
+// Whether a leftover named `name` (".tmp-<suffix>.fabloc" or ".deleted-<site>-<suffix>") was
+// written by a process of this host that no longer runs.
+bool WrittenByADeadLocalProcess(const std::string& name) {
+  const size_t at = name.rfind('@');
+  if (at == std::string::npos) return false;
+  std::string host = name.substr(at + 1);
+  if (host.size() > std::strlen(kSuffix) &&
+      host.compare(host.size() - std::strlen(kSuffix), std::strlen(kSuffix), kSuffix) == 0) {
+    host.resize(host.size() - std::strlen(kSuffix));
+  }
+  if (host != HostName()) return false;
+  // The pid is the digits after the last '-' before the salt and counter: "...-<pid>-<salt>-<n>@".
+  size_t end = at;
+  for (int dashes = 0; dashes < 2; ++dashes) {
+    end = name.rfind('-', end - 1);
+    if (end == std::string::npos || end == 0) return false;
+  }
+  const size_t begin = name.rfind('-', end - 1);
+  if (begin == std::string::npos) return false;
+  const std::string pid_text = name.substr(begin + 1, end - begin - 1);
+  if (pid_text.empty() || pid_text.size() > 9 ||
+      pid_text.find_first_not_of("0123456789") != std::string::npos) {
+    return false;
+  }
+  const pid_t pid = static_cast<pid_t>(std::stol(pid_text));
+  return pid != ::getpid() && ::kill(pid, 0) != 0 && errno == ESRCH;
+}
+
+bool OlderThan(const fs::path& path, std::chrono::system_clock::time_point now,
+               std::chrono::seconds age) {
+  struct stat st;
+  if (::lstat(path.c_str(), &st) != 0) return false;
+  const auto written = std::chrono::system_clock::from_time_t(st.st_mtim.tv_sec);
+  return now - written > age;
 }
 
 }  // namespace
 
-StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(const std::string& dir) {
+StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(const std::string& dir, Env* env) {
   if (dir.empty()) return Status::InvalidArgument("--model-dir: empty path");
   std::error_code ec;
   fs::create_directories(dir, ec);
@@ -71,7 +107,7 @@ StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(const std::string& dir) {
     return Status::PermissionDenied("model directory " + dir + ": not writable: " +
                                     ErrnoText(errno));
   }
-  return std::unique_ptr<ModelStore>(new ModelStore(dir));
+  return std::unique_ptr<ModelStore>(new ModelStore(dir, env));
 }
 
 StatusOr<std::vector<std::string>> ModelStore::ListSites() const {
@@ -105,34 +141,44 @@ std::vector<StoredVersion> ModelStore::ListVersions(const std::string& site) con
   return versions;
 }
 
+Status ModelStore::WriteDurably(const std::string& path, std::string_view bytes) const {
+  StatusOr<std::unique_ptr<WritableFile>> file = env_->NewWritableFile(path);
+  if (!file.ok()) return file.status();
+  FABLOC_RETURN_IF_ERROR((*file)->Append(bytes));
+  FABLOC_RETURN_IF_ERROR((*file)->Sync());
+  return (*file)->Close();
+}
+
 StatusOr<std::string> ModelStore::Save(const std::string& site, const SiteModel& model) const {
   FABLOC_RETURN_IF_ERROR(ValidateSiteName(site));
+  const std::string context = "saving site '" + site + "'";
   const std::string site_dir = SiteDir(site);
-  if (::mkdir(site_dir.c_str(), 0755) != 0 && errno != EEXIST) {
-    return Status::Internal("model directory " + site_dir + ": cannot create: " + ErrnoText(errno));
-  }
+  if (Status s = env_->CreateDir(site_dir); !s.ok()) return s.WithContext(context);
   const std::string temp = site_dir + "/.tmp-" + UniqueSuffix() + kSuffix;
-  if (Status s = SaveModelFile(model, temp); !s.ok()) {
-    ::unlink(temp.c_str());
-    return s.WithContext("saving site '" + site + "'");
+  if (Status s = WriteDurably(temp, model.Serialize()); !s.ok()) {
+    env_->Unlink(temp);
+    return s.WithContext(context);
   }
   std::vector<StoredVersion> existing = ListVersions(site);
   uint64_t number = existing.empty() ? 1 : existing.front().number + 1;
-  std::string version;
+  std::string final_path;
   for (int attempt = 0;; ++attempt, ++number) {
-    version = FormatVersion(number);
-    const std::string final_path = site_dir + "/" + version + kSuffix;
-    if (::link(temp.c_str(), final_path.c_str()) == 0) break;
-    int err = errno;
-    if (err != EEXIST || attempt > 1000) {
-      ::unlink(temp.c_str());
-      return Status::Internal("saving site '" + site + "': link " + temp + " -> " + final_path +
-                              ": " + ErrnoText(err));
+    final_path = site_dir + "/" + FormatVersion(number) + kSuffix;
+    Status linked = env_->Link(temp, final_path);
+    if (linked.ok()) break;
+    if (linked.code() != StatusCode::kAlreadyExists || attempt > 1000) {
+      env_->Unlink(temp);
+      return linked.WithContext(context);
     }
   }
-  ::unlink(temp.c_str());
-  FABLOC_RETURN_IF_ERROR(SyncDirectory(site_dir));
-  return version;
+  env_->Unlink(temp);
+  // Without the directory's fsync the new name may not survive a crash; a version the caller
+  // was told failed must not appear later either, so it is taken back.
+  if (Status synced = env_->SyncDir(site_dir); !synced.ok()) {
+    env_->Unlink(final_path);
+    return synced.WithContext(context);
+  }
+  return FormatVersion(number);
 }
 
 Status ModelStore::DeleteSite(const std::string& site) const {
@@ -151,7 +197,42 @@ Status ModelStore::DeleteSite(const std::string& site) const {
     return Status::Internal("deleting site '" + site + "': removing " + doomed + ": " +
                             ec.message());
   }
-  return SyncDirectory(dir_);
+  return env_->SyncDir(dir_);
+}
+
+std::vector<std::string> ModelStore::RemoveLeftovers(std::chrono::seconds max_age) const {
+  std::vector<std::string> removed;
+  const std::chrono::system_clock::time_point now = env_->Now();
+  auto remove = [&](const fs::path& path) {
+    std::error_code ec;
+    fs::remove_all(path, ec);
+    if (ec) {
+      spdlog::warn("model directory: cannot remove leftover {}: {}", path.string(), ec.message());
+    } else {
+      removed.push_back(path.string());
+    }
+  };
+  auto leftover = [&](const fs::path& path) {
+    const std::string name = path.filename().string();
+    return WrittenByADeadLocalProcess(name) || OlderThan(path, now, max_age);
+  };
+  std::error_code ec;
+  for (const fs::directory_entry& entry : fs::directory_iterator(dir_, ec)) {
+    const std::string name = entry.path().filename().string();
+    std::error_code type_ec;
+    if (name.rfind(".deleted-", 0) == 0) {
+      if (leftover(entry.path())) remove(entry.path());
+      continue;
+    }
+    if (!IsValidSiteName(name) || !entry.is_directory(type_ec)) continue;
+    std::error_code site_ec;
+    for (const fs::directory_entry& file : fs::directory_iterator(entry.path(), site_ec)) {
+      if (file.path().filename().string().rfind(".tmp-", 0) == 0 && leftover(file.path())) {
+        remove(file.path());
+      }
+    }
+  }
+  return removed;
 }
 
 bool ModelStore::HasSite(const std::string& site) const {

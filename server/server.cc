@@ -21,6 +21,7 @@
 #include "server/model_store.h"
 #include "server/site_registry.h"
 #include "server/tls_config.h"
+#include "server/training_lease.h"
 
 namespace fabloc::server {
 namespace {
@@ -141,10 +142,14 @@ Status Server::Start() {
     spdlog::info("TLS on both ports: {}", tls_->description());
   }
   registry_ = std::make_unique<SiteRegistry>();
+  registry_->SetChangeListener([this] { UpdateHealth(); });
   if (!options_.model_dir.empty()) {
     StatusOr<std::unique_ptr<ModelStore>> store = ModelStore::Open(options_.model_dir);
     if (!store.ok()) return store.status();
     store_ = std::move(*store);
+    for (const std::string& path : store_->RemoveLeftovers()) {
+      spdlog::warn("model directory: removed {}, left behind by an interrupted save or delete", path);
+    }
   } else {
     spdlog::warn("no --model-dir: trained models live in memory only and are lost at exit");
   }
@@ -154,16 +159,21 @@ Status Server::Start() {
                           : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   localize_pool_ = std::make_unique<Dispatcher>(
       Dispatcher::Options{"localize", threads, static_cast<size_t>(options_.queue)});
-  // A training beyond --train-threads is refused at once rather than queued: LocalizerService admits at most train_threads trainings; the queue only absorbs the moment a
-  // thread takes to finish the task after it answered.
-  train_pool_ = std::make_unique<Dispatcher>(Dispatcher::Options{
-      "train", options_.train_threads, static_cast<size_t>(options_.train_threads)});
+  // TrainingLeases admits --train-threads running and --train-queue waiting trainings; each
+  // admitted one gets a pool thread of its own (the waiting ones wait there), and the pool's queue
+  // only absorbs the moment a thread takes to finish its task after it answered.
+  trainings_ = std::make_unique<TrainingLeases>(registry_.get(), store_.get(),
+                                                options_.train_threads, options_.train_queue);
+  const int train_places = options_.train_threads + options_.train_queue;
+  train_pool_ = std::make_unique<Dispatcher>(
+      Dispatcher::Options{"train", train_places, static_cast<size_t>(train_places)});
 
   ServiceCore core;
   core.registry = registry_.get();
   core.store = store_.get();
   core.localize_pool = localize_pool_.get();
   core.train_pool = train_pool_.get();
+  core.trainings = trainings_.get();
   core.auth = auth_.get();
   core.metrics = metrics_.get();
   core.train_threads = threads;
@@ -189,9 +199,11 @@ Status Server::Start() {
         service_->TrainDefaultSite(options_.default_site, options_.default_site_csv, train_options));
   }
   http_->Start();
-  grpc::HealthCheckServiceInterface* health = grpc_server_->GetHealthCheckService();
-  health->SetServingStatus("", true);
-  health->SetServingStatus(v1::Localizer::service_full_name(), true);
+  {
+    MutexLock lock(&health_mu_);
+    health_started_ = true;
+  }
+  UpdateHealth();
   if (watcher_ && options_.watch_interval_ms > 0) {
     watcher_->Start(std::chrono::milliseconds(options_.watch_interval_ms));
   }
@@ -201,6 +213,16 @@ Status Server::Start() {
                options_.grpc_addr, grpc_port_, options_.http_addr, http_port_, threads,
                options_.queue, options_.train_threads);
   return Status::Ok();
+}
+
+void Server::UpdateHealth() {
+  MutexLock lock(&health_mu_);
+  if (!health_started_) return;
+  // Computed under the lock: whichever change comes last sets the status last.
+  const bool ready = service_->CheckReadiness().ready;
+  grpc::HealthCheckServiceInterface* health = grpc_server_->GetHealthCheckService();
+  health->SetServingStatus("", ready);
+  health->SetServingStatus(v1::Localizer::service_full_name(), ready);
 }
 
 Status Server::ReloadApiKeys() {
@@ -219,12 +241,16 @@ Status Server::ReloadApiKeys() {
 
 void Server::Shutdown() {
   {
-    std::unique_lock<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     if (shutdown_started_) {
-      cv_.wait(lock, [this] { return shutdown_done_; });
+      while (!shutdown_done_) lock.Wait(&cv_);
       return;
     }
     shutdown_started_ = true;
+  }
+  {
+    MutexLock lock(&health_mu_);
+    health_started_ = false;
   }
   if (grpc_server_) grpc_server_->GetHealthCheckService()->Shutdown();
   if (watcher_) watcher_->Stop();
@@ -241,15 +267,15 @@ void Server::Shutdown() {
   if (train_pool_) train_pool_->Shutdown();
   if (grpc_server_) grpc_server_->Wait();
   {
-    std::lock_guard<std::mutex> lock(mu_);
+    MutexLock lock(&mu_);
     shutdown_done_ = true;
   }
   cv_.notify_all();
 }
 
 void Server::Wait() {
-  std::unique_lock<std::mutex> lock(mu_);
-  cv_.wait(lock, [this] { return shutdown_done_; });
+  MutexLock lock(&mu_);
+  while (!shutdown_done_) lock.Wait(&cv_);
 }
 
 }  // namespace fabloc::server

@@ -17,6 +17,7 @@
 
 #include "core/status.h"
 #include "server/server_options.h"
+#include "server/thread_annotations.h"
 
 namespace grpc {
 class Server;
@@ -34,6 +35,7 @@ class ModelDirWatcher;
 class ModelStore;
 class SiteRegistry;
 class TlsConfig;
+class TrainingLeases;
 
 // Start, Shutdown and ReloadApiKeys may be called from different threads; each at most once except
 // ReloadApiKeys.
@@ -66,6 +68,8 @@ class Server {
   Status StartGrpc();
   Status BindHttp();
   Status WriteReadyFile() const;
+  // Sets gRPC health to the service's readiness; runs on every change of a site.
+  void UpdateHealth();
   std::string RenderMetrics() const;
 
   const Options options_;
@@ -78,6 +82,7 @@ class Server {
   std::unique_ptr<Metrics> metrics_;
   std::unique_ptr<Dispatcher> localize_pool_;
   std::unique_ptr<Dispatcher> train_pool_;
+  std::unique_ptr<TrainingLeases> trainings_;
   std::unique_ptr<LocalizerService> service_;
   std::unique_ptr<ModelDirWatcher> watcher_;
   std::unique_ptr<GrpcService> grpc_service_;
@@ -86,10 +91,13 @@ class Server {
   int grpc_port_ = 0;
   int http_port_ = 0;
 
-  std::mutex mu_;
-  std::condition_variable cv_;
-  bool shutdown_started_ = false;  // guarded by mu_
-  bool shutdown_done_ = false;     // guarded by mu_
+  Mutex health_mu_;  // orders UpdateHealth calls, so the last change always wins
+  bool health_started_ FABLOC_GUARDED_BY(health_mu_) = false;  // set once the gRPC server runs
+
+  Mutex mu_;
+  std::condition_variable_any cv_;
+  bool shutdown_started_ FABLOC_GUARDED_BY(mu_) = false;
+  bool shutdown_done_ FABLOC_GUARDED_BY(mu_) = false;
 };
 
 }  // namespace fabloc::server

@@ -26,6 +26,9 @@ std::optional<int> ParseServerOptions(int argc, char** argv, const std::string& 
       ->envname("FABLOC_QUEUE")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--train-threads", o->train_threads, "trainings that may run at once")
       ->envname("FABLOC_TRAIN_THREADS")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--train-queue", o->train_queue,
+                 "trainings that may wait for a training thread; beyond it 503/RESOURCE_EXHAUSTED")
+      ->envname("FABLOC_TRAIN_QUEUE")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--http-threads", o->http_threads, "HTTP connections served at once")
       ->envname("FABLOC_HTTP_THREADS")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--default-site", o->default_site,

@@ -25,6 +25,7 @@ struct ServerOptions {
   int threads = 0;         // localize threads; 0 = one per core
   int queue = 256;         // localize requests that may wait for a thread; more are refused (503)
   int train_threads = 1;   // trainings at once (each uses the cores its TrainOptions allow)
+  int train_queue = 4;     // trainings that may wait for one of those; more are refused (503)
   int http_threads = 32;   // HTTP connections served at once
   // Trained from default_site_csv at start when it has no stored model. Empty: no default site.
   std::string default_site = "ujiindoorloc";

@@ -1,9 +1,8 @@
 #!/usr/bin/env bash
 # Builds fabloc with sanitizers and runs the tests under them.
 #   tools/sanitize.sh address   ASan + UBSan (gcc or clang), the whole suite   (BUILD_DIR default build-asan)
-#   tools/sanitize.sh thread    TSan, the concurrency tests: dispatcher, site registry, key reload,
-#                               upload accounting, retrain under load, readiness during a retrain,
-#                               crash safety, replicas   (BUILD_DIR default build-tsan)
+#   tools/sanitize.sh thread    TSan, the whole suite too (BUILD_DIR default build-tsan); slow on
+#                               two cores, so CI does not run it
 # Extra arguments go to ctest (e.g. -R Hostile). Servers the integration tests start are the
 # sanitized binary too; a report makes them exit non-zero (halt_on_error) and the test fails.
 # Uses ccache when present; set CC/CXX to choose the compiler.
@@ -26,11 +25,7 @@ fi
 
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFABLOC_SANITIZE="$sanitize" \
   -DFABLOC_BUILD_BENCH=OFF -DFABLOC_BUILD_TESTS=ON "${launcher[@]}" >/dev/null
-targets=()
-if [[ "$mode" == "thread" ]]; then
-  targets=(--target server_tests fabloc-server fabloc)  # where the concurrency tests live
-fi
-cmake --build "$build_dir" -j"$jobs" "${targets[@]}"
+cmake --build "$build_dir" -j"$jobs"
 
 supp="$PWD/tools/sanitizers"
 export ASAN_OPTIONS="abort_on_error=1:detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1"
@@ -38,9 +33,4 @@ export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$supp/ubsan.supp"
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$supp/tsan.supp"
 
-ctest_args=(--test-dir "$build_dir" --output-on-failure -j"$jobs" --timeout 1800)
-if [[ "$mode" == "thread" && $# -eq 0 ]]; then
-  # The pieces that share state across threads, and the tests that drive the real server hard.
-  ctest_args+=(-R 'DispatcherTest|SiteRegistryTest|AuthenticatorTest|ApiKeyTest|TrainingInputTest|Retrain|Readiness|CrashSafety|Replicas')
-fi
-ctest "${ctest_args[@]}" "$@"
+ctest --test-dir "$build_dir" --output-on-failure -j"$jobs" --timeout 1800 "$@"

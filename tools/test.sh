@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds everything, and runs the whole test suite: the Release build's
-# tests, the same suite under AddressSanitizer + UndefinedBehaviorSanitizer, and a short fuzz run.
+# tests, clang's thread-safety analysis, the same suite under AddressSanitizer +
+# UndefinedBehaviorSanitizer, and a short fuzz run.
 # `.ci/run` calls this. Set FABLOC_QUICK=1 to run only the Release suite.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -15,6 +16,9 @@ ctest --test-dir build --output-on-failure -j"$jobs" --timeout 900
 if [[ "${FABLOC_QUICK:-0}" == "1" ]]; then
   exit 0
 fi
+
+echo "== Clang thread-safety analysis (syntax-only, -Werror=thread-safety)"
+tools/thread_safety.sh
 
 if [[ -x tools/sanitize.sh ]]; then
   echo "== AddressSanitizer + UndefinedBehaviorSanitizer build and tests"

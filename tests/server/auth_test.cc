@@ -1,4 +1,4 @@
-// Tests of Authenticator and SighupReloader against real key files in a temporary directory.
+// Tests of Authenticator against real key files in a temporary directory.
 #include "server/auth.h"
 
 #include <stdlib.h>
@@ -272,36 +272,6 @@ TEST_F(AuthenticatorTest, ReloadWhileAuthorizingIsSafe) {
   stop.store(true);
   for (auto& t : readers) t.join();
   EXPECT_EQ(failures.load(), 0);
-}
-
-TEST_F(AuthenticatorTest, SighupReloadsTheFile) {
-  WriteKeys({KeyJson("old", "old-token", "localize", R"(["*"])")});
-  auto auth = Load();
-  ASSERT_TRUE(auth);
-  auto reloader = SighupReloader::Start(auth.get());
-  ASSERT_TRUE(reloader.ok()) << reloader.status().ToString();
-  EXPECT_EQ(SighupReloader::Start(auth.get()).status().code(), StatusCode::kFailedPrecondition);
-
-  WriteKeys({KeyJson("new", "new-token", "localize", R"(["*"])")});
-  ASSERT_EQ(raise(SIGHUP), 0);
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
-  while ((*reloader)->reloads() < 1 && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  ASSERT_GE((*reloader)->reloads(), 1u);
-  EXPECT_TRUE(auth->Authorize("Bearer new-token", Scope::kLocalize, "s").ok());
-
-  Write("{broken");
-  ASSERT_EQ(raise(SIGHUP), 0);
-  while ((*reloader)->reloads() < 2 && std::chrono::steady_clock::now() < deadline) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  ASSERT_GE((*reloader)->reloads(), 2u);
-  EXPECT_TRUE(auth->Authorize("Bearer new-token", Scope::kLocalize, "s").ok());
-
-  reloader->reset();
-  auto again = SighupReloader::Start(auth.get());
-  EXPECT_TRUE(again.ok()) << "a reloader can start once the previous one is gone";
 }
 
 }  // namespace

@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include "server/error_reason.h"
 #include "server/http_facade.h"
 #include "tests/testing/http_call.h"
 #include "tests/testing/server_process.h"
@@ -59,6 +60,26 @@ TEST(OpenApiTest, DocumentListsExactlyTheServedRoutes) {
   }
   for (const std::string& route : documented) {
     EXPECT_EQ(served.count(route), 1u) << route << " is in " << kDocument << " but not served";
+  }
+}
+
+// Every error reason the server can send is documented in the Error schema's enum and described.
+TEST(OpenApiTest, DocumentListsEveryErrorReason) {
+  std::ifstream in(kDocument);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const size_t schema = text.find("    Error:\n");
+  ASSERT_NE(schema, std::string::npos);
+  const size_t enum_at = text.find("enum: [", schema);
+  ASSERT_NE(enum_at, std::string::npos);
+  const std::string listed = text.substr(enum_at, text.find(']', enum_at) - enum_at);
+  for (const std::string reason : ErrorReasons()) {
+    EXPECT_NE(listed.find(reason), std::string::npos) << reason << " is not in the Error enum";
+    EXPECT_NE(text.find(reason + ":", schema), std::string::npos) << reason << " is not described";
+  }
+  // Errors without a finer cause carry their code's name.
+  for (int code = 1; code <= static_cast<int>(StatusCode::kUnauthenticated); ++code) {
+    const std::string name = StatusCodeName(static_cast<StatusCode>(code));
+    EXPECT_NE(listed.find(name), std::string::npos) << name << " is not in the Error enum";
   }
 }
 

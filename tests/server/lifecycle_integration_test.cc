@@ -1,0 +1,388 @@
+// Integration tests of the real fabloc-server for what a new user meets first, over both protocols:
+// the first training right after a start with a default site waits its turn instead of being
+// refused (and says where it stands); gRPC health follows readiness; a scan of unknown access
+// points gets no location (NO_KNOWN_ACCESS_POINT), told apart from a missing site
+// (SITE_NOT_FOUND); MAC-48 BSSIDs match in every spelling; leftovers of a crashed save are removed
+// at start.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <map>
+#include <set>
+#include <sstream>
+#include <fstream>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <google/protobuf/util/json_util.h>
+#include <google/protobuf/util/message_differencer.h>
+#include <grpcpp/grpcpp.h>
+#include <gtest/gtest.h>
+
+#include "client/grpc_client.h"
+#include "client/http_client.h"
+#include "core/csv_dataset.h"
+#include "core/site_model.h"
+#include "fabloc/v1/localizer.grpc.pb.h"
+#include "tests/testing/grpc_health.h"
+#include "tests/testing/http_call.h"
+#include "tests/testing/server_process.h"
+
+namespace fabloc {
+namespace {
+
+namespace fs = std::filesystem;
+using ::testing::HasSubstr;
+using testing::HttpCall;
+using testing::ScopedTempDir;
+using testing::ServerProcess;
+
+const std::vector<LabelledScan>& Building0() {
+  static const std::vector<LabelledScan>* scans = [] {
+    auto all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
+    EXPECT_TRUE(all.ok()) << all.status().ToString();
+    auto* out = new std::vector<LabelledScan>;
+    if (all.ok()) {
+      for (LabelledScan& s : *all) {
+        if (s.location.building == 0) out->push_back(std::move(s));
+      }
+    }
+    return out;
+  }();
+  return *scans;
+}
+
+std::vector<LabelledScan> EveryNth(const std::vector<LabelledScan>& scans, size_t step, size_t offset) {
+  std::vector<LabelledScan> out;
+  for (size_t i = offset; i < scans.size(); i += step) out.push_back(scans[i]);
+  return out;
+}
+
+// "WAP042" -> "AA:BB:CC:00:00:42": the same site with MAC-48 names, as a phone would report it.
+std::vector<LabelledScan> WithMacNames(std::vector<LabelledScan> scans) {
+  for (LabelledScan& scan : scans) {
+    for (Reading& r : scan.readings) {
+      const std::string digits = r.bssid.substr(3);  // three digits
+      r.bssid = "AA:BB:CC:00:0" + digits.substr(0, 1) + ":" + digits.substr(1, 2);
+    }
+  }
+  return scans;
+}
+
+v1::TrainOptions FixedOptions(uint64_t seed) {
+  v1::TrainOptions options;
+  options.set_pzge(0.3135);
+  options.set_pzgne(0.0004);
+  options.set_seed(seed);
+  return options;
+}
+
+v1::LocalizeRequest RequestFor(const std::string& site, const std::vector<Reading>& readings) {
+  v1::LocalizeRequest request;
+  request.set_site(site);
+  request.set_top_k(3);
+  for (const Reading& r : readings) {
+    v1::Reading* p = request.add_readings();
+    p->set_bssid(r.bssid);
+    p->set_rssi_dbm(r.rssi_dbm);
+  }
+  return request;
+}
+
+std::unique_ptr<client::Client> ClientFor(const ServerProcess& server, client::Protocol protocol) {
+  client::ClientOptions options;
+  options.address = protocol == client::Protocol::kGrpc ? server.grpc_target() : server.http_base();
+  options.timeout = std::chrono::seconds(300);
+  auto c = client::NewClient(protocol, options);
+  EXPECT_TRUE(c.ok()) << c.status().ToString();
+  return c.ok() ? std::move(*c) : nullptr;
+}
+
+// The body of an HTTP JSON Train: {"options": ..., "scans": [...]}.
+std::string TrainJson(const v1::TrainOptions& options, const std::vector<LabelledScan>& scans) {
+  v1::TrainBody body;
+  *body.mutable_options() = options;
+  for (const LabelledScan& s : scans) {
+    v1::LabelledScan* p = body.add_scans();
+    for (const Reading& r : s.readings) {
+      v1::Reading* reading = p->add_readings();
+      reading->set_bssid(r.bssid);
+      reading->set_rssi_dbm(r.rssi_dbm);
+    }
+    p->mutable_location()->set_building(s.location.building);
+    p->mutable_location()->set_floor(s.location.floor);
+    p->mutable_location()->set_x(s.location.x);
+    p->mutable_location()->set_y(s.location.y);
+    p->set_user_id(s.user_id);
+  }
+  std::string json;
+  EXPECT_TRUE(google::protobuf::util::MessageToJsonString(body, &json).ok());
+  return json;
+}
+
+struct GrpcTrainAnswer {
+  grpc::Status status;
+  v1::TrainResponse response;
+  std::string queue_position;  // initial metadata x-train-queue-position
+  std::string queue_wait_ms;   // trailing metadata x-train-queue-wait-ms
+};
+
+// A Train stream on the generated stub, so the test sees the server's metadata.
+GrpcTrainAnswer GrpcTrain(const ServerProcess& server, const std::string& site,
+                          const v1::TrainOptions& options, const std::vector<LabelledScan>& scans) {
+  auto channel = grpc::CreateChannel(server.grpc_target(), grpc::InsecureChannelCredentials());
+  auto stub = v1::Localizer::NewStub(channel);
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(300));
+  GrpcTrainAnswer answer;
+  auto writer = stub->Train(&context, &answer.response);
+  v1::TrainRequest header;
+  header.mutable_header()->set_site(site);
+  *header.mutable_header()->mutable_options() = options;
+  writer->Write(header);
+  v1::TrainRequest batch;
+  for (const LabelledScan& s : scans) {
+    v1::LabelledScan* p = batch.add_scans();
+    for (const Reading& r : s.readings) {
+      v1::Reading* reading = p->add_readings();
+      reading->set_bssid(r.bssid);
+      reading->set_rssi_dbm(r.rssi_dbm);
+    }
+    p->mutable_location()->set_building(s.location.building);
+    p->mutable_location()->set_floor(s.location.floor);
+    p->mutable_location()->set_x(s.location.x);
+    p->mutable_location()->set_y(s.location.y);
+    p->set_user_id(s.user_id);
+  }
+  writer->Write(batch);
+  writer->WritesDone();
+  answer.status = writer->Finish();
+  auto metadata_value = [](const std::multimap<grpc::string_ref, grpc::string_ref>& metadata,
+                           const char* key) {
+    auto it = metadata.find(key);
+    return it == metadata.end() ? std::string() : std::string(it->second.data(), it->second.size());
+  };
+  answer.queue_position = metadata_value(context.GetServerInitialMetadata(), "x-train-queue-position");
+  answer.queue_wait_ms = metadata_value(context.GetServerTrailingMetadata(), "x-train-queue-wait-ms");
+  return answer;
+}
+
+std::string ToUjiCsv(const std::vector<LabelledScan>& scans) {
+  std::set<std::string> names;
+  for (const LabelledScan& s : scans)
+    for (const Reading& r : s.readings) names.insert(r.bssid);
+  std::vector<std::string> columns(names.begin(), names.end());
+  std::ostringstream out;
+  out.precision(17);
+  for (const std::string& c : columns) out << c << ",";
+  out << "LONGITUDE,LATITUDE,FLOOR,BUILDINGID,USERID,PHONEID,TIMESTAMP\n";
+  for (const LabelledScan& s : scans) {
+    std::map<std::string, double> heard;
+    for (const Reading& r : s.readings) heard[r.bssid] = r.rssi_dbm;
+    for (const std::string& c : columns) {
+      auto it = heard.find(c);
+      out << (it == heard.end() ? kUjiNotHeard : it->second) << ",";
+    }
+    out << s.location.x << "," << s.location.y << "," << s.location.floor << ","
+        << s.location.building << "," << s.user_id << "," << s.phone_id << "," << s.timestamp << "\n";
+  }
+  return out.str();
+}
+
+// Issue 10, finding 1: the default site's first training holds the only slot for a while right
+// after a start; trainings sent then wait their turn (and say so) instead of being refused.
+// Meanwhile /readyz is 503 and gRPC health NOT_SERVING; both turn ready together.
+TEST(LifecycleIntegrationTest, TheFirstTrainingsAfterAStartWithADefaultSiteWaitTheirTurn) {
+  ScopedTempDir data;
+  const std::string csv = data.path() + "/lobby.csv";
+  std::ofstream(csv) << ToUjiCsv(EveryNth(Building0(), 3, 0));  // tuned: takes a while
+  const std::vector<LabelledScan> scans = EveryNth(Building0(), 25, 3);
+  const std::string http_body = TrainJson(FixedOptions(1), scans);
+  auto server = ServerProcess::Start(
+      {.args = {"--default-site", "lobby", "--default-site-csv", csv, "--train-threads", "1"}});
+  ASSERT_NE(server, nullptr);
+
+  auto channel = grpc::CreateChannel(server->grpc_target(), grpc::InsecureChannelCredentials());
+  EXPECT_EQ(HttpCall(server->http_base(), "GET", "/readyz").status, 503);
+  EXPECT_EQ(testing::GrpcHealthCheck(channel), testing::HealthStatus::kNotServing);
+
+  testing::HttpAnswer over_http;
+  GrpcTrainAnswer over_grpc;
+  std::thread http_thread([&] {
+    testing::HttpCallOptions options;
+    options.timeout_seconds = 300;
+    over_http = HttpCall(server->http_base(), "POST", "/v1/sites/lab:train", http_body, options);
+  });
+  std::thread grpc_thread([&] { over_grpc = GrpcTrain(*server, "annex", FixedOptions(2), scans); });
+  http_thread.join();
+  grpc_thread.join();
+
+  ASSERT_EQ(over_http.status, 200) << over_http << "\n" << server->Log();
+  ASSERT_TRUE(over_grpc.status.ok()) << over_grpc.status.error_message() << "\n" << server->Log();
+  EXPECT_EQ(over_grpc.response.site().model_version(), "000001");
+  // Both were admitted behind the default site's training and said so.
+  const auto number = [](const std::string& text) { return text.empty() ? -1LL : std::stoll(text); };
+  const auto header = [&](const char* key) {
+    auto it = over_http.headers.find(key);
+    return it == over_http.headers.end() ? std::string() : it->second;
+  };
+  EXPECT_GE(number(header("X-Train-Queue-Position")), 1) << over_http;
+  EXPECT_GE(number(over_grpc.queue_position), 1);
+  EXPECT_GT(number(header("X-Train-Queue-Wait-Ms")), 0);
+  EXPECT_GT(number(over_grpc.queue_wait_ms), 0);
+  EXPECT_THAT(server->Log(), HasSubstr("training queued behind"));
+
+  ASSERT_TRUE(testing::WaitFor(
+      [&] { return HttpCall(server->http_base(), "GET", "/readyz").status == 200; },
+      std::chrono::seconds(300)));
+  EXPECT_TRUE(testing::WaitFor(
+      [&] { return testing::GrpcHealthCheck(channel) == testing::HealthStatus::kServing; }));
+  channel.reset();
+  EXPECT_EQ(server->Stop(), 0) << server->Log();
+}
+
+// Issue 10, finding 6: no location without evidence, and the reason tells why over both protocols.
+TEST(LifecycleIntegrationTest, UnknownAccessPointsAndAMissingSiteAreToldApart) {
+  auto server = ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  auto grpc = ClientFor(*server, client::Protocol::kGrpc);
+  auto http = ClientFor(*server, client::Protocol::kHttp);
+  client::TrainCall call;
+  call.site = "campus";
+  call.options = FixedOptions(4);
+  ASSERT_TRUE(grpc->Train(call, EveryNth(Building0(), 4, 0)).ok());
+
+  const v1::LocalizeRequest unknown =
+      RequestFor("campus", {{"not-an-ap", -50.0}, {"11:22:33:44:55:66", -60.0}});
+  for (client::Client* c : {grpc.get(), http.get()}) {
+    auto answer = c->Localize(unknown);
+    ASSERT_FALSE(answer.ok()) << answer->ShortDebugString();
+    EXPECT_EQ(answer.status().code(), StatusCode::kNotFound);
+    EXPECT_EQ(answer.status().reason(), "NO_KNOWN_ACCESS_POINT") << answer.status().ToString();
+    EXPECT_THAT(answer.status().message(), HasSubstr("none of the 2 access points"));
+
+    auto missing = c->Localize(RequestFor("nowhere", Building0()[0].readings));
+    EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
+    EXPECT_EQ(missing.status().reason(), "SITE_NOT_FOUND");
+    EXPECT_EQ(c->GetSite("nowhere").status().reason(), "SITE_NOT_FOUND");
+
+    // A scan with one known access point among unknown ones is answered.
+    std::vector<Reading> mixed = {{"not-an-ap", -50.0}, Building0()[0].readings[0]};
+    EXPECT_TRUE(c->Localize(RequestFor("campus", mixed)).ok());
+  }
+  // The raw HTTP body: code, reason and message, as docs/openapi.yaml describes.
+  std::string body;
+  ASSERT_TRUE(google::protobuf::util::MessageToJsonString(unknown, &body).ok());
+  auto raw = HttpCall(server->http_base(), "POST", "/v1/sites/campus:localize", body);
+  EXPECT_EQ(raw.status, 404);
+  const auto json = nlohmann::json::parse(raw.body);
+  EXPECT_EQ(json["error"]["code"], "NOT_FOUND");
+  EXPECT_EQ(json["error"]["reason"], "NO_KNOWN_ACCESS_POINT");
+  auto route = HttpCall(server->http_base(), "GET", "/v2/nothing");
+  EXPECT_EQ(nlohmann::json::parse(route.body)["error"]["reason"], "ROUTE_NOT_FOUND");
+  auto bad = HttpCall(server->http_base(), "POST", "/v1/sites/campus:localize", "{\"topK\": -1}");
+  EXPECT_EQ(bad.status, 400);
+  EXPECT_EQ(nlohmann::json::parse(bad.body)["error"]["reason"], "INVALID_ARGUMENT");
+  grpc.reset();
+  EXPECT_EQ(server->Stop(), 0) << server->Log();
+}
+
+// Issue 10, finding 2: a site trained with upper-case MAC-48 BSSIDs answers lower-case, dashed and
+// unseparated spellings of them exactly as it answers the spelling it was trained with.
+TEST(LifecycleIntegrationTest, Mac48BssidsMatchInEverySpellingOverBothProtocols) {
+  auto server = ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  auto grpc = ClientFor(*server, client::Protocol::kGrpc);
+  auto http = ClientFor(*server, client::Protocol::kHttp);
+  client::TrainCall call;
+  call.site = "macs";
+  call.options = FixedOptions(5);
+  const std::vector<LabelledScan> scans = WithMacNames(EveryNth(Building0(), 4, 1));
+  ASSERT_TRUE(grpc->Train(call, scans).ok());
+
+  const std::vector<Reading> trained = WithMacNames(EveryNth(Building0(), 97, 5))[0].readings;
+  ASSERT_THAT(trained[0].bssid, ::testing::StartsWith("AA:BB:CC:"));
+  auto respell = [&](auto spell) {
+    std::vector<Reading> out = trained;
+    for (Reading& r : out) r.bssid = spell(r.bssid);
+    return out;
+  };
+  auto lower = [](std::string s) {
+    for (char& c : s) c = static_cast<char>(std::tolower(c));
+    return s;
+  };
+  const std::vector<std::vector<Reading>> spellings = {
+      respell(lower),
+      respell([](std::string s) {
+        std::replace(s.begin(), s.end(), ':', '-');
+        return s;
+      }),
+      respell([&](std::string s) {
+        s.erase(std::remove(s.begin(), s.end(), ':'), s.end());
+        return lower(s);
+      }),
+  };
+  auto expected = grpc->Localize(RequestFor("macs", trained));
+  ASSERT_TRUE(expected.ok()) << expected.status().ToString();
+  EXPECT_EQ(expected->known_readings(), static_cast<int>(trained.size()));
+  for (client::Client* c : {grpc.get(), http.get()}) {
+    for (const std::vector<Reading>& readings : spellings) {
+      auto answer = c->Localize(RequestFor("macs", readings));
+      ASSERT_TRUE(answer.ok()) << readings[0].bssid << ": " << answer.status().ToString();
+      EXPECT_EQ(answer->unknown_bssids(), 0) << readings[0].bssid;
+      EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(*answer, *expected))
+          << readings[0].bssid << "\n" << answer->ShortDebugString();
+    }
+  }
+  grpc.reset();
+  EXPECT_EQ(server->Stop(), 0) << server->Log();
+}
+
+// Issue 10, finding 7: temporary files a crash left in the model directory are removed at start
+// (and logged); a fresh one of another replica sharing the directory is its save in flight, kept.
+TEST(LifecycleIntegrationTest, LeftoversOfACrashedSaveAreRemovedAtStart) {
+  ScopedTempDir models;
+  char host[256] = {};
+  ASSERT_EQ(gethostname(host, sizeof host - 1), 0);
+  // A pid that no longer runs: a child that has exited and been reaped.
+  const pid_t dead = fork();
+  if (dead == 0) _exit(0);
+  ASSERT_GT(dead, 0);
+  ASSERT_EQ(waitpid(dead, nullptr, 0), dead);
+
+  {
+    auto first = ServerProcess::Start({.model_dir = models.path()});
+    ASSERT_NE(first, nullptr);
+    client::TrainCall call;
+    call.site = "campus";
+    call.options = FixedOptions(6);
+    ASSERT_TRUE(ClientFor(*first, client::Protocol::kGrpc)->Train(call, EveryNth(Building0(), 25, 0)).ok());
+    EXPECT_EQ(first->Stop(), 0);
+  }
+  const std::string site_dir = models.path() + "/campus";
+  const std::string crashed = site_dir + "/.tmp-" + std::to_string(dead) + "-1-0@" + host + ".fabloc";
+  const std::string stale = site_dir + "/.tmp-77-1-0@elsewhere.fabloc";
+  const std::string in_flight = site_dir + "/.tmp-77-1-1@elsewhere.fabloc";
+  const std::string half_deleted = models.path() + "/.deleted-annex-" + std::to_string(dead) + "-1-0@" + host;
+  for (const std::string& path : {crashed, stale, in_flight}) std::ofstream(path) << "half a model";
+  fs::create_directories(half_deleted + "/sub");
+  fs::last_write_time(stale, fs::file_time_type::clock::now() - std::chrono::hours(2));
+
+  auto server = ServerProcess::Start({.model_dir = models.path()});
+  ASSERT_NE(server, nullptr);
+  EXPECT_FALSE(fs::exists(crashed));
+  EXPECT_FALSE(fs::exists(stale));
+  EXPECT_FALSE(fs::exists(half_deleted));
+  EXPECT_TRUE(fs::exists(in_flight)) << "another replica's save in flight was removed";
+  EXPECT_THAT(server->Log(), HasSubstr("removed " + crashed));
+  EXPECT_THAT(server->Log(), HasSubstr("left behind by an interrupted save or delete"));
+  auto site = ClientFor(*server, client::Protocol::kHttp)->GetSite("campus");
+  ASSERT_TRUE(site.ok());
+  EXPECT_EQ(site->model_version(), "000001");
+}
+
+}  // namespace
+}  // namespace fabloc
