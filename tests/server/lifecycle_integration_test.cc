@@ -24,6 +24,7 @@
 
 #include "client/grpc_client.h"
 #include "client/http_client.h"
+#include "client/remote_status.h"
 #include "core/csv_dataset.h"
 #include "core/site_model.h"
 #include "fabloc/v1/localizer.grpc.pb.h"
@@ -248,45 +249,70 @@ TEST(LifecycleIntegrationTest, TheFirstTrainingsAfterAStartWithADefaultSiteWaitT
 TEST(LifecycleIntegrationTest, UnknownAccessPointsAndAMissingSiteAreToldApart) {
   auto server = ServerProcess::Start({});
   ASSERT_NE(server, nullptr);
-  auto grpc = ClientFor(*server, client::Protocol::kGrpc);
-  auto http = ClientFor(*server, client::Protocol::kHttp);
-  client::TrainCall call;
-  call.site = "campus";
-  call.options = FixedOptions(4);
-  ASSERT_TRUE(grpc->Train(call, EveryNth(Building0(), 4, 0)).ok());
-
-  const v1::LocalizeRequest unknown =
-      RequestFor("campus", {{"not-an-ap", -50.0}, {"11:22:33:44:55:66", -60.0}});
-  for (client::Client* c : {grpc.get(), http.get()}) {
-    auto answer = c->Localize(unknown);
-    ASSERT_FALSE(answer.ok()) << answer->ShortDebugString();
-    EXPECT_EQ(answer.status().code(), StatusCode::kNotFound);
-    EXPECT_EQ(answer.status().reason(), "NO_KNOWN_ACCESS_POINT") << answer.status().ToString();
-    EXPECT_THAT(answer.status().message(), HasSubstr("none of the 2 access points"));
-
-    auto missing = c->Localize(RequestFor("nowhere", Building0()[0].readings));
-    EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);
-    EXPECT_EQ(missing.status().reason(), "SITE_NOT_FOUND");
-    EXPECT_EQ(c->GetSite("nowhere").status().reason(), "SITE_NOT_FOUND");
-
-    // A scan with one known access point among unknown ones is answered.
-    std::vector<Reading> mixed = {{"not-an-ap", -50.0}, Building0()[0].readings[0]};
-    EXPECT_TRUE(c->Localize(RequestFor("campus", mixed)).ok());
+  {
+    auto trainer = ClientFor(*server, client::Protocol::kGrpc);
+    client::TrainCall call;
+    call.site = "campus";
+    call.options = FixedOptions(4);
+    ASSERT_TRUE(trainer->Train(call, EveryNth(Building0(), 4, 0)).ok());
   }
-  // The raw HTTP body: code, reason and message, as docs/openapi.yaml describes.
-  std::string body;
-  ASSERT_TRUE(google::protobuf::util::MessageToJsonString(unknown, &body).ok());
-  auto raw = HttpCall(server->http_base(), "POST", "/v1/sites/campus:localize", body);
-  EXPECT_EQ(raw.status, 404);
-  const auto json = nlohmann::json::parse(raw.body);
-  EXPECT_EQ(json["error"]["code"], "NOT_FOUND");
-  EXPECT_EQ(json["error"]["reason"], "NO_KNOWN_ACCESS_POINT");
-  auto route = HttpCall(server->http_base(), "GET", "/v2/nothing");
-  EXPECT_EQ(nlohmann::json::parse(route.body)["error"]["reason"], "ROUTE_NOT_FOUND");
-  auto bad = HttpCall(server->http_base(), "POST", "/v1/sites/campus:localize", "{\"topK\": -1}");
-  EXPECT_EQ(bad.status, 400);
-  EXPECT_EQ(nlohmann::json::parse(bad.body)["error"]["reason"], "INVALID_ARGUMENT");
-  grpc.reset();
+  const std::vector<Reading> unknown_readings = {Reading{"not-an-ap", -50.0},
+                                                 Reading{"11:22:33:44:55:66", -60.0}};
+  const std::vector<LabelledScan> trained = EveryNth(Building0(), 4, 0);
+  const auto heard = std::find_if(trained.begin(), trained.end(),
+                                  [](const LabelledScan& s) { return !s.readings.empty(); });
+  ASSERT_NE(heard, trained.end());
+  const std::vector<Reading> mixed = {Reading{"not-an-ap", -50.0}, heard->readings[0]};
+
+  // gRPC: the code, and the reason in the google.rpc.ErrorInfo of the status details.
+  auto channel = grpc::CreateChannel(server->grpc_target(), grpc::InsecureChannelCredentials());
+  auto stub = v1::Localizer::NewStub(channel);
+  auto grpc_localize = [&](const v1::LocalizeRequest& request) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    v1::LocalizeResponse response;
+    return stub->Localize(&context, request, &response);
+  };
+  grpc::Status unknown = grpc_localize(RequestFor("campus", unknown_readings));
+  EXPECT_EQ(unknown.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(client::ReasonFromGrpcDetails(unknown.error_details()), "NO_KNOWN_ACCESS_POINT");
+  EXPECT_THAT(unknown.error_message(), HasSubstr("none of the 2 access points"));
+  grpc::Status missing = grpc_localize(RequestFor("nowhere", mixed));
+  EXPECT_EQ(missing.error_code(), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(client::ReasonFromGrpcDetails(missing.error_details()), "SITE_NOT_FOUND");
+  // One known access point among unknown ones is evidence enough.
+  EXPECT_TRUE(grpc_localize(RequestFor("campus", mixed)).ok());
+
+  // HTTP: the JSON error body {"error": {"code", "reason", "message"}}.
+  auto localize_json = [](const std::string& site, const std::vector<Reading>& readings) {
+    std::string body;
+    EXPECT_TRUE(google::protobuf::util::MessageToJsonString(RequestFor(site, readings), &body).ok());
+    return body;
+  };
+  auto reason_of = [](const testing::HttpAnswer& answer) {
+    const nlohmann::json json = nlohmann::json::parse(answer.body, nullptr, false);
+    if (!json.is_object() || !json.contains("error") || !json["error"].contains("reason")) {
+      return std::string();
+    }
+    return json["error"]["reason"].get<std::string>();
+  };
+  const std::string base = server->http_base();
+  auto raw = HttpCall(base, "POST", "/v1/sites/campus:localize", localize_json("campus", unknown_readings));
+  EXPECT_EQ(raw.status, 404) << raw;
+  EXPECT_EQ(raw.error_code, "NOT_FOUND") << raw;
+  EXPECT_EQ(reason_of(raw), "NO_KNOWN_ACCESS_POINT") << raw;
+  EXPECT_EQ(raw.body.find("\"code\""), raw.body.find("\"error\":{") + 9) << "code comes first";
+  auto gone = HttpCall(base, "POST", "/v1/sites/nowhere:localize", localize_json("nowhere", mixed));
+  EXPECT_EQ(gone.status, 404) << gone;
+  EXPECT_EQ(reason_of(gone), "SITE_NOT_FOUND") << gone;
+  EXPECT_EQ(reason_of(HttpCall(base, "GET", "/v1/sites/nowhere")), "SITE_NOT_FOUND");
+  EXPECT_EQ(HttpCall(base, "POST", "/v1/sites/campus:localize", localize_json("campus", mixed)).status, 200);
+  EXPECT_EQ(reason_of(HttpCall(base, "GET", "/v2/nothing")), "ROUTE_NOT_FOUND");
+  auto bad = HttpCall(base, "POST", "/v1/sites/campus:localize", "{\"topK\": -1}");
+  EXPECT_EQ(bad.status, 400) << bad;
+  EXPECT_EQ(reason_of(bad), "INVALID_ARGUMENT") << bad;
+  stub.reset();
+  channel.reset();
   EXPECT_EQ(server->Stop(), 0) << server->Log();
 }
 

@@ -40,6 +40,11 @@ class TrainingLeaseTest : public ::testing::Test {
 TEST_F(TrainingLeaseTest, OnlyAFullQueueIsRefusedAndTheWaitingGoInAdmissionOrder) {
   TrainingLeases leases(&registry_, store_.get(), /*slots=*/1, /*queue=*/2);
   auto first = Admit(leases, "a");
+  // The same site twice is refused while there is room for others.
+  auto again = leases.Admit("a", false);
+  ASSERT_FALSE(again.ok());
+  EXPECT_EQ(again.status().code(), StatusCode::kAborted);
+  EXPECT_EQ(again.status().reason(), reason::kSiteTraining);
   auto second = Admit(leases, "b");
   auto third = Admit(leases, "c");
   ASSERT_TRUE(first && second && third);
@@ -52,11 +57,6 @@ TEST_F(TrainingLeaseTest, OnlyAFullQueueIsRefusedAndTheWaitingGoInAdmissionOrder
   EXPECT_EQ(refused.status().reason(), reason::kTrainQueueFull);
   EXPECT_FALSE(registry_.Get("d").has_value()) << "a refused training leaves no trace";
 
-  // The same site twice is refused whatever the room.
-  auto again = leases.Admit("a", false);
-  ASSERT_FALSE(again.ok());
-  EXPECT_EQ(again.status().code(), StatusCode::kAborted);
-  EXPECT_EQ(again.status().reason(), reason::kSiteTraining);
 
   ASSERT_TRUE(first->AwaitSlot(Clock::time_point::max()).ok());
   EXPECT_EQ(leases.running(), 1);
