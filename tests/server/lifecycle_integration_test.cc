@@ -102,23 +102,24 @@ std::unique_ptr<client::Client> ClientFor(const ServerProcess& server, client::P
   return c.ok() ? std::move(*c) : nullptr;
 }
 
+void ScanToProto(const LabelledScan& scan, v1::LabelledScan* out) {
+  for (const Reading& r : scan.readings) {
+    v1::Reading* reading = out->add_readings();
+    reading->set_bssid(r.bssid);
+    reading->set_rssi_dbm(r.rssi_dbm);
+  }
+  out->mutable_location()->set_building(scan.location.building);
+  out->mutable_location()->set_floor(scan.location.floor);
+  out->mutable_location()->set_x(scan.location.x);
+  out->mutable_location()->set_y(scan.location.y);
+  out->set_user_id(scan.user_id);
+}
+
 // The body of an HTTP JSON Train: {"options": ..., "scans": [...]}.
 std::string TrainJson(const v1::TrainOptions& options, const std::vector<LabelledScan>& scans) {
   v1::TrainBody body;
   *body.mutable_options() = options;
-  for (const LabelledScan& s : scans) {
-    v1::LabelledScan* p = body.add_scans();
-    for (const Reading& r : s.readings) {
-      v1::Reading* reading = p->add_readings();
-      reading->set_bssid(r.bssid);
-      reading->set_rssi_dbm(r.rssi_dbm);
-    }
-    p->mutable_location()->set_building(s.location.building);
-    p->mutable_location()->set_floor(s.location.floor);
-    p->mutable_location()->set_x(s.location.x);
-    p->mutable_location()->set_y(s.location.y);
-    p->set_user_id(s.user_id);
-  }
+  for (const LabelledScan& s : scans) ScanToProto(s, body.add_scans());
   std::string json;
   EXPECT_TRUE(google::protobuf::util::MessageToJsonString(body, &json).ok());
   return json;
@@ -145,19 +146,7 @@ GrpcTrainAnswer GrpcTrain(const ServerProcess& server, const std::string& site,
   *header.mutable_header()->mutable_options() = options;
   writer->Write(header);
   v1::TrainRequest batch;
-  for (const LabelledScan& s : scans) {
-    v1::LabelledScan* p = batch.add_scans();
-    for (const Reading& r : s.readings) {
-      v1::Reading* reading = p->add_readings();
-      reading->set_bssid(r.bssid);
-      reading->set_rssi_dbm(r.rssi_dbm);
-    }
-    p->mutable_location()->set_building(s.location.building);
-    p->mutable_location()->set_floor(s.location.floor);
-    p->mutable_location()->set_x(s.location.x);
-    p->mutable_location()->set_y(s.location.y);
-    p->set_user_id(s.user_id);
-  }
+  for (const LabelledScan& s : scans) ScanToProto(s, batch.add_scans());
   writer->Write(batch);
   writer->WritesDone();
   answer.status = writer->Finish();
