@@ -20,6 +20,7 @@
 #include <vector>
 
 #include "core/status.h"
+#include "server/thread_annotations.h"
 
 namespace fabloc::server {
 
@@ -84,19 +85,23 @@ class Dispatcher {
     Task task;
   };
   void WorkerLoop();
-  bool TryTakeIdleThread();
-  void ReturnIdleThread();
+  bool TryTakeIdleThread() FABLOC_EXCLUDES(mu_);
+  void ReturnIdleThread() FABLOC_EXCLUDES(mu_);
 
   // Constant after construction.
   const Options options_;
 
-  std::mutex mu_;
-  std::condition_variable cv_;
-  std::deque<Item> queue_;  // guarded by mu_
-  // guarded by mu_: threads' places not running a task (a place runs a pool thread's task or a
-  // TryRunHere caller's work)
-  int idle_ = 0;
-  bool stopping_ = false;   // guarded by mu_
+  // Waits for the next task and an idle place to run it; false when stopping and everything
+  // accepted has run.
+  bool Take(Item* item) FABLOC_EXCLUDES(mu_);
+
+  Mutex mu_;
+  std::condition_variable_any cv_;
+  std::deque<Item> queue_ FABLOC_GUARDED_BY(mu_);
+  // Threads' places not running a task (a place runs a pool thread's task or a TryRunHere
+  // caller's work).
+  int idle_ FABLOC_GUARDED_BY(mu_) = 0;
+  bool stopping_ FABLOC_GUARDED_BY(mu_) = false;
 
   std::atomic<size_t> queued_{0};
   std::atomic<size_t> busy_{0};

@@ -32,6 +32,14 @@ Status DecodeLocalizeRequest(std::string_view body, std::string_view path_site,
   return Status::Ok();
 }
 
+Status DecodeLocalizeBatchRequest(std::string_view body, std::string_view path_site,
+                                  v1::LocalizeBatchRequest* request) {
+  FABLOC_RETURN_IF_ERROR(ParseProtoJson(body, kBody, request));
+  FABLOC_RETURN_IF_ERROR(CheckBodySite(request->site(), path_site, "site"));
+  request->set_site(std::string(path_site));
+  return Status::Ok();
+}
+
 Status TrainOptionsFromQuery(const QueryParams& params, v1::TrainOptions* options) {
   const google::protobuf::Descriptor* descriptor = v1::TrainOptions::descriptor();
   for (const auto& [key, value] : params) {

@@ -25,6 +25,11 @@ using QueryParams = std::multimap<std::string, std::string>;
 Status DecodeLocalizeRequest(std::string_view body, std::string_view path_site,
                              v1::LocalizeRequest* request);
 
+// The body of POST /v1/sites/{site}:localizeBatch, read the same way: the batch's site becomes
+// `path_site` (each scan's own site is checked by the service).
+Status DecodeLocalizeBatchRequest(std::string_view body, std::string_view path_site,
+                                  v1::LocalizeBatchRequest* request);
+
 // TrainOptions fields given as query parameters (?pzge=0.3&seed=7), by proto or JSON name,
 // merged into `options`.
 Status TrainOptionsFromQuery(const QueryParams& params, v1::TrainOptions* options);
