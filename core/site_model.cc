@@ -147,9 +147,6 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
   bool tuned = false;
   if (options.detector) {
     detector = *options.detector;
-    auto calibrated = CalibrateAnswer(scans, options, detector, answer);
-    if (!calibrated.ok()) return calibrated.status();
-    answer = std::move(calibrated).value();
   } else {
     auto tuning = TuneDetector(scans, options);
     if (!tuning.ok()) return tuning.status();
@@ -160,6 +157,12 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
   }
   auto impl = BuildModelImpl(scans, options, detector);
   if (!impl.ok()) return impl.status();
+  if (!tuned) {
+    // After the full build, so that a bad scan is named by its index in `scans`.
+    auto calibrated = CalibrateAnswer(scans, options, detector, answer);
+    if (!calibrated.ok()) return calibrated.status();
+    answer = std::move(calibrated).value();
+  }
   (*impl)->answer = answer;
   (*impl)->info.tuned = tuned;
   (*impl)->info.train_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();

@@ -122,7 +122,8 @@ class SiteModel {
   StatusOr<LocalizeResult> Localize(const std::vector<Reading>& readings,
                                     const LocalizeOptions& options) const;
 
-  // The same model with other detector parameters (tables recomputed, places shared).
+  // The same model with other detector parameters (tables recomputed, places shared). The accuracy
+  // radii stay those calibrated at training (recalibrating needs the training scans).
   std::shared_ptr<const SiteModel> WithDetector(const DetectorParams& detector) const;
 
   const ModelInfo& info() const;

@@ -89,7 +89,13 @@ void Reseal(std::string* bytes) {
 // Byte offset of the tree's parent array (its element count, then the elements): after the header,
 // the fixed options block and the vocabulary strings.
 size_t ParentArrayOffset(const SiteModel& model) {
-  size_t offset = kFingerprintWeightOffset + 8 + 8 + 1 + 8 + 8 + 4;  // + position_temperature
+  const AnswerOptions& answer = model.impl().answer;
+  auto calibration_bytes = [](const AccuracyCalibration& c) {
+    return 4 + 8 * (c.spread_edges.size() + c.radius_m.size());
+  };
+  // + position_temperature, the exclusion radius and the accuracy radii (version 3)
+  size_t offset = kFingerprintWeightOffset + 8 + 8 + 8 + calibration_bytes(answer.accuracy) +
+                  calibration_bytes(answer.top1_accuracy) + 1 + 8 + 8 + 4;
   offset += 4;  // vocabulary count
   for (const std::string& b : model.encoder().vocabulary().bssids()) offset += 4 + b.size();
   return offset + 4;  // Chow-Liu sample count
