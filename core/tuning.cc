@@ -311,8 +311,9 @@ StatusOr<AnswerOptions> CalibrateAnswer(const std::vector<LabelledScan>& scans, 
                                         const DetectorParams& detector, const AnswerOptions& answer) {
   AnswerOptions calibrated = answer;
   auto fold = MakeFold(scans, options, detector, options.split.seed);
-  if (!fold.ok()) return fold.status();
-  if (!fold->model) return calibrated;
+  // A site too small to train without some of its users (say, one user hears nothing) still trains:
+  // it answers without accuracy radii.
+  if (!fold.ok() || !fold->model) return calibrated;
   fold->model->answer = answer;
   CalibrateAccuracy({&*fold}, &calibrated);
   return calibrated;

@@ -33,7 +33,8 @@ struct TuningResult {
 StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, const TrainOptions& options);
 
 // `answer` with its accuracy radii calibrated on one fold of held-out training users at a given
-// detector (for models trained without tuning). Unchanged when the scans cannot be split.
+// detector (for models trained without tuning). Unchanged when the scans cannot be split or the
+// held-out fold cannot be trained.
 StatusOr<AnswerOptions> CalibrateAnswer(const std::vector<LabelledScan>& scans, const TrainOptions& options,
                                         const DetectorParams& detector, const AnswerOptions& answer);
 
