@@ -150,9 +150,6 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
   std::vector<TuningPoint> surface;
   if (options.detector) {
     detector = *options.detector;
-    auto calibrated = CalibrateAnswer(scans, options, detector, answer);
-    if (!calibrated.ok()) return calibrated.status();
-    answer = std::move(calibrated).value();
   } else {
     auto tuning = TuneDetector(scans, options);
     if (!tuning.ok()) return tuning.status();
@@ -164,6 +161,12 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
   }
   auto impl = BuildModelImpl(scans, options, detector);
   if (!impl.ok()) return impl.status();
+  if (!tuned) {
+    // After the full build, so that a bad scan is named by its index in `scans`.
+    auto calibrated = CalibrateAnswer(scans, options, detector, answer);
+    if (!calibrated.ok()) return calibrated.status();
+    answer = std::move(calibrated).value();
+  }
   (*impl)->answer = answer;
   (*impl)->info.tuned = tuned;
   (*impl)->info.tuning_surface = std::move(surface);
