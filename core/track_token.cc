@@ -9,53 +9,14 @@
 #include <cmath>
 #include <vector>
 
+#include "core/base64url.h"
+
 namespace fabloc {
 namespace {
 
 constexpr size_t kMacBytes = 16;
 constexpr double kStepsPerNat = 16.0;  // weight quantisation: log-weight below the heaviest, in 1/16 nat
 constexpr double kMotionUnitsPerMetre = 1000.0;  // the smoother's state, in millimetres (and mm^2)
-constexpr char kAlphabet[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
-
-std::string Base64Url(std::string_view bytes) {
-  std::string out;
-  out.reserve((bytes.size() * 4 + 2) / 3);
-  uint32_t acc = 0;
-  int bits = 0;
-  for (unsigned char c : bytes) {
-    acc = (acc << 8) | c;
-    bits += 8;
-    while (bits >= 6) {
-      bits -= 6;
-      out += kAlphabet[(acc >> bits) & 63];
-    }
-  }
-  if (bits > 0) out += kAlphabet[(acc << (6 - bits)) & 63];
-  return out;
-}
-
-bool FromBase64Url(std::string_view text, std::string* out) {
-  out->clear();
-  uint32_t acc = 0;
-  int bits = 0;
-  for (char c : text) {
-    int v = -1;
-    if (c >= 'A' && c <= 'Z') v = c - 'A';
-    if (c >= 'a' && c <= 'z') v = c - 'a' + 26;
-    if (c >= '0' && c <= '9') v = c - '0' + 52;
-    if (c == '-') v = 62;
-    if (c == '_') v = 63;
-    if (v < 0) return false;
-    acc = (acc << 6) | static_cast<uint32_t>(v);
-    bits += 6;
-    if (bits >= 8) {
-      bits -= 8;
-      out->push_back(static_cast<char>((acc >> bits) & 0xff));
-    }
-  }
-  // Leftover bits must be the zero padding of the last character (one encoding per token).
-  return bits < 6 && (acc & ((1u << bits) - 1)) == 0;
-}
 
 std::string Mac(std::string_view key, std::string_view data) {
   unsigned char digest[EVP_MAX_MD_SIZE];
@@ -163,7 +124,7 @@ std::string EncodeTrackToken(const TrackToken& token, std::string_view key) {
     }
   }
   body += Mac(key, body);
-  return Base64Url(body);
+  return Base64UrlEncode(body);
 }
 
 StatusOr<TrackToken> ParseTrackToken(std::string_view text) {
@@ -172,7 +133,7 @@ StatusOr<TrackToken> ParseTrackToken(std::string_view text) {
                      std::to_string(kMaxTrackTokenChars) + ")");
   }
   std::string bytes;
-  if (!FromBase64Url(text, &bytes)) return Malformed("not a token (bad characters or length)");
+  if (!Base64UrlDecode(text, &bytes)) return Malformed("not a token (bad characters or length)");
   if (bytes.size() < 1 + kMacBytes) return Malformed("truncated");
   if (static_cast<uint8_t>(bytes[0]) != kTrackTokenFormat) {
     return Malformed("token format " + std::to_string(static_cast<uint8_t>(bytes[0])) + " is not " +
@@ -211,7 +172,7 @@ StatusOr<TrackToken> ParseTrackToken(std::string_view text) {
 
 bool TrackTokenAuthentic(std::string_view text, std::string_view key) {
   std::string bytes;
-  if (!FromBase64Url(text, &bytes) || bytes.size() < 1 + kMacBytes) return false;
+  if (!Base64UrlDecode(text, &bytes) || bytes.size() < 1 + kMacBytes) return false;
   const std::string_view body = std::string_view(bytes).substr(0, bytes.size() - kMacBytes);
   const std::string expected = Mac(key, body);
   return CRYPTO_memcmp(expected.data(), bytes.data() + body.size(), kMacBytes) == 0;

@@ -3,48 +3,17 @@
 
 #include <charconv>
 
+#include "core/base64url.h"
+
 namespace fabloc::server {
 namespace {
 
-constexpr std::string_view kAlphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
 constexpr std::string_view kPrefix = "p1:";
-
-std::string Base64Url(std::string_view bytes) {
-  std::string out;
-  uint32_t buffer = 0;
-  int bits = 0;
-  for (unsigned char c : bytes) {
-    buffer = (buffer << 8) | c;
-    bits += 8;
-    while (bits >= 6) {
-      bits -= 6;
-      out += kAlphabet[(buffer >> bits) & 63];
-    }
-  }
-  if (bits > 0) out += kAlphabet[(buffer << (6 - bits)) & 63];
-  return out;
-}
-
-bool FromBase64Url(std::string_view text, std::string* out) {
-  uint32_t buffer = 0;
-  int bits = 0;
-  for (char c : text) {
-    const size_t value = kAlphabet.find(c);
-    if (value == std::string_view::npos) return false;
-    buffer = (buffer << 6) | static_cast<uint32_t>(value);
-    bits += 6;
-    if (bits >= 8) {
-      bits -= 8;
-      out->push_back(static_cast<char>((buffer >> bits) & 0xff));
-    }
-  }
-  return true;
-}
 
 }  // namespace
 
 std::string EncodePageToken(std::string_view version, uint32_t offset) {
-  return Base64Url(std::string(kPrefix) + std::string(version) + ":" + std::to_string(offset));
+  return Base64UrlEncode(std::string(kPrefix) + std::string(version) + ":" + std::to_string(offset));
 }
 
 StatusOr<uint32_t> DecodePageToken(std::string_view token, std::string_view version, uint32_t size,
@@ -53,7 +22,7 @@ StatusOr<uint32_t> DecodePageToken(std::string_view token, std::string_view vers
   const std::string shown(token.substr(0, 64));
   std::string decoded;
   const size_t colon = [&] {
-    if (token.size() > 256 || !FromBase64Url(token, &decoded) || decoded.rfind(kPrefix, 0) != 0) {
+    if (token.size() > 256 || !Base64UrlDecode(token, &decoded) || decoded.rfind(kPrefix, 0) != 0) {
       return std::string::npos;
     }
     return decoded.rfind(':');

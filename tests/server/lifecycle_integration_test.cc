@@ -31,6 +31,7 @@
 #include "tests/testing/grpc_health.h"
 #include "tests/testing/http_call.h"
 #include "tests/testing/server_process.h"
+#include "tests/testing/uji_subset.h"
 
 namespace fabloc {
 namespace {
@@ -41,26 +42,8 @@ using testing::HttpCall;
 using testing::ScopedTempDir;
 using testing::ServerProcess;
 
-const std::vector<LabelledScan>& Building0() {
-  static const std::vector<LabelledScan>* scans = [] {
-    auto all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
-    EXPECT_TRUE(all.ok()) << all.status().ToString();
-    auto* out = new std::vector<LabelledScan>;
-    if (all.ok()) {
-      for (LabelledScan& s : *all) {
-        if (s.location.building == 0) out->push_back(std::move(s));
-      }
-    }
-    return out;
-  }();
-  return *scans;
-}
-
-std::vector<LabelledScan> EveryNth(const std::vector<LabelledScan>& scans, size_t step, size_t offset) {
-  std::vector<LabelledScan> out;
-  for (size_t i = offset; i < scans.size(); i += step) out.push_back(scans[i]);
-  return out;
-}
+using testing::Building0;
+using testing::EveryNth;
 
 // "WAP042" -> "AA:BB:CC:00:00:42": the same site with MAC-48 names, as a phone would report it.
 std::vector<LabelledScan> WithMacNames(std::vector<LabelledScan> scans) {

@@ -30,6 +30,7 @@
 #include "core/site_model.h"
 #include "server/model_store.h"
 #include "tests/testing/server_process.h"
+#include "tests/testing/uji_subset.h"
 
 namespace fabloc {
 namespace {
@@ -44,28 +45,8 @@ constexpr double kPzge = 0.3135;
 constexpr double kPzgne = 0.0004;
 constexpr int kTopK = 5;
 
-// Scans of building 0 of the bundled training set, the training set of every test site.
-const std::vector<LabelledScan>& Building0() {
-  static const std::vector<LabelledScan>* scans = [] {
-    auto all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
-    EXPECT_TRUE(all.ok()) << all.status().ToString();
-    auto* out = new std::vector<LabelledScan>;
-    if (all.ok()) {
-      for (LabelledScan& s : *all) {
-        if (s.location.building == 0) out->push_back(std::move(s));
-      }
-    }
-    return out;
-  }();
-  return *scans;
-}
-
-// Every `step`-th scan of `scans` from `offset`.
-std::vector<LabelledScan> EveryNth(const std::vector<LabelledScan>& scans, size_t step, size_t offset) {
-  std::vector<LabelledScan> out;
-  for (size_t i = offset; i < scans.size(); i += step) out.push_back(scans[i]);
-  return out;
-}
+using testing::Building0;
+using testing::EveryNth;
 
 // The queries every test asks: scans spread over the building, with their real readings.
 std::vector<LabelledScan> Queries() { return EveryNth(Building0(), 173, 11); }

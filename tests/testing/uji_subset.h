@@ -56,4 +56,28 @@ inline std::vector<LabelledScan> ReadScans(const std::string& path) {
   return std::move(scans).value();
 }
 
+// Scans of building 0 of the bundled training set (loaded once), the training set of the
+// integration tests' sites.
+inline const std::vector<LabelledScan>& Building0() {
+  static const std::vector<LabelledScan>* scans = [] {
+    auto all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
+    EXPECT_TRUE(all.ok()) << all.status().ToString();
+    auto* out = new std::vector<LabelledScan>;
+    if (all.ok()) {
+      for (LabelledScan& s : *all) {
+        if (s.location.building == 0) out->push_back(std::move(s));
+      }
+    }
+    return out;
+  }();
+  return *scans;
+}
+
+// Every `step`-th scan of `scans` from `offset`.
+inline std::vector<LabelledScan> EveryNth(const std::vector<LabelledScan>& scans, size_t step, size_t offset) {
+  std::vector<LabelledScan> out;
+  for (size_t i = offset; i < scans.size(); i += step) out.push_back(scans[i]);
+  return out;
+}
+
 }  // namespace fabloc::testing
