@@ -14,7 +14,7 @@ seconds="${1:-30}"
 shift || true
 targets=("$@")
 if [[ ${#targets[@]} -eq 0 ]]; then
-  targets=(fuzz_csv fuzz_model_file fuzz_http_request_decoding)
+  targets=(fuzz_csv fuzz_model_file fuzz_http_request_decoding fuzz_track_token)
 fi
 build_dir="${BUILD_DIR:-build-fuzz}"
 jobs="${JOBS:-$(nproc)}"

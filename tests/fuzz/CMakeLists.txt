@@ -1,4 +1,4 @@
-# The libFuzzer targets: the UJIIndoorLoc CSV loader, the model-file loader and the HTTP request
+# The libFuzzer targets: the UJIIndoorLoc CSV loader, the model-file loader, the track token reader and the HTTP request
 # decoding (server/http_request_decoding.h: JSON, CSV and query parameters into service input). Seed corpora live in corpus/<target>/, inputs that once crashed in
 # regressions/<target>/.
 #
@@ -6,10 +6,11 @@
 # -fsanitize=fuzzer-no-link plus ASan/UBSan) each target links libFuzzer; tools/fuzz.sh runs them.
 # Otherwise each target is built with replay_main.cc instead and ctest replays the seed corpus and
 # every regression input through it, so a fixed crash stays fixed in the ordinary suite.
-set(FABLOC_FUZZ_TARGETS fuzz_csv fuzz_model_file fuzz_http_request_decoding)
+set(FABLOC_FUZZ_TARGETS fuzz_csv fuzz_model_file fuzz_http_request_decoding fuzz_track_token)
 set(fuzz_csv_LIBS fabloc_core)
 set(fuzz_model_file_LIBS fabloc_core ZLIB::ZLIB)
 set(fuzz_http_request_decoding_LIBS fabloc_server_lib)
+set(fuzz_track_token_LIBS fabloc_core)
 
 foreach(target IN LISTS FABLOC_FUZZ_TARGETS)
   if(FABLOC_BUILD_FUZZERS)
