@@ -111,7 +111,9 @@ TEST(ListPlacesTest, HttpPagesCoverEveryPlaceOnceAndMatchGrpc) {
       server->http_base(), "POST", std::string("/v1/sites/") + kSite + ":localize",
       R"({"readings": [{"bssid": "WAP007", "rssiDbm": -70}, {"bssid": "WAP008", "rssiDbm": -60}], "topK": 3})");
   ASSERT_EQ(answer.status, 200) << answer;
-  for (const nlohmann::json& m : nlohmann::json::parse(answer.body)["matches"]) {
+  const nlohmann::json localized = nlohmann::json::parse(answer.body);
+  ASSERT_FALSE(localized["matches"].empty()) << answer;
+  for (const nlohmann::json& m : localized["matches"]) {
     const uint32_t id = m["placeId"].get<uint32_t>();
     ASSERT_LT(id, total);
     EXPECT_EQ(m["location"], http_places[id]["location"]);
