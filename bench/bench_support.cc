@@ -70,4 +70,19 @@ double Quantile(std::vector<double>& values, double q) {
   return values[rank];
 }
 
+const SiteModel& BundledModel() {
+  static const std::shared_ptr<const SiteModel> model = [] {
+    TrainOptions options;
+    options.detector = DetectorParams{0.3135, 0.0004};
+    options.bins.width_dbm = 5.0;
+    auto trained = SiteModel::Train(UjiScans(), options);
+    if (!trained.ok()) {
+      std::fprintf(stderr, "training the benchmark model: %s\n", trained.status().ToString().c_str());
+      std::exit(1);
+    }
+    return *trained;
+  }();
+  return *model;
+}
+
 }  // namespace fabloc::bench

@@ -10,12 +10,17 @@
 #include <vector>
 
 #include "core/scan.h"
+#include "core/site_model.h"
 
 namespace fabloc::bench {
 
 // Every scan of the benchmark data set, loaded on first use. Aborts with a message when the file
 // cannot be read: a benchmark without its data has nothing to measure.
 const std::vector<LabelledScan>& UjiScans();
+
+// The site trained once on UjiScans() with the paper's detector (PzGe 0.3135, PzGne 0.0004) and
+// 5 dBm bins, no tuning; exits the program if training fails.
+const SiteModel& BundledModel();
 
 // Peak resident memory added by a step: Start() returns freed heap to the system and resets the
 // kernel's high-water mark (/proc/self/clear_refs), Stop() reads it back. When the reset is not

@@ -19,21 +19,6 @@ namespace {
 
 constexpr double kMB = 1024.0 * 1024.0;
 
-const SiteModel& FullModel() {
-  static const std::shared_ptr<const SiteModel> model = [] {
-    TrainOptions options;
-    options.detector = DetectorParams{0.3135, 0.0004};
-    options.bins.width_dbm = 5.0;
-    auto trained = SiteModel::Train(UjiScans(), options);
-    if (!trained.ok()) {
-      std::fprintf(stderr, "training the benchmark model: %s\n", trained.status().ToString().c_str());
-      std::exit(1);
-    }
-    return *trained;
-  }();
-  return *model;
-}
-
 // Every 19th training scan with each RSSI moved by a deterministic -3..+3 dB, so queries are like
 // the training data but no query is an exact copy of a place.
 const std::vector<std::vector<Reading>>& Queries() {
@@ -55,7 +40,7 @@ const std::vector<std::vector<Reading>>& Queries() {
 }
 
 void Prepare(const benchmark::State&) {
-  FullModel();
+  BundledModel();
   Queries();
 }
 
@@ -66,7 +51,7 @@ double Microseconds(std::chrono::steady_clock::time_point since) {
 // One query per iteration, cycling through the queries; range(0): 0 = posterior answer (the
 // default), 1 = top-1; range(1): 0 = fast engine, 1 = reference engine.
 void BM_Localize(benchmark::State& state) {
-  const SiteModel& model = FullModel();
+  const SiteModel& model = BundledModel();
   const auto& queries = Queries();
   LocalizeOptions options;
   options.answer = state.range(0) == 0 ? AnswerMode::kPosterior : AnswerMode::kTop1;
@@ -95,7 +80,7 @@ void BM_Localize(benchmark::State& state) {
 // ratio, the largest relative log-likelihood difference over every place, and how many answers
 // (building, floor, position) differ.
 void BM_FastVersusReference(benchmark::State& state) {
-  const SiteModel& model = FullModel();
+  const SiteModel& model = BundledModel();
   const auto& queries = Queries();
   const size_t count = static_cast<size_t>(state.range(0));
   LocalizeOptions fast, reference;
@@ -147,7 +132,7 @@ void BM_FastVersusReference(benchmark::State& state) {
 
 // Resident bytes of the model (SiteModel::MemoryBytes) and the size of its model file.
 void BM_ModelMemory(benchmark::State& state) {
-  const SiteModel& model = FullModel();
+  const SiteModel& model = BundledModel();
   size_t file_bytes = 0;
   for (auto _ : state) file_bytes = model.Serialize().size();
   state.counters["model_MB"] = static_cast<double>(model.MemoryBytes()) / kMB;

@@ -23,26 +23,12 @@
 namespace fabloc::bench {
 namespace {
 
-const SiteModel& Model() {
-  static const std::shared_ptr<const SiteModel> model = [] {
-    TrainOptions options;
-    options.detector = DetectorParams{0.3135, 0.0004};
-    auto trained = SiteModel::Train(UjiScans(), options);
-    if (!trained.ok()) {
-      std::fprintf(stderr, "training the benchmark model: %s\n", trained.status().ToString().c_str());
-      std::exit(1);
-    }
-    return *trained;
-  }();
-  return *model;
-}
-
 double Micros(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - since).count();
 }
 
 void BM_TrackedVersusSingle(benchmark::State& state) {
-  const SiteModel& model = Model();
+  const SiteModel& model = BundledModel();
   const std::vector<LabelledScan>& scans = UjiScans();
   const std::vector<std::vector<size_t>> tracks = SplitIntoTracks(scans);
   const LocalizeOptions options;
