@@ -21,7 +21,9 @@ export class Browser {
       "--disable-sync", "--disable-default-apps", "--hide-scrollbars", "--mute-audio",
       "--font-render-hinting=none", "about:blank",
     ];
-    const child = spawn(binary, args, { stdio: ["ignore", "ignore", "pipe", "pipe", "pipe"] });
+    // Its own process group, so close() can stop the helper processes that outlive the browser's
+    // main process and would otherwise keep writing into the profile while it is removed.
+    const child = spawn(binary, args, { stdio: ["ignore", "ignore", "pipe", "pipe", "pipe"], detached: true });
     let log = "";
     child.stderr.on("data", (d) => { log += d.toString(); if (log.length > 100000) log = log.slice(-50000); });
     const browser = new Browser(child, profile, () => log);
@@ -88,11 +90,22 @@ export class Browser {
 
   async close() {
     if (!this.exited) {
-      try { await Promise.race([this.send("Browser.close"), new Promise((r) => setTimeout(r, 3000))]); } catch (e) { /* gone */ }
-      if (!this.exited) this.child.kill("SIGKILL");
+      const exited = new Promise((resolve) => this.child.once("exit", resolve));
+      try { await Promise.race([this.send("Browser.close"), sleep(3000)]); } catch (e) { /* gone */ }
+      await Promise.race([exited, sleep(5000)]);
     }
-    fs.rmSync(this.profile, { recursive: true, force: true });
+    try { process.kill(-this.child.pid, "SIGKILL"); } catch (e) { /* the group is gone already */ }
+    try {
+      fs.rmSync(this.profile, { recursive: true, force: true, maxRetries: 10, retryDelay: 200 });
+    } catch (e) {
+      // A leftover temporary profile is untidy, not a failure of the page under test.
+      console.error("note: could not remove " + this.profile + ": " + e.message);
+    }
   }
+}
+
+function sleep(ms) {
+  return new Promise((resolve) => setTimeout(resolve, ms));
 }
 
 export class Page {
