@@ -9,6 +9,22 @@
 
 namespace fabloc {
 
+StatusOr<TrackToken> ReadTrackToken(const SiteModel& model, std::string_view site,
+                                    std::string_view model_version, std::string_view text) {
+  StatusOr<TrackToken> token = ParseTrackToken(text);
+  if (!token.ok()) return token.status();
+  if (token->site != site) {
+    return Status::InvalidArgument("track_token: belongs to site '" + token->site.substr(0, 63) +
+                                   "', not '" + std::string(site) + "'; start a new track with no token");
+  }
+  // Another version's key is not at hand; such a token only resets its track.
+  if (token->model_version == model_version && !TrackTokenAuthentic(text, model.impl().track_key)) {
+    return Status::InvalidArgument("track_token: fails its integrity check (altered, or not issued by this "
+                                   "site's model); start a new track with no token");
+  }
+  return token;
+}
+
 StatusOr<TrackStep> LocalizeInTrack(const SiteModel& model, const TrackScan& scan,
                                     const std::vector<Reading>& readings, const LocalizeOptions& options) {
   if (scan.timestamp_ms < 0) {
@@ -20,12 +36,8 @@ StatusOr<TrackStep> LocalizeInTrack(const SiteModel& model, const TrackScan& sca
   double elapsed_s = 0.0;
   const std::string& key = model.impl().track_key;
   if (!scan.token.empty()) {
-    StatusOr<TrackToken> token = ParseTrackToken(scan.token);
+    StatusOr<TrackToken> token = ReadTrackToken(model, scan.site, scan.model_version, scan.token);
     if (!token.ok()) return token.status();
-    if (token->site != scan.site) {
-      return Status::InvalidArgument("track_token: belongs to site '" + token->site.substr(0, 63) +
-                                     "', not '" + std::string(scan.site) + "'; start a new track with no token");
-    }
     auto reset = [&](TrackResetReason reason, std::string message) {
       step.reset = reason;
       step.reset_message = std::move(message);
@@ -34,9 +46,6 @@ StatusOr<TrackStep> LocalizeInTrack(const SiteModel& model, const TrackScan& sca
       reset(TrackResetReason::kModelChanged, "the track was started on model version " +
                                                  token->model_version.substr(0, 32) + "; version " +
                                                  std::string(scan.model_version) + " serves now");
-    } else if (!TrackTokenAuthentic(scan.token, key)) {
-      return Status::InvalidArgument("track_token: fails its integrity check (altered, or not issued by this "
-                                     "site's model); start a new track with no token");
     } else if (scan.now_ms - token->issued_at_ms > kTrackTokenLifetimeMs) {
       reset(TrackResetReason::kExpired, "the token was issued " +
                                             std::to_string((scan.now_ms - token->issued_at_ms) / 1000) +

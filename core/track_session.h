@@ -18,6 +18,7 @@
 #include "core/site_model.h"
 #include "core/status.h"
 #include "core/track_filter.h"
+#include "core/track_token.h"
 
 namespace fabloc {
 
@@ -46,6 +47,12 @@ struct TrackStep {
   TrackResetReason reset = TrackResetReason::kNone;
   std::string reset_message;
 };
+
+// The token `text` read for a scan of `site` on `model` (its `model_version`), refused as
+// LocalizeInTrack refuses it (INVALID_ARGUMENT naming track_token). A token of another model
+// version of the site passes: it resets its track rather than being refused.
+StatusOr<TrackToken> ReadTrackToken(const SiteModel& model, std::string_view site,
+                                    std::string_view model_version, std::string_view text);
 
 StatusOr<TrackStep> LocalizeInTrack(const SiteModel& model, const TrackScan& scan,
                                     const std::vector<Reading>& readings, const LocalizeOptions& options);

@@ -76,7 +76,16 @@ paths:
         parallel. With `track: true` they are one track in order: the first scan's `trackToken` (if
         any) continues an existing track, every later scan continues the one before (later scans
         must not carry a token), and every answer carries its `trackToken`; send the last one with
-        the next scan of the walk. The first scan that fails fails the call (400 naming `scans[i]`).
+        the next scan of the walk.
+
+        Every scan is answered. A scan that fails on its own content (a reading out of range, a
+        bad `timestampMs`, or no known access point) gets an empty answer in its slot (no `location`,
+        every other field at its default) and an
+        entry in `errors` (its index, the code and reason a single localize of it would get, and a
+        message naming `scans[i]`); the call still answers 200, and a track goes on across the
+        failed scan from the last answered one. Errors of the whole call fail it: the site, the
+        key, more than 1000 scans, a scan naming another site, or a refused first `trackToken`
+        (400 naming `scans[0]: track_token`).
       parameters:
         - $ref: "#/components/parameters/Site"
       requestBody:
@@ -92,11 +101,17 @@ paths:
                 - {timestampMs: "1765000005000", readings: [{bssid: WAP007, rssiDbm: -71}]}
       responses:
         "200":
-          description: One answer per scan, in order.
+          description: One answer per scan, in order, and the scans that failed alone.
           content:
             application/json:
               schema:
                 $ref: "#/components/schemas/LocalizeBatchResponse"
+              example:
+                answers:
+                  - {site: campus, modelVersion: "000001", location: {building: 1, floor: 2, x: -7536.1, y: 4864920.4}, trackToken: "AQZjYW1wdXMG..."}
+                  - {site: "", modelVersion: "", trackToken: ""}
+                errors:
+                  - {index: 1, code: NOT_FOUND, reason: NO_KNOWN_ACCESS_POINT, message: "scans[1]: site 'campus' knows none of the 1 access points of this scan (version 000001 of its model); no location can be given"}
         "400": {$ref: "#/components/responses/BadRequest"}
         "401": {$ref: "#/components/responses/Unauthenticated"}
         "403": {$ref: "#/components/responses/PermissionDenied"}
@@ -259,6 +274,18 @@ paths:
       tags: [dashboard]
       operationId: dashboardScript
       summary: The dashboard's script.
+      security: [{}]
+      responses:
+        "200":
+          description: The script.
+          content:
+            text/javascript:
+              schema: {type: string}
+  /dashboard/replay.js:
+    get:
+      tags: [dashboard]
+      operationId: dashboardReplayScript
+      summary: The dashboard's track replay (CSV of scans, localized through localizeBatch, animated on the plot).
       security: [{}]
       responses:
         "200":
@@ -476,7 +503,19 @@ components:
       properties:
         answers:
           type: array
+          description: One per scan, in order; empty (no `location`) for a scan listed in `errors`.
           items: {$ref: "#/components/schemas/LocalizeResponse"}
+        errors:
+          type: array
+          description: The scans that failed on their own, by index (absent when none did).
+          items: {$ref: "#/components/schemas/ScanError"}
+    ScanError:
+      type: object
+      properties:
+        index: {type: integer, description: "the scan's position in `scans`"}
+        code: {type: string, description: "the code a single localize of the scan would fail with, e.g. NOT_FOUND"}
+        reason: {type: string, description: "as in error bodies, e.g. NO_KNOWN_ACCESS_POINT"}
+        message: {type: string, description: "names the scan: scans[3]: ..."}
     PlaceMatch:
       type: object
       properties:

@@ -7,7 +7,8 @@ file(GLOB FABLOC_SERVER_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.
 list(FILTER FABLOC_SERVER_SOURCES EXCLUDE REGEX ".*/server_main\\.cc$")
 
 # The dashboard (server/dashboard/), compiled in: FILE=URL path for each asset.
-set(FABLOC_DASHBOARD_ASSETS index.html=/ app.js=/dashboard/app.js style.css=/dashboard/style.css)
+set(FABLOC_DASHBOARD_ASSETS index.html=/ app.js=/dashboard/app.js replay.js=/dashboard/replay.js
+  style.css=/dashboard/style.css)
 set(FABLOC_DASHBOARD_FILES)
 foreach(entry ${FABLOC_DASHBOARD_ASSETS})
   string(REGEX REPLACE "=.*" "" name "${entry}")

@@ -201,6 +201,7 @@ constexpr RouteHandler kRouteHandlers[] = {
     // The dashboard's compiled-in assets (server/dashboard_assets.h), one route each.
     {{"GET", "/"}, &HttpFacade::Impl::Dashboard},
     {{"GET", "/dashboard/app.js"}, &HttpFacade::Impl::Dashboard},
+    {{"GET", "/dashboard/replay.js"}, &HttpFacade::Impl::Dashboard},
     {{"GET", "/dashboard/style.css"}, &HttpFacade::Impl::Dashboard},
     {{"GET", "/healthz"}, &HttpFacade::Impl::Healthz},
     {{"GET", "/readyz"}, &HttpFacade::Impl::Ready},

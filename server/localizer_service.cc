@@ -49,6 +49,24 @@ ProgressFn ThrottledProgress(std::string request_id, std::string site) {
   };
 }
 
+// Whether a batch's scan that failed with `status` fails alone (its answer left empty, its error
+// listed) rather than failing the call: the scan's own content was wrong or useless here. Errors
+// of the site, the caller or the server are the same for every scan and fail the call.
+bool IsScanError(const Status& status) {
+  return status.code() == StatusCode::kInvalidArgument || status.reason() == reason::kNoKnownAccessPoint;
+}
+
+// A tracked batch's first track_token is the batch's, not one scan's: refusing it refuses the call
+// (as for a single Localize), rather than every scan of the track one by one.
+Status CheckFirstTrackToken(const ServiceCore& core, const v1::LocalizeBatchRequest& request) {
+  const std::string& token = request.scans(0).track_token();
+  if (token.empty()) return Status::Ok();
+  ModelHandle handle = core.registry->Find(request.site());
+  if (handle == nullptr) return Status::Ok();  // the scans fail on the site, as single calls do
+  StatusOr<TrackToken> read = ReadTrackToken(*handle->model, request.site(), handle->version, token);
+  return read.ok() ? Status::Ok() : read.status().WithContext("scans[0]");
+}
+
 }  // namespace
 
 std::string NewRequestId() {
@@ -174,15 +192,20 @@ void LocalizerService::LocalizeBatch(const RequestContext& ctx, const v1::Locali
   const int n = request->scans_size();
   for (int i = 0; i < n; ++i) response->add_answers();
   // A track runs in order on one pool thread; independent scans are spread over the pool in
-  // contiguous shares, each answered into its own slot.
+  // contiguous shares, each answered into its own slots. A share's scan errors stay its own until
+  // the last share ends, then go out in share order, so by index.
   const int shares = request->track() ? 1 : std::max(1, std::min(n, core_.localize_pool->threads()));
+  struct Share {
+    Status status;
+    std::vector<v1::ScanError> scan_errors;
+  };
   struct Batch {
     RequestContext ctx;
     const v1::LocalizeBatchRequest* request;
     v1::LocalizeBatchResponse* response;
     Done done;
     std::atomic<int> pending;
-    std::vector<Status> share_status;
+    std::vector<Share> shares;
   };
   auto batch = std::make_shared<Batch>();
   batch->ctx = ctx;
@@ -190,19 +213,20 @@ void LocalizerService::LocalizeBatch(const RequestContext& ctx, const v1::Locali
   batch->response = response;
   batch->done = std::move(done);
   batch->pending.store(shares);
-  batch->share_status.assign(static_cast<size_t>(shares), Status::Ok());
+  batch->shares.resize(static_cast<size_t>(shares));
   auto finish_share = [this, batch](int share, const Status& s) {
-    batch->share_status[static_cast<size_t>(share)] = s;
+    batch->shares[static_cast<size_t>(share)].status = s;
     if (batch->pending.fetch_sub(1, std::memory_order_acq_rel) != 1) return;
     Status first = Status::Ok();
-    for (const Status& st : batch->share_status) {
-      if (!st.ok()) {
-        first = st;
+    for (Share& done_share : batch->shares) {
+      if (!done_share.status.ok()) {
+        first = done_share.status;
         break;
       }
+      for (v1::ScanError& e : done_share.scan_errors) *batch->response->add_errors() = std::move(e);
     }
-    const std::string label = batch->response->answers_size() > 0 ? batch->response->answers(0).site() : "";
-    Finish(batch->ctx, "LocalizeBatch", first.ok() ? label : "", first);
+    if (!first.ok()) batch->response->Clear();
+    Finish(batch->ctx, "LocalizeBatch", first.ok() ? batch->request->site() : "", first);
     batch->done(first);
   };
   for (int share = 0; share < shares; ++share) {
@@ -212,17 +236,38 @@ void LocalizerService::LocalizeBatch(const RequestContext& ctx, const v1::Locali
                                                                finish_share](const Status& admission) {
       if (!admission.ok()) return finish_share(share, admission);
       const v1::LocalizeBatchRequest& req = *batch->request;
+      if (req.track()) {
+        Status token = CheckFirstTrackToken(core_, req);
+        if (!token.ok()) return finish_share(share, token);
+      }
+      std::vector<v1::ScanError>& scan_errors = batch->shares[static_cast<size_t>(share)].scan_errors;
+      std::string track_token = req.track() ? req.scans(0).track_token() : "";
       v1::LocalizeRequest one;
       for (int i = begin; i < end; ++i) {
         one = req.scans(i);
         one.set_site(req.site());
-        if (req.track() && i > 0) one.set_track_token(batch->response->answers(i - 1).track_token());
-        Status s = RunLocalize(core_, batch->ctx, one, batch->response->mutable_answers(i), req.track());
-        if (!s.ok()) return finish_share(share, s.WithContext("scans[" + std::to_string(i) + "]"));
+        if (req.track()) one.set_track_token(track_token);
+        v1::LocalizeResponse* answer = batch->response->mutable_answers(i);
+        Status s = RunLocalize(core_, batch->ctx, one, answer, req.track());
+        if (s.ok()) {
+          if (req.track()) track_token = answer->track_token();
+          continue;
+        }
+        s = s.WithContext("scans[" + std::to_string(i) + "]");
+        if (!IsScanError(s)) return finish_share(share, s);
+        answer->Clear();
+        v1::ScanError& e = scan_errors.emplace_back();
+        e.set_index(i);
+        e.set_code(StatusCodeName(s.code()));
+        e.set_reason(ReasonOf(s));
+        e.set_message(s.message());
       }
       finish_share(share, Status::Ok());
     });
-    if (!queued.ok()) finish_share(share, queued);
+    if (!queued.ok()) {
+      if (queued.code() == StatusCode::kResourceExhausted) queued = queued.WithReason(reason::kQueueFull);
+      finish_share(share, queued);
+    }
   }
 }
 

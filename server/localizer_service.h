@@ -113,9 +113,12 @@ class LocalizerService {
                             bool track = false);
 
   // Many scans at once on the localize pool, answered in order (see LocalizeBatchRequest): a
-  // tracked batch runs as one track on one thread, an untracked one is shared over the pool. The
-  // first scan that fails fails the call, its error naming scans[i]. `request` and `response` must
-  // stay valid until `done`. Errors as Localize, and INVALID_ARGUMENT for more than kMaxBatchScans.
+  // tracked batch runs as one track on one thread, an untracked one is shared over the pool. A
+  // scan that fails on its own content (INVALID_ARGUMENT, NO_KNOWN_ACCESS_POINT) gets an empty
+  // answer and a ScanError naming scans[i]; the others are answered, and a track goes on from the
+  // last answered scan. `request` and `response` must stay valid until `done`. Errors of the call:
+  // as Localize's for the site, the caller and the queue; INVALID_ARGUMENT for more than
+  // kMaxBatchScans, a scan of another site, or a refused first track_token.
   void LocalizeBatch(const RequestContext& ctx, const v1::LocalizeBatchRequest* request,
                      v1::LocalizeBatchResponse* response, Done done);
 

@@ -1,5 +1,5 @@
 // The fabloc dashboard: lists the sites, plots a site's places per floor, and localizes a pasted
-// scan, all through this server's HTTP API. The API key, when the server needs one, is kept in
+// scan, all through this server's HTTP API (replay.js adds the track replay on the same plot). The API key, when the server needs one, is kept in
 // sessionStorage only (gone when the tab closes) and sent only to this server.
 "use strict";
 
@@ -15,8 +15,16 @@ const state = {
   floors: [],         // [{building, floor, count}]
   floorKey: null,     // "building:floor"
   answer: null,       // the last LocalizeResponse
+  frame: null,        // the plot's building, floor and metres-to-pixels maps, once drawn
   refreshTimer: null,
 };
+
+// Other panels' parts of the page: layers drawn on top of the plot, called with (svg, frame) after
+// every redraw; listeners told the site's name when another site is picked, and told when a tried
+// scan's answer takes the plot (the plot shows one thing at a time).
+const plotLayers = [];
+const siteListeners = [];
+const answerListeners = [];
 
 const $ = (id) => document.getElementById(id);
 
@@ -134,6 +142,7 @@ async function selectSite(name) {
   $("scan-panel").hidden = false;
   $("answer").hidden = true;
   $("site-title").textContent = name;
+  for (const listener of siteListeners) listener(name);
   $("places-count").textContent = "loading places…";
   const site = state.sites.find((s) => s.name === name);
   if (!site || site.state !== "SERVING") {
@@ -192,6 +201,7 @@ function niceStep(span, ticks) {
 function drawPlot() {
   const plot = $("plot");
   plot.replaceChildren();
+  state.frame = null;
   const [building, floor] = (state.floorKey || "").split(":").map(Number);
   const inBuilding = state.places.filter((p) => p.location.building === building);
   const onFloor = inBuilding.filter((p) => p.location.floor === floor);
@@ -218,6 +228,7 @@ function drawPlot() {
   plot.setAttribute("viewBox", "0 0 " + width + " " + height);
   const X = (x) => margin.left + (x - x0 + pad) * scale;
   const Y = (y) => margin.top + plotH - (y - y0 + pad) * scale;
+  state.frame = { building, floor, X, Y, scale, x0, y0 };
   const metresX = plotW / scale, metresY = plotH / scale;
   const step = niceStep(Math.max(metresX, metresY), 8);
   for (let m = 0; m <= metresX - pad; m += step) {
@@ -247,6 +258,11 @@ function drawPlot() {
       class: isMatch ? "place match" : "place", "data-place-id": p.placeId }, places);
     svg("title", {}, dot).textContent = "place " + p.placeId + " (" + (p.location.x - x0).toFixed(1) + ", " + (p.location.y - y0).toFixed(1) + ") m";
   }
+  drawAnswer(plot, answer, building, floor, X, Y, scale, matchRank);
+  for (const layer of plotLayers) layer(plot, state.frame);
+}
+
+function drawAnswer(plot, answer, building, floor, X, Y, scale, matchRank) {
   if (!answer) return;
   const highlighted = svg("g", { id: "matches-layer" }, plot);
   const ranksAt = new Map();  // places often share a spot: one label lists their ranks
@@ -269,7 +285,7 @@ function drawPlot() {
       svg("circle", { cx: X(l.x), cy: Y(l.y), r: Math.max(2, answer.accuracyM * scale), class: "accuracy" }, layer);
     }
     const dot = svg("circle", { cx: X(l.x), cy: Y(l.y), r: 6, class: "answer", id: "answer-dot" }, layer);
-    svg("title", {}, dot).textContent = "answer (" + (l.x - x0).toFixed(1) + ", " + (l.y - y0).toFixed(1) + ") m";
+    svg("title", {}, dot).textContent = "answer (" + (l.x - state.frame.x0).toFixed(1) + ", " + (l.y - state.frame.y0).toFixed(1) + ") m";
   }
 }
 
@@ -326,6 +342,7 @@ async function submitScan() {
     const answer = await api("POST", "/v1/sites/" + encodeURIComponent(site) + ":localize", { readings, topK });
     if (state.site !== site) return;
     state.answer = answer;
+    for (const listener of answerListeners) listener();
     const key = answer.location.building + ":" + answer.location.floor;
     if (state.floors.some((f) => f.building + ":" + f.floor === key)) {
       state.floorKey = key;

@@ -181,6 +181,14 @@ export class Page {
     await this.send("Input.insertText", { text });
   }
 
+  // Picks `files` (paths) in the file input `selector`, as the user's file dialog would.
+  async setFiles(selector, files) {
+    const { root } = await this.send("DOM.getDocument", { depth: 0 });
+    const { nodeId } = await this.send("DOM.querySelector", { nodeId: root.nodeId, selector });
+    if (!nodeId) throw new Error("no file input " + selector);
+    await this.send("DOM.setFileInputFiles", { files, nodeId });
+  }
+
   // A PNG of the whole page (up to `maxHeight` pixels tall) written to `file`.
   async screenshot(file, maxHeight = 4000) {
     const metrics = await this.send("Page.getLayoutMetrics");

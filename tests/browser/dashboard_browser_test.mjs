@@ -4,7 +4,9 @@
 //        [--screenshots DIR]   (also copy the two screenshots there: tools/screenshots.sh, for docs/)
 // It starts the real fabloc-server with an API key file, trains a site over HTTP from the bundled
 // UJIIndoorLoc data (building 1: 5,196 scans by 12 users), opens /, enters a key, picks the site and a floor, pastes a scan,
-// and checks the page shows what the API answers for that scan; then runs `fabloc eval --report`
+// and checks the page shows what the API answers for that scan; replays a real walk from a CSV file
+// (two walks of one phone, one scan with no known access point between) and checks the animation
+// draws what localizeBatch answers, tracked and scan by scan; then runs `fabloc eval --report`
 // on the same building split by user and opens the report. Both pages must log no error and load
 // nothing but their own origin (the report: nothing but its own file). Screenshots land in
 // --artifacts (build/test-artifacts/).
@@ -62,6 +64,45 @@ function scanOf(row) {
 }
 const tryRow = rows[Math.floor(rows.length / 3)];
 const tryReadings = scanOf(tryRow);
+
+// A walk to replay: one phone and user's scans in time order, cut into walks at gaps over 120 s;
+// the first 45 scans of one walk and 30 of the next (the gap resets the track between them), and,
+// at step 20, a copy of a scan hearing only an access point building 1 never heard (no answer).
+const col = (name) => header.indexOf(name);
+const cellsOf = (row) => row.split(",");
+function replayRows() {
+  const byPhoneUser = new Map();
+  for (const row of rows) {
+    const c = cellsOf(row);
+    const key = c[col("PHONEID")] + "/" + c[col("USERID")];
+    if (!byPhoneUser.has(key)) byPhoneUser.set(key, []);
+    byPhoneUser.get(key).push(row);
+  }
+  const time = (row) => Number(cellsOf(row)[col("TIMESTAMP")]);
+  for (const key of [...byPhoneUser.keys()].sort()) {
+    const scans = byPhoneUser.get(key).sort((a, b) => time(a) - time(b));
+    const walks = [[scans[0]]];
+    for (let i = 1; i < scans.length; ++i) {
+      if (time(scans[i]) - time(scans[i - 1]) > 120) walks.push([]);
+      walks[walks.length - 1].push(scans[i]);
+    }
+    const long = walks.filter((w) => w.length >= 45);
+    if (long.length >= 2) return [...long[0].slice(0, 45), ...long[1].slice(0, 30)];
+  }
+  throw new Error("no phone and user of building " + BUILDING + " walked twice");
+}
+const unheard = header.find((name, i) => /^WAP\d+$/.test(name) && rows.every((r) => cellsOf(r)[i] === "100"));
+const walkRows = replayRows();
+const lonely = cellsOf(walkRows[20]).map((v, i) => (/^WAP\d+$/.test(header[i]) ? (header[i] === unheard ? "-60" : "100") : v)).join(",");
+const replayCsvRows = [...walkRows.slice(0, 20), lonely, ...walkRows.slice(20)];
+const replayFile = path.join(work, "walk.csv");
+fs.writeFileSync(replayFile, [lines[0], ...replayCsvRows].join("\n") + "\n");
+// The scans as the page sends them: TIMESTAMP (Unix seconds here) in ms.
+const replayScans = replayCsvRows.map((row) => ({ readings: scanOf(row), timestampMs: String(1000 * Number(cellsOf(row)[col("TIMESTAMP")])) }));
+const replayTruth = replayCsvRows.map((row) => {
+  const c = cellsOf(row);
+  return { x: Number(c[col("LONGITUDE")]), y: Number(c[col("LATITUDE")]), floor: Number(c[col("FLOOR")]) };
+});
 
 // ---- The server, with API keys ----
 const viewerToken = crypto.randomBytes(18).toString("base64url");
@@ -181,6 +222,97 @@ async function testDashboard(browser, base) {
   const shot = path.join(args.artifacts, "dashboard.png");
   await page.screenshot(shot);
   console.log("  screenshot " + shot);
+  const replayShot = await testReplay(page, base);
+  return [shot, replayShot];
+}
+
+async function testReplay(page, base) {
+  console.log("replay of a walk of " + replayScans.length + " scans");
+  const batch = (body) => call(base, "POST", "/v1/sites/campus:localizeBatch", viewerToken, JSON.stringify(body));
+  const tracked = await batch({ track: true, scans: replayScans });
+  const single = await batch({ track: false, scans: replayScans.map((s) => ({ readings: s.readings })) });
+  check(tracked.answers.length === replayScans.length && single.answers.length === replayScans.length,
+        "localizeBatch answers every scan, tracked and alone");
+  // Besides step 20, the data's own scans that heard nothing fail alone too.
+  const failedIn = (answer) => (answer.errors || []).map((e) => e.index);
+  const failed = failedIn(tracked);
+  const heardNothing = replayScans.map((s, i) => (s.readings.length === 0 ? i : -1)).filter((i) => i >= 0);
+  check(failed.join() === [...heardNothing, 20].sort((a, b) => a - b).join() && failedIn(single).join() === failed.join() &&
+        tracked.errors.find((e) => e.index === 20).reason === "NO_KNOWN_ACCESS_POINT",
+        "the scan with no known access point and the " + heardNothing.length + " that heard nothing fail alone");
+  const resets = tracked.answers.map((a, i) => (a.trackReset ? i : -1)).filter((i) => i >= 0);
+  check(tracked.answers[46].trackReset && tracked.answers[46].trackReset.reason === "GAP",
+        "the API resets the track at the gap between the walks (resets at " + resets.join(", ") + ")");
+
+  await page.setFiles("#replay-file", [replayFile]);
+  await page.waitFor("document.querySelectorAll('#replay-track option').length > 0", 10000, "the CSV's tracks");
+  await page.click("#replay-submit");
+  await page.waitFor("!document.getElementById('replay').hidden && Number(document.getElementById('replay').dataset.step) > 0",
+                     30000, "the replay to play");
+  check(await page.evaluate("document.getElementById('replay-play').textContent") === "Pause", "the replay plays");
+  await page.click("#replay-play");
+  const paused = await page.evaluate("document.getElementById('replay').dataset.step");
+  await new Promise((r) => setTimeout(r, 600));
+  check(await page.evaluate("document.getElementById('replay').dataset.step") === paused, "Pause stops the animation at step " + paused);
+
+  const stepTo = (i) => page.evaluate(`(() => { const s = document.getElementById('replay-slider'); s.value = '${i}';
+    s.dispatchEvent(new Event('input')); return document.getElementById('replay').dataset.step; })()`);
+  const marker = () => page.evaluate("(() => { const m = document.getElementById('replay-now-tracked'); return m ? m.getAttribute('cx') + ',' + m.getAttribute('cy') : null; })()");
+  await stepTo(replayScans.length - 1);
+  const drawn = (name) => page.evaluate(`[...document.querySelectorAll('#replay-layer circle.step.${name}')].map((c) =>
+    ({ step: Number(c.dataset.step), x: Number(c.dataset.x), y: Number(c.dataset.y), floor: Number(c.dataset.floor),
+       reset: c.classList.contains('reset') }))`);
+  const pageTracked = await drawn("tracked"), pageSingle = await drawn("single"), pageTruth = await drawn("truth");
+  const answered = replayScans.length - failed.length;
+  check(pageTracked.length === answered && pageSingle.length === answered && pageTruth.length === replayScans.length,
+        "at the last step the plot has " + answered + " tracked and single-scan steps and " + replayScans.length +
+        " truths (drew " + pageTracked.length + ", " + pageSingle.length + ", " + pageTruth.length + ")");
+  const same = (drawnSteps, answers) => drawnSteps.every((d) => answers[d.step].location &&
+    d.x === answers[d.step].location.x && d.y === answers[d.step].location.y && d.floor === answers[d.step].location.floor);
+  check(same(pageTracked, tracked.answers) && !pageTracked.some((d) => d.step === 20),
+        "every tracked step is drawn where the tracked localizeBatch put it");
+  check(same(pageSingle, single.answers), "every single-scan step is drawn where the untracked localizeBatch put it");
+  const pageResets = pageTracked.filter((d) => d.reset).map((d) => d.step);
+  check(pageResets.join() === resets.join(), "the plot marks the API's resets (steps " + pageResets.join(", ") + ")");
+  check(await page.evaluate("document.getElementById('floor').value") === BUILDING + ":" + tracked.answers[replayScans.length - 1].location.floor,
+        "the floor selector follows the replay to the last step's floor");
+
+  await stepTo(46);
+  check(/reset: GAP/.test(await page.evaluate("document.getElementById('replay-reset').textContent")), "step 47 names its reset, GAP");
+  await stepTo(20);
+  check(/NO_KNOWN_ACCESS_POINT/.test(await page.evaluate("document.getElementById('replay-tracked').textContent")),
+        "the failed step says why it has no answer");
+  const moving = [...Array(replayScans.length - 1).keys()].find((i) => tracked.answers[i].location && tracked.answers[i + 1].location &&
+    tracked.answers[i].location.floor === tracked.answers[i + 1].location.floor &&
+    (tracked.answers[i].location.x !== tracked.answers[i + 1].location.x || tracked.answers[i].location.y !== tracked.answers[i + 1].location.y));
+  await stepTo(moving);
+  const before = await marker();
+  await stepTo(moving + 1);
+  const after = await marker();
+  check(before && after && before !== after, "stepping from " + (moving + 1) + " to " + (moving + 2) + " moves the tracked marker (" + before + " -> " + after + ")");
+  check(await page.evaluate("document.querySelectorAll('#replay-layer circle.step.tracked').length") === moving + 2 - failed.filter((i) => i <= moving + 1).length,
+        "the path is drawn up to the current step");
+
+  let trackedSum = 0, singleSum = 0, both = 0;
+  replayTruth.forEach((t, i) => {
+    const a = tracked.answers[i].location, b = single.answers[i].location;
+    if (!a || !b) return;
+    both += 1;
+    trackedSum += Math.hypot(a.x - t.x, a.y - t.y);
+    singleSum += Math.hypot(b.x - t.x, b.y - t.y);
+  });
+  const shownErrors = await page.evaluate("({...document.getElementById('replay').dataset})");
+  check(Math.abs(Number(shownErrors.trackedMeanErrorM) - trackedSum / both) < 1e-9 &&
+        Math.abs(Number(shownErrors.singleMeanErrorM) - singleSum / both) < 1e-9,
+        "the page shows both mean errors against the truth (tracked " + (trackedSum / both).toFixed(2) + " m, single " + (singleSum / both).toFixed(2) + " m)");
+
+  await stepTo(replayScans.length - 1);
+  const foreign = page.requests.filter((u) => !u.startsWith(base + "/") && !u.startsWith("data:"));
+  check(foreign.length === 0, "the replay fetched nothing outside the server" + (foreign.length ? ": " + foreign.join(", ") : ""));
+  check(page.problems.length === 0, "the replay logged no error" + (page.problems.length ? ": " + page.problems.join("; ") : ""));
+  const shot = path.join(args.artifacts, "dashboard-replay.png");
+  await page.screenshot(shot);
+  console.log("  screenshot " + shot);
   return shot;
 }
 
@@ -236,7 +368,7 @@ try {
   fs.mkdirSync(args.artifacts, { recursive: true });
   const server = await startServer();
   browser = await Browser.launch();
-  const shots = [await testDashboard(browser, server.base), await testReport(browser)];
+  const shots = [...await testDashboard(browser, server.base), await testReport(browser)];
   if (args.screenshots) {
     fs.mkdirSync(args.screenshots, { recursive: true });
     for (const shot of shots) fs.copyFileSync(shot, path.join(args.screenshots, path.basename(shot)));

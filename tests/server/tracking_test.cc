@@ -1,6 +1,6 @@
 // Tracking through the real server: track tokens round trip over gRPC and HTTP, bad tokens are
 // refused naming track_token, a retrain resets a track, LocalizeBatch answers like the single
-// calls, and two replicas behind nginx answer alternate scans of a track exactly as one replica
+// calls and answers every scan (listing the ones that failed alone), and two replicas behind nginx answer alternate scans of a track exactly as one replica
 // answers them all.
 #include <algorithm>
 #include <fstream>
@@ -263,12 +263,125 @@ TEST_F(TrackingTest, LocalizeBatchAnswersInOrderLikeTheSingleCalls) {
     EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
     EXPECT_NE(refused.status().message().find("1000"), std::string::npos);
 
-    fabloc::v1::LocalizeBatchRequest bad_scan = independent;
-    bad_scan.mutable_scans(2)->mutable_readings(0)->set_rssi_dbm(5000);
-    refused = client->LocalizeBatch(bad_scan);
-    ASSERT_FALSE(refused.ok());
-    EXPECT_NE(refused.status().message().find("scans[2]"), std::string::npos) << refused.status().message();
   }
+}
+
+// A scan that cannot be answered (only unknown access points; a reading out of range) gets an
+// empty answer and its error by index; the other scans are answered as without it, and a track
+// goes on across it from the last answered scan.
+TEST_F(TrackingTest, ABatchAnswersEveryScanAndListsTheScansThatFailedAlone) {
+  auto server = ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  auto grpc = Connect(Protocol::kGrpc, server->grpc_target());
+  auto http = Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(server->http_port()));
+  ASSERT_FALSE(Train(grpc.get(), kSite, scans_).empty()) << server->Log();
+  const std::vector<fabloc::v1::LocalizeResponse> single = Follow({grpc.get()}, walk_);
+  LabelledScan unknown;
+  unknown.readings = {Reading{"aa:bb:cc:dd:ee:01", -60.0}, Reading{"aa:bb:cc:dd:ee:02", -72.0}};
+  const int kUnknownAt = 3, kOutOfRangeAt = 7;
+
+  for (client::Client* client : {grpc.get(), http.get()}) {
+    const char* protocol = client::ProtocolName(client->protocol());
+    fabloc::v1::LocalizeBatchRequest tracked;
+    tracked.set_site(kSite);
+    tracked.set_track(true);
+    std::vector<int> walk_index;  // the walk's scan in each slot, -1 for the failing ones
+    for (size_t k = 0; k < walk_.size(); ++k) {
+      const int64_t at = kStart + 3000 * static_cast<int64_t>(k);
+      if (tracked.scans_size() == kUnknownAt) {
+        *tracked.add_scans() = Request(unknown, at - 1500, "");
+        walk_index.push_back(-1);
+      }
+      if (tracked.scans_size() == kOutOfRangeAt) {
+        *tracked.add_scans() = Request(walk_[k], at - 1000, "");
+        tracked.mutable_scans(kOutOfRangeAt)->mutable_readings(0)->set_rssi_dbm(5000);
+        walk_index.push_back(-1);
+      }
+      *tracked.add_scans() = Request(walk_[k], at, "");
+      walk_index.push_back(static_cast<int>(k));
+    }
+    StatusOr<fabloc::v1::LocalizeBatchResponse> batch = client->LocalizeBatch(tracked);
+    ASSERT_TRUE(batch.ok()) << protocol << ": " << batch.status().ToString();
+    ASSERT_EQ(batch->answers_size(), tracked.scans_size()) << protocol;
+    ASSERT_EQ(batch->errors_size(), 2) << protocol;
+    EXPECT_EQ(batch->errors(0).index(), kUnknownAt);
+    EXPECT_EQ(batch->errors(0).code(), "NOT_FOUND");
+    EXPECT_EQ(batch->errors(0).reason(), "NO_KNOWN_ACCESS_POINT");
+    EXPECT_NE(batch->errors(0).message().find("scans[3]"), std::string::npos) << batch->errors(0).message();
+    EXPECT_EQ(batch->errors(1).index(), kOutOfRangeAt);
+    EXPECT_EQ(batch->errors(1).code(), "INVALID_ARGUMENT");
+    EXPECT_EQ(batch->errors(1).reason(), "INVALID_ARGUMENT");
+    EXPECT_EQ(batch->errors(1).message().rfind("scans[7]: readings[0]", 0), 0u) << batch->errors(1).message();
+    EXPECT_NE(batch->errors(1).message().find("rssi_dbm"), std::string::npos) << batch->errors(1).message();
+    std::vector<fabloc::v1::LocalizeResponse> answered;
+    for (int slot = 0; slot < batch->answers_size(); ++slot) {
+      if (walk_index[static_cast<size_t>(slot)] < 0) {
+        EXPECT_EQ(batch->answers(slot).ByteSizeLong(), 0u) << protocol << ": slot " << slot << " is not empty";
+      } else {
+        answered.push_back(batch->answers(slot));
+      }
+    }
+    ExpectSameAnswers(answered, single);
+
+    // Independent scans spread over the pool list their failures in index order too.
+    fabloc::v1::LocalizeBatchRequest independent;
+    independent.set_site(kSite);
+    std::vector<int> failing;
+    for (int k = 0; k < 40; ++k) {
+      if (k % 7 == 2) {
+        failing.push_back(k);
+        *independent.add_scans() = Request(unknown, 0, "");
+      } else {
+        *independent.add_scans() = Request(walk_[static_cast<size_t>(k) % walk_.size()], 0, "");
+      }
+    }
+    StatusOr<fabloc::v1::LocalizeBatchResponse> answers = client->LocalizeBatch(independent);
+    ASSERT_TRUE(answers.ok()) << protocol << ": " << answers.status().ToString();
+    ASSERT_EQ(answers->answers_size(), 40);
+    std::vector<int> listed;
+    for (const fabloc::v1::ScanError& e : answers->errors()) listed.push_back(e.index());
+    EXPECT_EQ(listed, failing) << protocol;
+    for (int k = 0; k < 40; ++k) {
+      if (std::find(failing.begin(), failing.end(), k) != failing.end()) continue;
+      EXPECT_TRUE(answers->answers(k).has_location()) << protocol << ": scan " << k;
+      EXPECT_TRUE(answers->answers(k).track_token().empty());
+    }
+
+    // The first scan's token is the whole track's: refusing it refuses the call.
+    std::string altered = single[0].track_token();
+    altered[altered.size() / 2] = altered[altered.size() / 2] == 'Q' ? 'R' : 'Q';
+    fabloc::v1::LocalizeBatchRequest bad_token = tracked;
+    bad_token.mutable_scans(0)->set_track_token(altered);
+    StatusOr<fabloc::v1::LocalizeBatchResponse> refused = client->LocalizeBatch(bad_token);
+    ASSERT_FALSE(refused.ok()) << protocol;
+    EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(refused.status().message().find("scans[0]: track_token"), std::string::npos)
+        << refused.status().message();
+  }
+
+  // The HTTP JSON: an empty answer (no location, every field at its default) in the failed slot,
+  // the error by index with code and reason.
+  nlohmann::json body = {{"track", true}, {"scans", nlohmann::json::array()}};
+  for (const LabelledScan* scan : {&walk_[0], &unknown, &walk_[1]}) {
+    nlohmann::json readings = nlohmann::json::array();
+    for (const Reading& r : scan->readings) readings.push_back({{"bssid", r.bssid}, {"rssiDbm", r.rssi_dbm}});
+    body["scans"].push_back({{"readings", readings}});
+  }
+  const testing::HttpAnswer raw = testing::HttpCall(server->http_base(), "POST",
+                                                    std::string("/v1/sites/") + kSite + ":localizeBatch", body.dump());
+  ASSERT_EQ(raw.status, 200) << raw;
+  const nlohmann::json answer = nlohmann::json::parse(raw.body);
+  ASSERT_EQ(answer["answers"].size(), 3u) << raw.body;
+  EXPECT_TRUE(answer["answers"][0].contains("location"));
+  EXPECT_FALSE(answer["answers"][1].contains("location")) << raw.body;
+  EXPECT_EQ(answer["answers"][1]["site"], "") << raw.body;
+  EXPECT_EQ(answer["answers"][1]["trackToken"], "") << raw.body;
+  EXPECT_FALSE(answer["answers"][2]["trackToken"].get<std::string>().empty());
+  ASSERT_EQ(answer["errors"].size(), 1u) << raw.body;
+  EXPECT_EQ(answer["errors"][0]["index"], 1);
+  EXPECT_EQ(answer["errors"][0]["code"], "NOT_FOUND");
+  EXPECT_EQ(answer["errors"][0]["reason"], "NO_KNOWN_ACCESS_POINT");
+  EXPECT_NE(answer["errors"][0]["message"].get<std::string>().find("scans[1]"), std::string::npos);
 }
 
 TEST_F(TrackingTest, TwoReplicasBehindNginxAnswerAlternateScansLikeOneReplica) {
