@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
-# Makes the README's pictures, docs/dashboard.png and docs/eval-report.png: runs the browser test
+# Makes the README's pictures, docs/dashboard.png, docs/dashboard-replay.png and docs/eval-report.png: runs the browser test
 # (tests/browser/dashboard_browser_test.mjs: the real server and `fabloc eval --report` on the
-# bundled UJIIndoorLoc data, in headless Chromium) and copies its two screenshots into docs/.
+# bundled UJIIndoorLoc data, in headless Chromium) and copies its three screenshots into docs/.
 # Builds first when build/ lacks the binaries. Usage: tools/screenshots.sh [DEST_DIR]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -13,4 +13,4 @@ if [[ ! -x "$build_dir/bin/fabloc-server" || ! -x "$build_dir/bin/fabloc" || ! -
 fi
 node tests/browser/dashboard_browser_test.mjs --server "$build_dir/bin/fabloc-server" --cli "$build_dir/bin/fabloc" \
   --split "$build_dir/bin/split_by_user" --source "$PWD" --artifacts "$build_dir/test-artifacts" --screenshots "$dest"
-echo "screenshots: $dest/dashboard.png $dest/eval-report.png"
+echo "screenshots: $dest/dashboard.png $dest/dashboard-replay.png $dest/eval-report.png"

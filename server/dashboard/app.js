@@ -20,9 +20,11 @@ const state = {
 };
 
 // Other panels' parts of the page: layers drawn on top of the plot, called with (svg, frame) after
-// every redraw; listeners told the site's name when another site is picked, and told when a tried
+// every redraw; zooms, called with the plotted building, that may return the part of it to plot
+// ({x0, x1, y0, y1, label}); listeners told the site's name when another site is picked, and told when a tried
 // scan's answer takes the plot (the plot shows one thing at a time).
 const plotLayers = [];
+const plotZooms = [];
 const siteListeners = [];
 const answerListeners = [];
 
@@ -211,11 +213,18 @@ function drawPlot() {
     plot.setAttribute("viewBox", "0 0 800 200");
     return;
   }
-  // One frame per building (every floor on the same axes), metres from its south-west corner.
+  // One frame per building (every floor on the same axes), metres from its south-west corner,
+  // unless a panel zooms in on what it shows.
   let x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
-  for (const p of inBuilding) {
-    x0 = Math.min(x0, p.location.x); x1 = Math.max(x1, p.location.x);
-    y0 = Math.min(y0, p.location.y); y1 = Math.max(y1, p.location.y);
+  const zoom = plotZooms.map((z) => z(building)).find(Boolean);
+  if (zoom) {
+    ({ x0, x1, y0, y1 } = zoom);
+    $("places-count").textContent += ", " + zoom.label;
+  } else {
+    for (const p of inBuilding) {
+      x0 = Math.min(x0, p.location.x); x1 = Math.max(x1, p.location.x);
+      y0 = Math.min(y0, p.location.y); y1 = Math.max(y1, p.location.y);
+    }
   }
   const pad = 5;
   const spanX = Math.max(1, x1 - x0) + 2 * pad, spanY = Math.max(1, y1 - y0) + 2 * pad;
@@ -252,7 +261,9 @@ function drawPlot() {
   const matchRank = new Map();
   if (answer) (answer.matches || []).forEach((m, i) => matchRank.set(m.placeId, i + 1));
   const places = svg("g", { id: "places" }, plot);
+  const inFrame = (l) => X(l.x) >= margin.left && X(l.x) <= margin.left + plotW && Y(l.y) >= margin.top && Y(l.y) <= margin.top + plotH;
   for (const p of onFloor) {
+    if (zoom && !inFrame(p.location)) continue;
     const isMatch = matchRank.has(p.placeId);
     const dot = svg("circle", { cx: X(p.location.x), cy: Y(p.location.y), r: isMatch ? 4 : 2.4,
       class: isMatch ? "place match" : "place", "data-place-id": p.placeId }, places);

@@ -352,6 +352,30 @@ function drawReplayLayer(plot, frame) {
   }
 }
 
+// The plot zoomed to every step of the replay in `building` (all floors, so the axes hold still
+// while it plays), with a margin, at least ZOOM_MIN_SPAN_M wide.
+const ZOOM_MARGIN_M = 8;
+const ZOOM_MIN_SPAN_M = 40;
+function replayZoom(building) {
+  if (!replay.scans.length) return null;
+  let x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
+  replay.scans.forEach((s, i) => {
+    for (const l of [s.truth, replay.tracked[i] && replay.tracked[i].location, replay.single[i] && replay.single[i].location]) {
+      if (!l || l.building !== building) continue;
+      x0 = Math.min(x0, l.x); x1 = Math.max(x1, l.x);
+      y0 = Math.min(y0, l.y); y1 = Math.max(y1, l.y);
+    }
+  });
+  if (x0 === Infinity) return null;
+  const grow = (lo, hi) => {
+    const extra = Math.max(ZOOM_MARGIN_M, (ZOOM_MIN_SPAN_M - (hi - lo)) / 2);
+    return [lo - extra, hi + extra];
+  };
+  [x0, x1] = grow(x0, x1);
+  [y0, y1] = grow(y0, y1);
+  return { x0, x1, y0, y1, label: "zoomed to the replay" };
+}
+
 // ---- Start ----
 
 function clearReplay() {
@@ -363,6 +387,7 @@ function clearReplay() {
 
 document.addEventListener("DOMContentLoaded", () => {
   plotLayers.push(drawReplayLayer);
+  plotZooms.push(replayZoom);
   answerListeners.push(clearReplay);
   siteListeners.push(() => {
     clearReplay();

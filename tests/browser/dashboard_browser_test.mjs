@@ -1,7 +1,7 @@
 // The dashboard and the eval report in a real browser (Debian's headless Chromium, driven over
 // the DevTools protocol by cdp_pipe.mjs). Run by ctest (tests/CMakeLists.txt), so by tools/test.sh:
 //   node dashboard_browser_test.mjs --server BIN --cli BIN --split BIN --source DIR --artifacts DIR
-//        [--screenshots DIR]   (also copy the two screenshots there: tools/screenshots.sh, for docs/)
+//        [--screenshots DIR]   (also copy the three screenshots there: tools/screenshots.sh, for docs/)
 // It starts the real fabloc-server with an API key file, trains a site over HTTP from the bundled
 // UJIIndoorLoc data (building 1: 5,196 scans by 12 users), opens /, enters a key, picks the site and a floor, pastes a scan,
 // and checks the page shows what the API answers for that scan; replays a real walk from a CSV file
@@ -222,8 +222,7 @@ async function testDashboard(browser, base) {
   const shot = path.join(args.artifacts, "dashboard.png");
   await page.screenshot(shot);
   console.log("  screenshot " + shot);
-  const replayShot = await testReplay(page, base);
-  return [shot, replayShot];
+  return [shot, await testReplay(page, base)];
 }
 
 async function testReplay(page, base) {
@@ -306,13 +305,41 @@ async function testReplay(page, base) {
         Math.abs(Number(shownErrors.singleMeanErrorM) - singleSum / both) < 1e-9,
         "the page shows both mean errors against the truth (tracked " + (trackedSum / both).toFixed(2) + " m, single " + (singleSum / both).toFixed(2) + " m)");
 
-  await stepTo(replayScans.length - 1);
-  const foreign = page.requests.filter((u) => !u.startsWith(base + "/") && !u.startsWith("data:"));
-  check(foreign.length === 0, "the replay fetched nothing outside the server" + (foreign.length ? ": " + foreign.join(", ") : ""));
-  check(page.problems.length === 0, "the replay logged no error" + (page.problems.length ? ": " + page.problems.join("; ") : ""));
+  // The picture: the first walk up to its last answered step, its answers beside the truth.
+  await stepTo(Math.max(...[...Array(46).keys()].filter((i) => tracked.answers[i].location)));
   const shot = path.join(args.artifacts, "dashboard-replay.png");
   await page.screenshot(shot);
   console.log("  screenshot " + shot);
+
+  // A track longer than one call: the page sends it in calls of 1000 scans, each continuing the
+  // track from the last token of the call before, as a client of the API would.
+  const longRows = rows.slice(0, 1100).map((row, i) => {
+    const c = cellsOf(row);
+    c[col("PHONEID")] = "0";
+    c[col("USERID")] = "0";
+    c[col("TIMESTAMP")] = String(1371700000 + 2 * i);
+    return c.join(",");
+  });
+  const longFile = path.join(work, "long.csv");
+  fs.writeFileSync(longFile, [lines[0], ...longRows].join("\n") + "\n");
+  const longScans = longRows.map((row) => ({ readings: scanOf(row), timestampMs: String(1000 * Number(cellsOf(row)[col("TIMESTAMP")])) }));
+  const first = await batch({ track: true, scans: longScans.slice(0, 1000) });
+  const lastToken = first.answers.filter((a) => a.trackToken).pop().trackToken;
+  const rest = await batch({ track: true, scans: [{ ...longScans[1000], trackToken: lastToken }, ...longScans.slice(1001)] });
+  const longTracked = [...first.answers, ...rest.answers];
+  await page.setFiles("#replay-file", [longFile]);
+  await page.waitFor("/1100 scans/.test(document.getElementById('replay-track').textContent)", 10000, "the long CSV's track");
+  await page.click("#replay-submit");
+  await page.waitFor("!document.getElementById('replay').hidden && document.getElementById('replay').dataset.scans === '1100'",
+                     60000, "the long replay");
+  await page.click("#replay-play");
+  await stepTo(longScans.length - 1);
+  const longDrawn = await drawn("tracked");
+  check(longDrawn.length === longTracked.filter((a) => a.location).length && same(longDrawn, longTracked),
+        "a track of 1100 scans, sent in two calls, is drawn as the API tracks it over two calls (" + longDrawn.length + " steps)");
+  const foreign = page.requests.filter((u) => !u.startsWith(base + "/") && !u.startsWith("data:"));
+  check(foreign.length === 0, "the replay fetched nothing outside the server" + (foreign.length ? ": " + foreign.join(", ") : ""));
+  check(page.problems.length === 0, "the replay logged no error" + (page.problems.length ? ": " + page.problems.join("; ") : ""));
   return shot;
 }
 
