@@ -123,6 +123,20 @@ class TrackingTest : public ::testing::Test {
     walk_ = Walk(scans_, 12);
     ASSERT_GE(walk_.size(), 6u);
   }
+  // A server with kSite trained on scans_, and a gRPC and an HTTP client of it, in served_.
+  void StartTrained() {
+    served_.server = ServerProcess::Start({});
+    ASSERT_NE(served_.server, nullptr);
+    served_.grpc = Connect(Protocol::kGrpc, served_.server->grpc_target());
+    served_.http = Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(served_.server->http_port()));
+    ASSERT_FALSE(Train(served_.grpc.get(), kSite, scans_).empty()) << served_.server->Log();
+  }
+  struct Served {
+    std::unique_ptr<ServerProcess> server;
+    std::unique_ptr<client::Client> grpc;
+    std::unique_ptr<client::Client> http;
+  };
+  Served served_;
   testing::ScopedTempDir work_{"fabloc-tracking"};
   std::string csv_;
   std::vector<LabelledScan> scans_;
@@ -130,11 +144,8 @@ class TrackingTest : public ::testing::Test {
 };
 
 TEST_F(TrackingTest, TokensRoundTripOverGrpcAndHttpWithTheSameAnswers) {
-  auto server = ServerProcess::Start({});
-  ASSERT_NE(server, nullptr);
-  auto grpc = Connect(Protocol::kGrpc, server->grpc_target());
-  auto http = Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(server->http_port()));
-  ASSERT_FALSE(Train(grpc.get(), kSite, scans_).empty()) << server->Log();
+  ASSERT_NO_FATAL_FAILURE(StartTrained());
+  auto& [server, grpc, http] = served_;
 
   const std::vector<fabloc::v1::LocalizeResponse> over_grpc = Follow({grpc.get()}, walk_);
   const std::vector<fabloc::v1::LocalizeResponse> over_http = Follow({http.get()}, walk_);
@@ -158,11 +169,8 @@ TEST_F(TrackingTest, TokensRoundTripOverGrpcAndHttpWithTheSameAnswers) {
 }
 
 TEST_F(TrackingTest, AlteredTruncatedAndOtherSitesTokensAreRefusedNamingTrackToken) {
-  auto server = ServerProcess::Start({});
-  ASSERT_NE(server, nullptr);
-  auto grpc = Connect(Protocol::kGrpc, server->grpc_target());
-  auto http = Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(server->http_port()));
-  ASSERT_FALSE(Train(grpc.get(), kSite, scans_).empty()) << server->Log();
+  ASSERT_NO_FATAL_FAILURE(StartTrained());
+  auto& [server, grpc, http] = served_;
   ASSERT_FALSE(Train(grpc.get(), "library", scans_).empty()) << server->Log();
 
   StatusOr<fabloc::v1::LocalizeResponse> first = grpc->Localize(Request(walk_[0], kStart, ""));
@@ -222,11 +230,8 @@ TEST_F(TrackingTest, ATokenCarriedAcrossARetrainStartsAFreshTrackAndSaysSo) {
 }
 
 TEST_F(TrackingTest, LocalizeBatchAnswersInOrderLikeTheSingleCalls) {
-  auto server = ServerProcess::Start({});
-  ASSERT_NE(server, nullptr);
-  auto grpc = Connect(Protocol::kGrpc, server->grpc_target());
-  auto http = Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(server->http_port()));
-  ASSERT_FALSE(Train(grpc.get(), kSite, scans_).empty()) << server->Log();
+  ASSERT_NO_FATAL_FAILURE(StartTrained());
+  auto& [server, grpc, http] = served_;
   const std::vector<fabloc::v1::LocalizeResponse> single = Follow({grpc.get()}, walk_);
 
   for (client::Client* client : {grpc.get(), http.get()}) {
@@ -270,11 +275,8 @@ TEST_F(TrackingTest, LocalizeBatchAnswersInOrderLikeTheSingleCalls) {
 // empty answer and its error by index; the other scans are answered as without it, and a track
 // goes on across it from the last answered scan.
 TEST_F(TrackingTest, ABatchAnswersEveryScanAndListsTheScansThatFailedAlone) {
-  auto server = ServerProcess::Start({});
-  ASSERT_NE(server, nullptr);
-  auto grpc = Connect(Protocol::kGrpc, server->grpc_target());
-  auto http = Connect(Protocol::kHttp, "127.0.0.1:" + std::to_string(server->http_port()));
-  ASSERT_FALSE(Train(grpc.get(), kSite, scans_).empty()) << server->Log();
+  ASSERT_NO_FATAL_FAILURE(StartTrained());
+  auto& [server, grpc, http] = served_;
   const std::vector<fabloc::v1::LocalizeResponse> single = Follow({grpc.get()}, walk_);
   LabelledScan unknown;
   unknown.readings = {Reading{"aa:bb:cc:dd:ee:01", -60.0}, Reading{"aa:bb:cc:dd:ee:02", -72.0}};
