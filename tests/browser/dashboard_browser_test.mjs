@@ -313,7 +313,8 @@ async function testReplay(page, base) {
 
   // A track longer than one call: the page sends it in calls of 1000 scans, each continuing the
   // track from the last token of the call before, as a client of the API would.
-  const longRows = rows.slice(0, 1100).map((row, i) => {
+  const LONG_TRACK = 1020;
+  const longRows = rows.slice(0, LONG_TRACK).map((row, i) => {
     const c = cellsOf(row);
     c[col("PHONEID")] = "0";
     c[col("USERID")] = "0";
@@ -327,16 +328,19 @@ async function testReplay(page, base) {
   const lastToken = first.answers.filter((a) => a.trackToken).pop().trackToken;
   const rest = await batch({ track: true, scans: [{ ...longScans[1000], trackToken: lastToken }, ...longScans.slice(1001)] });
   const longTracked = [...first.answers, ...rest.answers];
+  const fresh = await batch({ track: true, scans: longScans.slice(1000) });
+  check(fresh.answers.some((a, i) => a.location && JSON.stringify(a.location) !== JSON.stringify(rest.answers[i].location)),
+        "the second call's answers depend on the token carried from the first");
   await page.setFiles("#replay-file", [longFile]);
-  await page.waitFor("/1100 scans/.test(document.getElementById('replay-track').textContent)", 10000, "the long CSV's track");
+  await page.waitFor(`/${LONG_TRACK} scans/.test(document.getElementById("replay-track").textContent)`, 10000, "the long CSV's track");
   await page.click("#replay-submit");
-  await page.waitFor("!document.getElementById('replay').hidden && document.getElementById('replay').dataset.scans === '1100'",
+  await page.waitFor("!document.getElementById('replay').hidden && document.getElementById('replay').dataset.scans === '" + LONG_TRACK + "'",
                      60000, "the long replay");
   await page.click("#replay-play");
   await stepTo(longScans.length - 1);
   const longDrawn = await drawn("tracked");
   check(longDrawn.length === longTracked.filter((a) => a.location).length && same(longDrawn, longTracked),
-        "a track of 1100 scans, sent in two calls, is drawn as the API tracks it over two calls (" + longDrawn.length + " steps)");
+        "a track of " + LONG_TRACK + " scans, sent in two calls, is drawn as the API tracks it over two calls (" + longDrawn.length + " steps)");
   const foreign = page.requests.filter((u) => !u.startsWith(base + "/") && !u.startsWith("data:"));
   check(foreign.length === 0, "the replay fetched nothing outside the server" + (foreign.length ? ": " + foreign.join(", ") : ""));
   check(page.problems.length === 0, "the replay logged no error" + (page.problems.length ? ": " + page.problems.join("; ") : ""));
