@@ -243,8 +243,13 @@ async function testReplay(page, base) {
   check(tracked.answers[46].trackReset && tracked.answers[46].trackReset.reason === "GAP",
         "the API resets the track at the gap between the walks (resets at " + resets.join(", ") + ")");
 
+  await page.type("#replay-csv", "WAP001,WAP002,TIMESTAMP\n-60,100,1371713733\n-61,100,soon\n");
+  await page.click("#replay-submit");
+  await page.waitFor("!document.getElementById('error').hidden", 5000, "the CSV error");
+  const csvError = await page.evaluate("document.getElementById('error').textContent");
+  check(/CSV line 3, TIMESTAMP: 'soon'/.test(csvError), "a pasted CSV's bad field is named (" + csvError + ")");
   await page.setFiles("#replay-file", [replayFile]);
-  await page.waitFor("document.querySelectorAll('#replay-track option').length > 0", 10000, "the CSV's tracks");
+  await page.waitFor("document.querySelectorAll('#replay-track option').length > 0 && document.getElementById('error').hidden", 10000, "the CSV's tracks");
   await page.click("#replay-submit");
   await page.waitFor("!document.getElementById('replay').hidden && Number(document.getElementById('replay').dataset.step) > 0",
                      30000, "the replay to play");
