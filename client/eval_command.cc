@@ -25,6 +25,7 @@
 #include "core/evaluation.h"
 #include "core/knn.h"
 #include "core/site_model.h"
+#include "core/track_fitting.h"
 
 namespace fabloc::cli {
 namespace {
@@ -41,6 +42,9 @@ struct EvalArgs {
   std::string report_dir;  // --report: write DIR/index.html and DIR/predictions.csv
   std::string compare;     // --compare knn: evaluate the kNN baseline too, beside the method
   bool track = false;      // --track: score the test scans as tracks through track tokens
+  std::string model_path;  // --model: evaluate this stored model instead of training one
+  std::string save_path;   // --save-model: write the trained model here
+  bool refit_track = false;  // --refit-track: fit the stored model's tracking filter again on --train
 };
 
 using Clock = std::chrono::steady_clock;
@@ -107,6 +111,7 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
   std::unique_ptr<KnnLocalizer> knn;
   uint32_t places = 0, features = 0;
   double pzge = 0.0, pzgne = 0.0;
+  nlohmann::json track_fit;  // --refit-track: what the fit found on the training file's held-out tracks
   const auto train_start = Clock::now();
   if (args.method == "knn") {
     KnnOptions options;
@@ -130,9 +135,26 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
     options.tune_answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
     if (args.pzge > 0.0 || args.pzgne > 0.0) options.detector = DetectorParams{args.pzge, args.pzgne};
     options.progress = [&](const std::string& stage, size_t done, size_t total) { progress.Show(stage, done, total); };
-    auto trained = SiteModel::Train(*train, options);
+    auto trained = args.model_path.empty() ? SiteModel::Train(*train, options) : LoadModelFile(args.model_path);
     if (!trained.ok()) return trained.status();
     model = std::move(trained).value();
+    if (args.refit_track) {
+      TrackFit fit;
+      auto refit = RefitTrackFilter(*model, *train, &fit);
+      if (!refit.ok()) return refit.status();
+      model = std::move(refit).value();
+      track_fit = {{"fitted", fit.fitted},
+                   {"enabled", fit.params.enabled},
+                   {"held_out_steps", fit.held_out_steps},
+                   {"single_scan_mean_error_m", fit.single_mean_error_m},
+                   {"single_scan_score", fit.single_score},
+                   {"tracked_mean_error_m", fit.tracked_mean_error_m},
+                   {"tracked_score", fit.tracked_score}};
+    }
+    if (!args.save_path.empty()) {
+      Status saved = SaveModelFile(*model, args.save_path);
+      if (!saved.ok()) return saved.WithContext("--save-model");
+    }
     places = model->info().places;
     features = model->info().features;
     pzge = model->info().detector.pzge;
@@ -181,12 +203,16 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
   }
   EvalMetrics m = metrics.Finish();
   nlohmann::json tracking = nlohmann::json::object();
+  std::optional<double> tracked_coverage, tracked_mean_accuracy;
   if (args.track && model) {
     LocalizeOptions lo;
     lo.answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
     auto tracked = EvaluateTracks(*model, *test, lo, fallback);
     if (!tracked.ok()) return tracked.status();
     m = tracked->tracked;
+    // The accuracy figures below are the tracked answers' too.
+    tracked_coverage = tracked->accuracy_coverage;
+    tracked_mean_accuracy = tracked->mean_accuracy_m;
     tracking = {{"tracks", tracked->tracks},
                 {"track_resets", tracked->resets},
                 {"max_track_token_chars", tracked->max_token_chars},
@@ -210,7 +236,13 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
       {"test_scans", m.scans},
       {"unanswered", failed},
   };
-  if (quality.accuracy_coverage()) {
+  if (args.track && model) {
+    if (tracked_coverage) {
+      out["accuracy_coverage"] = *tracked_coverage;
+      out["mean_accuracy_m"] = *tracked_mean_accuracy;
+    }
+    if (quality.accuracy_coverage()) out["single_scan_accuracy_coverage"] = *quality.accuracy_coverage();
+  } else if (quality.accuracy_coverage()) {
     out["accuracy_coverage"] = *quality.accuracy_coverage();
     out["mean_accuracy_m"] = *quality.mean_accuracy_m();
   }
@@ -226,6 +258,7 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
     out["bin_width_dbm"] = args.bin_width;
   }
   out.update(tracking);
+  if (!track_fit.is_null()) out["track_fit"] = track_fit;
   return MethodEval{std::move(out), m, std::move(latency_ms), std::move(predictions), std::move(model)};
 }
 
@@ -369,7 +402,29 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"knn"}));
   cmd->add_flag("--track", args->track,
                 "Score the test scans as tracks (by phone, user, time; new track after 120 s) through track tokens");
+  cmd->add_option("--model", args->model_path,
+                  "Evaluate this stored model file instead of training one (--train then only gives the "
+                  "answer scored for refused scans and the report's training places)");
+  cmd->add_option("--save-model", args->save_path, "Also write the trained model to this file (reusable with --model)");
+  cmd->add_flag("--refit-track", args->refit_track,
+                "With --model: fit its tracking filter again on --train (its own training file), as training "
+                "would, without tuning the rest again");
   cmd->callback([args, &exit_code] {
+    if (args->refit_track && args->model_path.empty()) {
+      std::fprintf(stderr, "fabloc eval: --refit-track needs --model\n");
+      exit_code = 2;
+      return;
+    }
+    if (args->method == "knn" && !(args->model_path.empty() && args->save_path.empty())) {
+      std::fprintf(stderr, "fabloc eval: --model and --save-model need --method fabmap\n");
+      exit_code = 2;
+      return;
+    }
+    if (!args->model_path.empty() && (args->pzge > 0.0 || args->pzgne > 0.0)) {
+      std::fprintf(stderr, "fabloc eval: --model takes the stored detector; leave out --pzge and --pzgne\n");
+      exit_code = 2;
+      return;
+    }
     if ((args->pzge > 0.0) != (args->pzgne > 0.0)) {
       std::fprintf(stderr, "fabloc eval: --pzge and --pzgne go together\n");
       exit_code = 2;

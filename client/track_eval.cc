@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <string>
 
+#include "core/answer_quality.h"
 #include "core/track_sequences.h"
 #include "core/track_session.h"
 
@@ -20,6 +21,7 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
                                            const LocalizeOptions& options, const Location& fallback) {
   TrackedEvaluation out;
   MetricsAccumulator tracked, single;
+  AnswerQualityAccumulator quality;
   const std::vector<std::vector<size_t>> tracks = SplitIntoTracks(test);
   out.tracks = tracks.size();
   for (const std::vector<size_t>& track : tracks) {
@@ -41,6 +43,7 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
         continue;
       }
       tracked.Add(s.location, step->result.location);
+      quality.Add(s.location, step->result);
       out.resets += step->reset != TrackResetReason::kNone;
       token = std::move(step->token);
       out.max_token_chars = std::max(out.max_token_chars, token.size());
@@ -48,6 +51,8 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
   }
   out.tracked = tracked.Finish();
   out.single = single.Finish();
+  out.accuracy_coverage = quality.accuracy_coverage();
+  out.mean_accuracy_m = quality.mean_accuracy_m();
   return out;
 }
 

@@ -7,6 +7,7 @@
 #pragma once
 
 #include <cstddef>
+#include <optional>
 #include <vector>
 
 #include "core/evaluation.h"
@@ -22,6 +23,9 @@ struct TrackedEvaluation {
   size_t tracks = 0;
   size_t resets = 0;  // scans a track restarted at (not counting the first of each track)
   size_t max_token_chars = 0;
+  // accuracy_m of the tracked answers: the share whose error it covers, and its mean (unset when no
+  // tracked answer carried one).
+  std::optional<double> accuracy_coverage, mean_accuracy_m;
 };
 
 // Scans the model refuses are scored at `fallback`, alone and tracked alike.

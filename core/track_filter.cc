@@ -71,7 +71,8 @@ bool FilterStep(const std::vector<Location>& locations, const std::vector<PlaceE
 
 // The tracked posterior's answer: see AdvanceTrack.
 void TrackedEstimate(const std::vector<Location>& locations, const std::vector<TrackPlace>& posterior,
-                     int position_places, LocalizeResult* result) {
+                     int position_places, LocalizeResult* result, std::vector<TrackPlace>* averaged) {
+  averaged->clear();
   if (posterior.empty()) return;
   // (building, floor) masses; a site has a handful of floors.
   std::vector<std::pair<std::pair<int32_t, int32_t>, double>> floors;
@@ -127,6 +128,21 @@ void TrackedEstimate(const std::vector<Location>& locations, const std::vector<T
     spread += p.weight * (dx * dx + dy * dy);
   }
   result->accuracy_m = std::sqrt(spread);
+  *averaged = std::move(on_floor);
+}
+
+// The weighted RMS distance of the places an answer averaged from where it now stands: what the
+// single-scan accuracy radius is looked up by (answer.h), here after the filter and the smoother
+// moved the answer.
+double AveragedSpread(const std::vector<Location>& locations, const std::vector<TrackPlace>& averaged,
+                      const Location& at) {
+  double sum = 0.0, weight = 0.0;
+  for (const TrackPlace& p : averaged) {
+    const double dx = locations[p.place].x - at.x, dy = locations[p.place].y - at.y;
+    sum += p.weight * (dx * dx + dy * dy);
+    weight += p.weight;
+  }
+  return weight > 0.0 ? std::sqrt(sum / weight) : 0.0;
 }
 
 // The heaviest places of `posterior`, renormalised.
@@ -215,17 +231,28 @@ Status TrackParams::Validate() const {
 
 bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
-                  int position_places, LocalizeResult* answer, TrackState* next) {
-  thread_local std::vector<TrackPlace> posterior;
+                  int position_places, LocalizeResult* answer, TrackState* next,
+                  const AccuracyCalibration* calibration) {
+  thread_local std::vector<TrackPlace> posterior, averaged;
+  averaged.clear();
   const LocalizeResult single = *answer;
   bool restarted = FilterStep(locations, evidence, previous, elapsed_s, params, &posterior);
   *next = CarriedState(posterior, timestamp_ms);
   const bool continues = params.enabled && !previous.empty();
   // mix = 1 leaves the places' weights to the scan alone (the smoother may still follow the answers).
   if (continues && !restarted && !posterior.empty() && params.mix < 1.0) {
-    TrackedEstimate(locations, posterior, position_places, answer);
+    TrackedEstimate(locations, posterior, position_places, answer, &averaged);
   }
-  if (!params.enabled || !params.smooth) return restarted;
+  // Looked up by the places the answer averaged, from where it ended: the tracked answer's radius
+  // on the site's own calibrated scale. A restarted or fresh track keeps the single-scan radius.
+  auto calibrate = [&] {
+    if (calibration == nullptr || averaged.empty()) return;
+    answer->accuracy_m = calibration->Radius(AveragedSpread(locations, averaged, answer->location));
+  };
+  if (!params.enabled || !params.smooth) {
+    calibrate();
+    return restarted;
+  }
   // The smoother follows the answer within a building; a restart, a new building or a scan outside
   // its gate starts it again at the answer, which is then the scan's own.
   TrackMotion motion = previous.motion;
@@ -237,6 +264,12 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
     *answer = single;
     FilterStep(locations, evidence, TrackState(), 0.0, params, &posterior);
     *next = CarriedState(posterior, timestamp_ms);
+    averaged.clear();
+  }
+  if (smoothed && averaged.empty() && calibration != nullptr) {
+    // The places' weights were the scan's alone (mix = 1): the smoother moved the scan's answer.
+    LocalizeResult scratch = *answer;
+    TrackedEstimate(locations, posterior, position_places, &scratch, &averaged);
   }
   if (smoothed) {
     answer->location.x = motion.x;
@@ -247,6 +280,7 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
   }
   next->has_motion = true;
   next->motion = motion;
+  calibrate();
   return restarted;
 }
 
@@ -271,8 +305,10 @@ StatusOr<TrackedAnswer> LocalizeTracked(const SiteModel& model, const std::vecto
       options.answer == AnswerMode::kPosterior ? used
                                                : impl.AnswerMatches(*query, AnswerMode::kPosterior, impl.answer, &matches);
   CollectPlaceEvidence(impl.places, log_likelihoods, evidence_matches, impl.answer, kEvidencePlaces, &evidence);
+  const AccuracyCalibration& calibration =
+      options.answer == AnswerMode::kTop1 ? impl.answer.top1_accuracy : impl.answer.accuracy;
   answer.motion_reset = AdvanceTrack(impl.places.locations(), evidence, previous, elapsed_s, timestamp_ms, impl.track,
-                                     impl.answer.position_places, &answer.result, &answer.state);
+                                     impl.answer.position_places, &answer.result, &answer.state, &calibration);
   return answer;
 }
 

@@ -69,11 +69,15 @@ struct TrackState {
 // since it. `answer` holds the scan's single-scan answer on entry; when the filter is on and the
 // track goes on, its location, confidence and accuracy_m become the tracked posterior's (the
 // heaviest building and floor, the position averaged over that floor's `position_places` heaviest
-// places), and with `smooth` the position is then the smoother's. `next` receives the state to carry. Returns true when the prediction did not support
-// the evidence and the track restarted from this scan.
+// places), and with `smooth` the position is then the smoother's. With a `calibration` (the site's
+// accuracy radii, answer.h) a tracked answer's accuracy_m is its radius for the weighted RMS distance
+// of the places it averaged from where the answer ended; without one it is the posterior's RMS
+// spread (the smoother's, when it moved the answer). `next` receives the state to carry. Returns
+// true when the prediction did not support the evidence and the track restarted from this scan.
 bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
-                  int position_places, LocalizeResult* answer, TrackState* next);
+                  int position_places, LocalizeResult* answer, TrackState* next,
+                  const AccuracyCalibration* calibration = nullptr);
 
 struct TrackedAnswer {
   LocalizeResult result;

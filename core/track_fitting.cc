@@ -7,6 +7,7 @@
 #include "core/evaluation.h"
 #include "core/site_model_impl.h"
 #include "core/track_sequences.h"
+#include "core/track_token.h"
 
 namespace fabloc {
 namespace {
@@ -157,6 +158,22 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
   fit.tracked_mean_error_m = best.mean_error_m;
   fit.tracked_score = best.score;
   return fit;
+}
+
+StatusOr<std::shared_ptr<const SiteModel>> RefitTrackFilter(const SiteModel& model,
+                                                            const std::vector<LabelledScan>& scans, TrackFit* fit) {
+  const SiteModel::Impl& impl = model.impl();
+  TrainOptions options;
+  options.bins = model.info().bins;
+  options.split.seed = model.info().seed;
+  options.new_place_prior = impl.answer.new_place_prior;
+  auto refit = FitTrackParams(scans, options, impl.detector, impl.answer);
+  if (!refit.ok()) return refit.status().WithContext("refitting the tracking filter");
+  auto changed = std::make_shared<SiteModel::Impl>(impl);
+  changed->track = refit->params;
+  changed->track_key = TrackKeyOf(SiteModel(changed).Serialize());
+  if (fit != nullptr) *fit = *refit;
+  return std::shared_ptr<const SiteModel>(std::make_shared<SiteModel>(std::move(changed)));
 }
 
 }  // namespace fabloc

@@ -10,6 +10,7 @@
 // a model, keeps the defaults.
 #pragma once
 
+#include <memory>
 #include <vector>
 
 #include "core/answer.h"
@@ -28,5 +29,12 @@ struct TrackFit {
 
 StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const TrainOptions& options,
                                   const DetectorParams& detector, const AnswerOptions& answer);
+
+// `model` with its filter fitted again on `scans`, the data it was trained on, with its own seed,
+// bins, detector and answer settings: the filter training it again would fit, without tuning it
+// again (which costs far more). Its track tokens change key. `fit` (optional) receives the fit.
+StatusOr<std::shared_ptr<const SiteModel>> RefitTrackFilter(const SiteModel& model,
+                                                            const std::vector<LabelledScan>& scans,
+                                                            TrackFit* fit = nullptr);
 
 }  // namespace fabloc
