@@ -69,7 +69,10 @@ bool FilterStep(const std::vector<Location>& locations, const std::vector<PlaceE
   return false;
 }
 
-// The tracked posterior's answer: see AdvanceTrack.
+// A scan this sure of its own building and floor (its posterior mass) keeps them when tracked.
+constexpr double kScanFloorTrusted = 0.5;
+
+// The tracked posterior's answer: see AdvanceTrack. `result` holds the scan's own answer on entry.
 void TrackedEstimate(const std::vector<Location>& locations, const std::vector<TrackPlace>& posterior,
                      int position_places, LocalizeResult* result, std::vector<TrackPlace>* averaged) {
   averaged->clear();
@@ -96,11 +99,20 @@ void TrackedEstimate(const std::vector<Location>& locations, const std::vector<T
     }
   }
   auto heavier = [](const auto& a, const auto& b) { return a.second < b.second; };
-  const int32_t building = std::max_element(buildings.begin(), buildings.end(), heavier)->first;
+  int32_t building = std::max_element(buildings.begin(), buildings.end(), heavier)->first;
   int32_t floor = 0;
   double floor_mass = -1.0;
   for (const auto& [key, mass] : floors) {
     if (key.first == building && mass > floor_mass) floor = key.second, floor_mass = mass;
+  }
+  // The track overrides the scan's own building and floor only where the scan is unsure of them:
+  // walks that change floor (WiFine's elevator rides) otherwise keep the old floor a scan too long.
+  if (result->confidence >= kScanFloorTrusted) {
+    for (const auto& [key, mass] : floors) {
+      if (key == std::make_pair(result->location.building, result->location.floor)) {
+        building = key.first, floor = key.second, floor_mass = mass;
+      }
+    }
   }
   // The posterior comes heaviest first only where the prediction kept the evidence's order: sort
   // the floor's places by weight (ties to the smaller place, so every replica averages alike).

@@ -68,8 +68,8 @@ struct TrackState {
 // first): `previous` is the state after the last scan (empty: a fresh track), `elapsed_s` the time
 // since it. `answer` holds the scan's single-scan answer on entry; when the filter is on and the
 // track goes on, its location, confidence and accuracy_m become the tracked posterior's (the
-// heaviest building and floor, the position averaged over that floor's `position_places` heaviest
-// places), and with `smooth` the position is then the smoother's. With a `calibration` (the site's
+// heaviest building and floor, unless the scan put at least half its own mass on its answer's, which
+// then stay; the position averaged over that floor's `position_places` heaviest places), and with `smooth` the position is then the smoother's. With a `calibration` (the site's
 // accuracy radii, answer.h) a tracked answer's accuracy_m is its radius for the weighted RMS distance
 // of the places it averaged from where the answer ended; without one it is the posterior's RMS
 // spread (the smoother's, when it moved the answer). `next` receives the state to carry. Returns

@@ -3,6 +3,8 @@
 // lists, shows and deletes sites, runs a short bench, and checks the documented exit codes
 // (0 ok, 1 refused, 2 usage, 3 not found, 4 unavailable).
 #include <algorithm>
+#include <fstream>
+#include <iterator>
 #include <memory>
 #include <string>
 #include <vector>
@@ -115,6 +117,77 @@ TEST_F(CliTest, TrainsOverGrpcAndLocalizesTheSameOverBothProtocols) {
   EXPECT_NE(text.out.find("site tiny (model " + version + ")"), std::string::npos) << text.out;
   EXPECT_NE(text.out.find("building " + std::to_string(scan.location.building)), std::string::npos)
       << text.out;
+}
+
+// The whole text of `path`, "" when it cannot be read.
+std::string FileText(const std::string& path) {
+  std::ifstream in(path);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+TEST_F(CliTest, TrackFileCarriesTheTokenFromOneScanToTheNext) {
+  ASSERT_TRUE(Train("tiny", "--grpc").is_object());
+  const std::vector<LabelledScan> scans = testing::ReadScans(csv_);
+  ASSERT_GE(scans.size(), 3u);
+  const std::string track_file = work_.path() + "/walk.token";
+  constexpr int64_t kStartMs = 1'765'000'000'000;
+  auto localize = [&](const LabelledScan& scan, int64_t timestamp_ms, const std::string& protocol_flag,
+                      bool json = true) {
+    const std::string address = protocol_flag == "--grpc" ? server_->grpc_target() : HttpAddress();
+    std::vector<std::string> args = {"localize", protocol_flag, address, "--site", "tiny", "--track-file", track_file,
+                                     "--timestamp-ms", std::to_string(timestamp_ms)};
+    if (json) args.push_back("--json");
+    for (const std::string& reading : ReadingArgs(scan)) args.push_back(reading);
+    return Fabloc(args);
+  };
+
+  // No file yet: a new track; the file then holds the answer's token.
+  CommandResult first = localize(scans[0], kStartMs, "--grpc");
+  ASSERT_EQ(first.exit_code, 0) << first;
+  const nlohmann::json first_answer = nlohmann::json::parse(first.out, nullptr, false);
+  ASSERT_TRUE(first_answer.is_object()) << first.out;
+  EXPECT_FALSE(first_answer.contains("trackReset")) << first.out;
+  const std::string first_token = first_answer.value("trackToken", "");
+  ASSERT_FALSE(first_token.empty()) << first.out;
+  EXPECT_EQ(FileText(track_file), first_token + "\n");
+
+  // The next scan, over the other protocol, continues that track: no reset, and a new token.
+  CommandResult second = localize(scans[1], kStartMs + 5000, "--http");
+  ASSERT_EQ(second.exit_code, 0) << second;
+  const nlohmann::json second_answer = nlohmann::json::parse(second.out, nullptr, false);
+  EXPECT_FALSE(second_answer.contains("trackReset")) << second.out;
+  const std::string second_token = second_answer.value("trackToken", "");
+  ASSERT_FALSE(second_token.empty());
+  EXPECT_NE(second_token, first_token);
+  EXPECT_EQ(FileText(track_file), second_token + "\n");
+
+  // A clock going backwards: the file's token was sent, so the server says the track restarted.
+  CommandResult backwards = localize(scans[2], kStartMs, "--grpc", /*json=*/false);
+  ASSERT_EQ(backwards.exit_code, 0) << backwards;
+  EXPECT_NE(backwards.out.find("track restarted (TIME_WENT_BACKWARDS)"), std::string::npos) << backwards.out;
+  const std::string restarted_token = FileText(track_file);
+  EXPECT_NE(restarted_token, second_token + "\n");
+
+  // An altered token is refused (exit 1, naming track_token) and the file is left as it was.
+  std::string altered = restarted_token;
+  altered[altered.size() / 2] = altered[altered.size() / 2] == 'A' ? 'B' : 'A';
+  {
+    std::ofstream out(track_file, std::ios::trunc);
+    out << altered;
+  }
+  CommandResult refused = localize(scans[0], kStartMs + 10000, "--http");
+  EXPECT_EQ(refused.exit_code, 1) << refused;
+  EXPECT_NE(refused.err.find("track_token"), std::string::npos) << refused;
+  EXPECT_EQ(FileText(track_file), altered);
+
+  // An empty file starts a track again.
+  {
+    std::ofstream out(track_file, std::ios::trunc);
+  }
+  CommandResult fresh = localize(scans[0], kStartMs + 20000, "--grpc");
+  ASSERT_EQ(fresh.exit_code, 0) << fresh;
+  EXPECT_FALSE(nlohmann::json::parse(fresh.out, nullptr, false).contains("trackReset")) << fresh.out;
+  EXPECT_FALSE(FileText(track_file).empty());
 }
 
 TEST_F(CliTest, ListsShowsAndDeletesSites) {

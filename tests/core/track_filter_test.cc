@@ -185,6 +185,60 @@ TEST(TrackFilterTest, TheFilterOffAnswersEveryScanAlone) {
   }
 }
 
+// Five scans walking floor 0, into `state`.
+TrackState WalkOnFloorZero(const std::vector<Location>& places) {
+  TrackState state;
+  for (int k = 0; k < 5; ++k) {
+    const std::vector<PlaceEvidence> evidence = EvidenceAround(places, 30.0 + k, 0);
+    LocalizeResult answer = SingleAnswer(places, evidence);
+    TrackState next;
+    EXPECT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 2000 * k, WalkParams(), 4, &answer, &next));
+    state = next;
+  }
+  return state;
+}
+
+TEST(TrackFilterTest, AScanSureOfItsFloorKeepsItAndAnUnsureOneFollowsTheTrack) {
+  const std::vector<Location> places = Corridor();
+  const TrackState state = WalkOnFloorZero(places);
+  // Out of a lift: the next scan hears floor 1, at the same place along the corridor.
+  const std::vector<PlaceEvidence> upstairs = EvidenceAround(places, 35.0, 1);
+  LocalizeResult sure = SingleAnswer(places, upstairs);
+  sure.confidence = 0.9;
+  LocalizeResult unsure = sure;
+  unsure.confidence = 0.3;
+  TrackState next;
+  ASSERT_FALSE(AdvanceTrack(places, upstairs, state, 2.0, 10000, WalkParams(), 4, &sure, &next));
+  EXPECT_EQ(sure.location.floor, 1);
+  EXPECT_NEAR(sure.location.x, 35.0, 2.0);
+  ASSERT_FALSE(AdvanceTrack(places, upstairs, state, 2.0, 10000, WalkParams(), 4, &unsure, &next));
+  EXPECT_EQ(unsure.location.floor, 0);  // the floor penalty outweighs a scan this unsure
+}
+
+TEST(TrackFilterTest, TrackedAccuracyIsTheCalibratedRadiusOfTheAveragedPlaces) {
+  const std::vector<Location> places = Corridor();
+  const TrackState state = WalkOnFloorZero(places);
+  AccuracyCalibration calibration;
+  calibration.spread_edges = {3.0};
+  calibration.radius_m = {2.5, 9.0};
+  const std::vector<PlaceEvidence> evidence = EvidenceAround(places, 35.0, 0);
+  // Averaging 4 places a metre apart: a spread near 1 m, the first bin's radius.
+  LocalizeResult tight = SingleAnswer(places, evidence);
+  tight.accuracy_m = 42.0;
+  TrackState next;
+  ASSERT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 10000, WalkParams(), 4, &tight, &next, &calibration));
+  EXPECT_EQ(tight.accuracy_m, 2.5);
+  // Averaging 40 of them: a spread of several metres, the second bin's.
+  LocalizeResult broad = SingleAnswer(places, evidence);
+  ASSERT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 10000, WalkParams(), 40, &broad, &next, &calibration));
+  EXPECT_EQ(broad.accuracy_m, 9.0);
+  // A fresh track answers the scan alone, its own radius included.
+  LocalizeResult fresh = SingleAnswer(places, evidence);
+  fresh.accuracy_m = 42.0;
+  AdvanceTrack(places, evidence, TrackState(), 0.0, 0, WalkParams(), 4, &fresh, &next, &calibration);
+  EXPECT_EQ(fresh.accuracy_m, 42.0);
+}
+
 TEST(TrackFilterTest, ValidateRefusesOutOfRangeParameters) {
   EXPECT_TRUE(TrackParams{}.Validate().ok());
   TrackParams p;
