@@ -47,9 +47,8 @@ void KeepLargest(std::vector<std::pair<double, uint32_t>>* best, size_t k, doubl
   (*best)[slot] = candidate;
 }
 
-// The building of the kBuildingVoters places nearest in fingerprint distance, each voting with
-// weight 1 / (distance + 1e-6) as in the kNN baseline (knn.h); ties go to the smaller id. `share`
-// receives the winner's fraction of the vote.
+// The building is the vote of this many places nearest in fingerprint distance, as in the kNN
+// baseline (knn.h).
 constexpr size_t kBuildingVoters = 11;
 
 // The building of `voters` (the nearest places, as (-distance, place)), each voting with weight
@@ -80,32 +79,6 @@ int32_t TallyVote(const PlaceDatabase& places, const std::vector<std::pair<doubl
   return tally[best].first;
 }
 
-int32_t VoteBuilding(const PlaceDatabase& places, const std::vector<double>& distances, double* share) {
-  thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
-  voters.clear();
-  for (uint32_t p = 0; p < distances.size(); ++p) {
-    // Places come in increasing order, so a tie with the last voter loses anyway.
-    if (voters.size() < kBuildingVoters || -distances[p] > voters.back().first) {
-      KeepLargest(&voters, kBuildingVoters, -distances[p], p);
-    }
-  }
-  return TallyVote(places, voters, share);
-}
-
-// The posterior answer's log-weights t * (ll - top) - lambda * distance into `out` (no distance
-// term without `distances`; -inf outside `*building` when one is given), and the largest of them.
-// Branch-free, so the loop stays in registers whatever order the buildings' places come in.
-double LogWeights(const double* ll, double top, double t, const double* distances, double lambda,
-                  const Location* location, const int32_t* building, uint32_t n, double* out) {
-  constexpr double kNone = -std::numeric_limits<double>::infinity();
-  for (uint32_t p = 0; p < n; ++p) {
-    const double lw = t * (ll[p] - top) - (distances ? lambda * distances[p] : 0.0);
-    out[p] = !building || location[p].building == *building ? lw : kNone;
-  }
-  // A separate reduction: folded into the loop above, the running maximum lived in memory.
-  return *std::max_element(out, out + n);
-}
-
 // The largest of x[0, n) (n > 0), reduced in independent lanes: one dependent max per element
 // would pay its full latency. Out of line, so the lanes stay in registers (inlined into a caller
 // that calls exp(), GCC kept the running maximum in memory).
@@ -130,19 +103,6 @@ double LogWeights(const double* ll, double top, double t, const double* distance
   }
   for (; i < n; ++i) lane[0] = x[i] > lane[0] ? x[i] : lane[0];
   return std::max(std::max(lane[0], lane[1]), std::max(lane[2], lane[3]));
-}
-
-// LogWeights over the visited places only: out[i] for place visited[i] at distance[i].
-double VisitedLogWeights(const double* ll, double top, double t, const uint32_t* visited, const double* distance,
-                         double lambda, const Location* location, int32_t building, size_t m, double* out) {
-  constexpr double kNone = -std::numeric_limits<double>::infinity();
-  if (m == 0) return kNone;
-  for (size_t i = 0; i < m; ++i) {
-    const uint32_t p = visited[i];
-    const double lw = t * (ll[p] - top) - lambda * distance[i];
-    out[i] = location[p].building == building ? lw : kNone;
-  }
-  return Largest(out, m);
 }
 
 // Blocks of this many places: their maxima find the best place, then let the posterior sum skip
@@ -171,6 +131,7 @@ struct KnownPosterior {
   uint32_t best = 0;
   double top = 0.0;
   double sum = 0.0;  // sum of exp(ll - top) over the places within kCutoffNats of the best
+  const std::vector<double>* block_max = nullptr;  // the largest log-likelihood of each kBlock places
 };
 
 // The new-place hypothesis's log-likelihood: the mean likelihood of the samples, leaving out those
@@ -203,6 +164,7 @@ KnownPosterior PosteriorOverKnown(const PlaceDatabase& places, const std::vector
   thread_local std::vector<double> block_max;
   post.best = FirstLargest(known, n, &block_max);
   post.top = known[post.best];
+  post.block_max = &block_max;
   // The few places near the best first, without a branch per place, then their terms in order.
   thread_local std::vector<uint32_t> near;
   near.resize(n);
@@ -228,21 +190,20 @@ KnownPosterior PosteriorOverKnown(const PlaceDatabase& places, const std::vector
   return post;
 }
 
-// The mass of each (building, floor) over the places that carry weight. A site has a handful of
-// floors and neighbouring places share one, so a flat list with a last-hit guess beats a map.
+// The mass of each floor (PlaceDatabase::floors) over the places that carry weight. Floors are
+// summed into buildings in the order their first weight came in, so that the sums do not depend
+// on how the database numbers its floors.
 class FloorMass {
  public:
-  FloorMass() : floors_(Floors()), mass_(Masses()) {
-    floors_.clear();
-    mass_.clear();
+  explicit FloorMass(const PlaceDatabase& places)
+      : floors_(places.floors()), mass_(Masses()), order_(Order()), seen_(Seen()) {
+    mass_.assign(floors_.size(), 0.0);
+    seen_.assign(floors_.size(), 0);
+    order_.clear();
   }
-  void Add(const Location& loc, double w) {
-    const std::pair<int32_t, int32_t> key{loc.building, loc.floor};
-    if (guess_ >= floors_.size() || floors_[guess_] != key) {
-      guess_ = static_cast<size_t>(std::find(floors_.begin(), floors_.end(), key) - floors_.begin());
-      if (guess_ == floors_.size()) floors_.push_back(key), mass_.push_back(0.0);
-    }
-    mass_[guess_] += w;
+  void Add(uint32_t floor, double w) {
+    if (!seen_[floor]) seen_[floor] = 1, order_.push_back(floor);
+    mass_[floor] += w;
     total_ += w;
   }
   double total() const { return total_; }
@@ -251,7 +212,7 @@ class FloorMass {
   // the order places were met in.
   int32_t HeaviestBuilding() const {
     std::vector<std::pair<int32_t, double>> building_mass;
-    for (size_t f = 0; f < floors_.size(); ++f) {
+    for (uint32_t f : order_) {
       auto it = std::find_if(building_mass.begin(), building_mass.end(),
                              [&](const auto& b) { return b.first == floors_[f].first; });
       if (it == building_mass.end()) {
@@ -270,15 +231,21 @@ class FloorMass {
     return building;
   }
 
-  // The floor with the most mass within `building` (ties to the smaller id), and that mass.
-  int32_t HeaviestFloor(int32_t building, double* weight) const {
+  // The floor with the most mass within `building` (ties to the smaller id; floor 0 when none has
+  // any), that mass, and the floor's index in PlaceDatabase::floors (floors().size() if not there).
+  int32_t HeaviestFloor(int32_t building, double* weight, uint32_t* index) const {
     int32_t floor = 0;
     *weight = -1.0;
-    for (size_t f = 0; f < floors_.size(); ++f) {
+    *index = static_cast<uint32_t>(floors_.size());
+    for (uint32_t f : order_) {
       if (floors_[f].first != building) continue;
       if (mass_[f] > *weight || (mass_[f] == *weight && floors_[f].second < floor)) {
-        floor = floors_[f].second, *weight = mass_[f];
+        floor = floors_[f].second, *weight = mass_[f], *index = f;
       }
+    }
+    if (*index == floors_.size()) {
+      *index = static_cast<uint32_t>(std::find(floors_.begin(), floors_.end(), std::make_pair(building, floor)) -
+                                     floors_.begin());
     }
     return floor;
   }
@@ -286,17 +253,22 @@ class FloorMass {
  private:
   // Per-thread storage, reused across answers; one FloorMass lives at a time per thread. Held by
   // reference: each access to a thread_local object goes through its initialization check.
-  static std::vector<std::pair<int32_t, int32_t>>& Floors() {
-    thread_local std::vector<std::pair<int32_t, int32_t>> floors;
-    return floors;
-  }
   static std::vector<double>& Masses() {
     thread_local std::vector<double> mass;
     return mass;
   }
-  std::vector<std::pair<int32_t, int32_t>>& floors_;
+  static std::vector<uint32_t>& Order() {
+    thread_local std::vector<uint32_t> order;
+    return order;
+  }
+  static std::vector<uint8_t>& Seen() {
+    thread_local std::vector<uint8_t> seen;
+    return seen;
+  }
+  const std::vector<std::pair<int32_t, int32_t>>& floors_;
   std::vector<double>& mass_;
-  size_t guess_ = 0;
+  std::vector<uint32_t>& order_;  // the floors with mass, in the order their first weight came in
+  std::vector<uint8_t>& seen_;
   double total_ = 0.0;
 };
 
@@ -343,117 +315,96 @@ void AddTopMatches(const PlaceDatabase& places, const std::vector<double>& ll, c
   }
 }
 
-}  // namespace
+// The fingerprint evidence the posterior answer weighs places with: `count` places in increasing
+// order with their distances. `complete` when it lists every place; otherwise every place it does
+// not list is at distance exactly 1 (it shares no access point with the query).
+struct Evidence {
+  const uint32_t* place = nullptr;
+  const double* distance = nullptr;
+  size_t count = 0;
+  bool complete = false;
+};
 
-LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
-                          const std::vector<double>& distances, AnswerMode mode, const AnswerOptions& options,
-                          int top_k, double* spread_m) {
-  LocalizeResult result;
-  const uint32_t n = places.num_places();
-  if (n == 0) return result;
-  const KnownPosterior post = PosteriorOverKnown(places, ll, options, &result);
-  const double* known = ll.data();
-  const double top = post.top;
-
-  if (mode == AnswerMode::kTop1) {
-    result.location = places.location(post.best);
-    result.confidence = 1.0 / post.sum;
-    result.accuracy_m = options.top1_accuracy.Radius(0.0);
-    if (spread_m) *spread_m = 0.0;
-  } else {
-    const double t = options.temperature;
-    const bool fused = distances.size() == n && options.fingerprint_weight > 0.0;
-    const double lambda = fused ? options.fingerprint_weight : 0.0;
-    thread_local std::vector<double> log_weights;
-    log_weights.resize(n);
-    double* log_weight = log_weights.data();
-    const Location* location = places.locations().data();
-
-    // With fingerprint evidence the building is the kNN baseline's vote among the places nearest in
-    // fingerprint distance: a low temperature spreads the weight over many places, and a big
-    // building's many weak matches must not outvote a small building's few strong ones.
-    int32_t building = 0;
-    double building_share = 1.0;
-    if (fused) building = VoteBuilding(places, distances, &building_share);
-    const double heaviest = LogWeights(known, top, t, fused ? distances.data() : nullptr, lambda, location,
-                                       fused ? &building : nullptr, n, log_weight);
-
-    // The mass of each (building, floor) over the places that carry weight (in the voted building,
-    // or anywhere without a vote).
-    FloorMass mass;
-    const double cutoff = heaviest - kTemperedCutoff;
-    for (uint32_t p = 0; p < n; ++p) {
-      if (log_weight[p] > cutoff) mass.Add(location[p], std::exp(log_weight[p] - heaviest));
-    }
-    // Without a vote: the building with the most mass; then the floor with the most mass in it.
-    if (!fused) building = mass.HeaviestBuilding();
-    double floor_weight = 0.0;
-    const int32_t floor = mass.HeaviestFloor(building, &floor_weight);
-    result.confidence = building_share * floor_weight / mass.total();
-    // The position: the mean of that floor's position_places heaviest places, weighted with the
-    // position temperature (sharper than the decision's: the floor is a vote over many places, the
-    // position should follow the few best).
-    thread_local std::vector<std::pair<double, uint32_t>> nearest;  // (log-weight, place)
-    nearest.clear();
-    const size_t keep = static_cast<size_t>(std::max(1, options.position_places));
-    const double tp = options.position_temperature;
-    for (uint32_t p = 0; p < n; ++p) {
-      if (location[p].building != building || location[p].floor != floor) continue;
-      const double lw = tp * (known[p] - top) - (fused ? lambda * distances[p] : 0.0);
-      if (nearest.size() < keep || lw > nearest.back().first) KeepLargest(&nearest, keep, lw, p);
-    }
-    SetPosition(nearest, location, building, floor, options, &result, spread_m);
+// Every place with its distance: `distances` when it has one per place, else the listed ones and
+// the others at 1.
+Evidence CompleteEvidence(uint32_t n, const Evidence& listed, const std::vector<double>* distances) {
+  thread_local std::vector<uint32_t> identity;
+  thread_local std::vector<double> dense;
+  if (identity.size() < n) {
+    const size_t from = identity.size();
+    identity.resize(n);
+    std::iota(identity.begin() + static_cast<std::ptrdiff_t>(from), identity.end(), static_cast<uint32_t>(from));
   }
-  AddTopMatches(places, ll, post, top_k, &result);
-  return result;
+  const double* distance = distances ? distances->data() : nullptr;
+  if (!distance) {
+    dense.assign(n, 1.0);
+    for (size_t i = 0; i < listed.count; ++i) dense[listed.place[i]] = listed.distance[i];
+    distance = dense.data();
+  }
+  return Evidence{identity.data(), distance, n, true};
 }
 
-// The fused posterior over the places sharing an access point with the query. Every other place is
-// at distance 1, so its log-weight t * (ll - top) - lambda is at most -lambda (ll <= top), and its
-// position log-weight at most -lambda too: when the places visited prove that bound too light to
-// count (below the cutoff, or below the position's last kept place), the answer is the one
-// MakeAnswer gives over all places, term for term in the same order. Otherwise it is MakeAnswer's.
-LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
-                              const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
-                              int top_k, double* spread_m) {
-  const uint32_t n = places.num_places();
-  const bool fused = mode == AnswerMode::kPosterior && matches != nullptr && options.fingerprint_weight > 0.0;
-  if (!fused || n == 0) return MakeAnswer(places, ll, {}, mode, options, top_k, spread_m);
-  auto everywhere = [&] {
-    thread_local std::vector<double> distances;
-    distances.assign(n, 1.0);
-    for (size_t i = 0; i < matches->places.size(); ++i) distances[matches->places[i]] = matches->distances[i];
-    return MakeAnswer(places, ll, distances, mode, options, top_k, spread_m);
-  };
-  // The bounds on unvisited places below need positive temperatures.
-  if (!(options.temperature > 0.0 && options.position_temperature > 0.0)) return everywhere();
-
-  LocalizeResult result;
-  const KnownPosterior post = PosteriorOverKnown(places, ll, options, &result);
-  const double* known = ll.data();
-  const double top = post.top;
-  const double t = options.temperature, tp = options.position_temperature, lambda = options.fingerprint_weight;
-  const uint32_t* visited = matches->places.data();
-  const double* distance = matches->distances.data();
-  const size_t m = matches->places.size();
-  const Location* location = places.locations().data();
-
-  // The vote: the nearest visited places, then unvisited ones (distance 1) in increasing order
-  // while they can still enter.
-  thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
-  voters.clear();
-  double last_voter = std::numeric_limits<double>::infinity();  // the farthest voter's distance once full
-  for (size_t i = 0; i < m; ++i) {
-    // Visited places come in increasing order, so a tie with the last voter loses anyway.
-    if (distance[i] < last_voter) {
-      KeepLargest(&voters, kBuildingVoters, -distance[i], visited[i]);
-      if (voters.size() == kBuildingVoters) last_voter = -voters.back().first;
+// Calls visit(p) for every place not in `evidence` whose log-likelihood is at least `threshold`, in
+// increasing order; the blocks whose largest log-likelihood stays below it are skipped whole.
+template <typename Visit>
+void ForUnlisted(const double* ll, uint32_t n, const KnownPosterior& post, const Evidence& evidence,
+                 double threshold, Visit visit) {
+  const std::vector<double>& block_max = *post.block_max;
+  size_t i = 0;
+  for (uint32_t b = 0; b < block_max.size(); ++b) {
+    if (!(block_max[b] >= threshold)) continue;
+    const uint32_t end = std::min(n, (b + 1) * kBlock);
+    for (uint32_t p = b * kBlock; p < end; ++p) {
+      if (!(ll[p] >= threshold)) continue;
+      while (i < evidence.count && evidence.place[i] < p) ++i;
+      if (i < evidence.count && evidence.place[i] == p) continue;
+      visit(p);
     }
   }
-  if (voters.size() < kBuildingVoters || voters.back().first <= -1.0) {
+}
+
+// The log-likelihood above which an unlisted place (distance 1) may reach log-weight `floor` at
+// temperature `t`: t * (ll - top) - lambda >= floor. Lowered by a margin far above the rounding of
+// that expression, so the places it admits include every one that reaches `floor`.
+double UnlistedThreshold(double top, double floor, double lambda, double t) {
+  const double margin = 1e-6 + 1e-9 * (std::abs(floor) + lambda);
+  return top + (floor + lambda - margin) / t;
+}
+
+// The posterior answer's log-weights t * (ll - top) - lambda * distance of the listed places into
+// `out` (-inf outside the building, whose floors `in_building` marks), and the largest of them
+// (-inf when none is listed).
+double ListedLogWeights(const double* ll, double top, double t, const Evidence& evidence, double lambda,
+                        const uint32_t* floor_of_place, const uint8_t* in_building, double* out) {
+  constexpr double kNone = -std::numeric_limits<double>::infinity();
+  if (evidence.count == 0) return kNone;
+  for (size_t i = 0; i < evidence.count; ++i) {
+    const uint32_t p = evidence.place[i];
+    const double lw = t * (ll[p] - top) - lambda * evidence.distance[i];
+    out[i] = in_building[floor_of_place[p]] ? lw : kNone;
+  }
+  return Largest(out, evidence.count);
+}
+
+// The building of the kBuildingVoters places nearest in fingerprint distance: the listed places,
+// then (when the evidence is not complete) unlisted ones at distance 1 in increasing order while
+// they can still enter.
+int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, double* share) {
+  thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
+  voters.clear();
+  // The farthest voter's distance once there are kBuildingVoters: only a nearer place can enter
+  // (places come in increasing order, so a tie loses).
+  double last = std::numeric_limits<double>::infinity();
+  const double* distance = evidence.distance;
+  for (size_t i = 0; i < evidence.count; ++i) {
+    if (!(distance[i] < last)) continue;
+    KeepLargest(&voters, kBuildingVoters, -distance[i], evidence.place[i]);
+    if (voters.size() == kBuildingVoters) last = -voters.back().first;
+  }
+  if (!evidence.complete && (voters.size() < kBuildingVoters || voters.back().first <= -1.0)) {
     size_t i = 0;
-    for (uint32_t p = 0; p < n; ++p) {
-      if (i < m && visited[i] == p) {
+    for (uint32_t p = 0; p < places.num_places(); ++p) {
+      if (i < evidence.count && evidence.place[i] == p) {
         ++i;
         continue;
       }
@@ -464,52 +415,207 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
       KeepLargest(&voters, kBuildingVoters, -1.0, p);
     }
   }
+  return TallyVote(places, voters, share);
+}
+
+// The `keep` places of the largest position log-weights (ties to the smaller place), largest first.
+class Nearest {
+ public:
+  explicit Nearest(size_t keep) : kept_(Kept()), keep_(keep) { kept_.clear(); }
+  void Consider(double lw, uint32_t p) {
+    if (kept_.size() == keep_ && !(lw > last_)) return;
+    KeepLargest(&kept_, keep_, lw, p);
+    if (kept_.size() == keep_) last_ = kept_.back().first;
+  }
+  bool full() const { return kept_.size() == keep_; }
+  double last() const { return kept_.back().first; }
+  const std::vector<std::pair<double, uint32_t>>& kept() const { return kept_; }
+
+ private:
+  static std::vector<std::pair<double, uint32_t>>& Kept() {
+    thread_local std::vector<std::pair<double, uint32_t>> kept;  // (log-weight, place)
+    return kept;
+  }
+  std::vector<std::pair<double, uint32_t>>& kept_;
+  size_t keep_;
+  double last_ = -std::numeric_limits<double>::infinity();
+};
+
+// The posterior answer without fingerprint evidence: the tempered FAB-MAP posterior over every
+// place decides the building and the floor, and weighs the position.
+void FabMapPosterior(const PlaceDatabase& places, const std::vector<double>& ll, const KnownPosterior& post,
+                     const AnswerOptions& options, LocalizeResult* result, double* spread_m) {
+  const uint32_t n = places.num_places();
+  const double* known = ll.data();
+  const double top = post.top, t = options.temperature;
+  const uint32_t* floor_of_place = places.floor_of_place();
+  thread_local std::vector<double> log_weights;
+  log_weights.resize(n);
+  double* log_weight = log_weights.data();
+  for (uint32_t p = 0; p < n; ++p) log_weight[p] = t * (known[p] - top);
+  const double heaviest = *std::max_element(log_weight, log_weight + n);
+  FloorMass mass(places);
+  const double cutoff = heaviest - kTemperedCutoff;
+  for (uint32_t p = 0; p < n; ++p) {
+    if (log_weight[p] > cutoff) mass.Add(floor_of_place[p], std::exp(log_weight[p] - heaviest));
+  }
+  const int32_t building = mass.HeaviestBuilding();
+  double floor_weight = 0.0;
+  uint32_t floor_index = 0;
+  const int32_t floor = mass.HeaviestFloor(building, &floor_weight, &floor_index);
+  result->confidence = floor_weight / mass.total();
+  Nearest nearest(static_cast<size_t>(std::max(1, options.position_places)));
+  const double tp = options.position_temperature;
+  for (uint32_t p = 0; p < n; ++p) {
+    if (floor_of_place[p] == floor_index) nearest.Consider(tp * (known[p] - top), p);
+  }
+  SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
+}
+
+// The posterior answer with fingerprint evidence (answer.h). Each step runs over the listed places;
+// when the evidence is not complete, the unlisted places (distance 1, so log-weight at most -lambda)
+// join a step only when the listed ones do not prove them too light for it, and then only those
+// whose log-likelihood can reach it. The unlisted places of every step's sum are in its list, in
+// place order, so the sums are term for term those over every place.
+void FingerprintPosterior(const PlaceDatabase& places, const std::vector<double>& ll, const KnownPosterior& post,
+                          Evidence evidence, const AnswerOptions& options, LocalizeResult* result,
+                          double* spread_m) {
+  const uint32_t n = places.num_places();
+  const double* known = ll.data();
+  const double top = post.top;
+  const double t = options.temperature, tp = options.position_temperature, lambda = options.fingerprint_weight;
+  const uint32_t* floor_of_place = places.floor_of_place();
+  const std::vector<std::pair<int32_t, int32_t>>& floors = places.floors();
+  // The bounds on unlisted places need positive temperatures and a finite best place.
+  if (!evidence.complete && !(t > 0.0 && tp > 0.0 && std::isfinite(top))) {
+    evidence = CompleteEvidence(n, evidence, nullptr);
+  }
+
+  // The building is the kNN baseline's vote among the places nearest in fingerprint distance: a low
+  // temperature spreads the weight over many places, and a big building's many weak matches must
+  // not outvote a small building's few strong ones.
   double building_share = 1.0;
-  const int32_t building = TallyVote(places, voters, &building_share);
+  const int32_t building = VoteBuilding(places, evidence, &building_share);
+  thread_local std::vector<uint8_t> in_building;  // per floor index
+  in_building.resize(floors.size());
+  for (size_t f = 0; f < floors.size(); ++f) in_building[f] = floors[f].first == building ? 1 : 0;
 
   thread_local std::vector<double> log_weights;
-  log_weights.resize(m);
+  log_weights.resize(evidence.count);
+  double heaviest =
+      ListedLogWeights(known, top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data());
+  if (!evidence.complete && !(-lambda <= heaviest - kTemperedCutoff)) {
+    // Unlisted places of the building may carry weight: list them with the others.
+    const double threshold = UnlistedThreshold(top, heaviest - kTemperedCutoff, lambda, t);
+    if (std::isnan(threshold)) {
+      evidence = CompleteEvidence(n, evidence, nullptr);
+    } else {
+      thread_local std::vector<uint32_t> merged_place;
+      thread_local std::vector<double> merged_distance;
+      merged_place.clear();
+      merged_distance.clear();
+      size_t i = 0;
+      ForUnlisted(known, n, post, evidence, threshold, [&](uint32_t p) {
+        if (!in_building[floor_of_place[p]]) return;
+        for (; i < evidence.count && evidence.place[i] < p; ++i) {
+          merged_place.push_back(evidence.place[i]);
+          merged_distance.push_back(evidence.distance[i]);
+        }
+        merged_place.push_back(p);
+        merged_distance.push_back(1.0);
+      });
+      merged_place.insert(merged_place.end(), evidence.place + i, evidence.place + evidence.count);
+      merged_distance.insert(merged_distance.end(), evidence.distance + i, evidence.distance + evidence.count);
+      evidence = Evidence{merged_place.data(), merged_distance.data(), merged_place.size(), false};
+    }
+    log_weights.resize(evidence.count);
+    heaviest =
+        ListedLogWeights(known, top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data());
+  }
   const double* log_weight = log_weights.data();
-  const double heaviest =
-      VisitedLogWeights(known, top, t, visited, distance, lambda, location, building, m, log_weights.data());
-  const double cutoff = heaviest - kTemperedCutoff;
-  if (!(-lambda <= cutoff)) return everywhere();
 
-  // The places that carry weight first, without a branch per place, then their weights in order.
+  // The mass of each floor of the building over the places that carry weight: those first, without
+  // a branch per place, then their weights in order.
+  const double cutoff = heaviest - kTemperedCutoff;
   thread_local std::vector<uint32_t> heavy;
-  heavy.resize(m);
+  heavy.resize(evidence.count);
   uint32_t* heavy_index = heavy.data();
   size_t count = 0;
-  for (size_t i = 0; i < m; ++i) {
+  for (size_t i = 0; i < evidence.count; ++i) {
     heavy_index[count] = static_cast<uint32_t>(i);
     count += log_weight[i] > cutoff ? 1 : 0;
   }
-  FloorMass mass;
+  FloorMass mass(places);
   for (size_t c = 0; c < count; ++c) {
     const uint32_t i = heavy_index[c];
-    mass.Add(location[visited[i]], std::exp(log_weight[i] - heaviest));
+    mass.Add(floor_of_place[evidence.place[i]], std::exp(log_weight[i] - heaviest));
   }
   double floor_weight = 0.0;
-  const int32_t floor = mass.HeaviestFloor(building, &floor_weight);
-  result.confidence = building_share * floor_weight / mass.total();
+  uint32_t floor_index = 0;
+  const int32_t floor = mass.HeaviestFloor(building, &floor_weight, &floor_index);
+  result->confidence = building_share * floor_weight / mass.total();
 
-  thread_local std::vector<std::pair<double, uint32_t>> nearest;  // (log-weight, place)
-  nearest.clear();
-  const size_t keep = static_cast<size_t>(std::max(1, options.position_places));
-  double last_kept = -std::numeric_limits<double>::infinity();  // once `keep` are kept
-  for (size_t i = 0; i < m; ++i) {
-    const uint32_t p = visited[i];
-    if (location[p].building != building || location[p].floor != floor) continue;
-    const double lw = tp * (known[p] - top) - lambda * distance[i];
-    if (nearest.size() < keep || lw > last_kept) {
-      KeepLargest(&nearest, keep, lw, p);
-      if (nearest.size() == keep) last_kept = nearest.back().first;
-    }
+  // The position: the mean of that floor's position_places heaviest places, weighted with the
+  // position temperature (sharper than the decision's: the floor is a vote over many places, the
+  // position should follow the few best).
+  Nearest nearest(static_cast<size_t>(std::max(1, options.position_places)));
+  for (size_t i = 0; i < evidence.count; ++i) {
+    const uint32_t p = evidence.place[i];
+    if (floor_of_place[p] == floor_index) nearest.Consider(tp * (known[p] - top) - lambda * evidence.distance[i], p);
   }
-  if (nearest.size() < keep || !(nearest.back().first > -lambda)) return everywhere();
-  SetPosition(nearest, location, building, floor, options, &result, spread_m);
+  if (!evidence.complete && (!nearest.full() || !(nearest.last() > -lambda))) {
+    // Unlisted places of the floor may enter: those that can reach the last kept weight (ties go to
+    // the smaller place, so reaching it is enough), or all of them while fewer than `keep` are kept.
+    const double threshold = nearest.full() ? UnlistedThreshold(top, nearest.last(), lambda, tp)
+                                            : -std::numeric_limits<double>::infinity();
+    ForUnlisted(known, n, post, evidence, threshold, [&](uint32_t p) {
+      if (floor_of_place[p] == floor_index) nearest.Consider(tp * (known[p] - top) - lambda * 1.0, p);
+    });
+  }
+  SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
+}
+
+// Every answer from its evidence: null for FAB-MAP alone.
+LocalizeResult Answer(const PlaceDatabase& places, const std::vector<double>& ll, const Evidence* evidence,
+                      AnswerMode mode, const AnswerOptions& options, int top_k, double* spread_m) {
+  LocalizeResult result;
+  if (places.num_places() == 0) return result;
+  const KnownPosterior post = PosteriorOverKnown(places, ll, options, &result);
+  if (mode == AnswerMode::kTop1) {
+    result.location = places.location(post.best);
+    result.confidence = 1.0 / post.sum;
+    result.accuracy_m = options.top1_accuracy.Radius(0.0);
+    if (spread_m) *spread_m = 0.0;
+  } else if (evidence) {
+    FingerprintPosterior(places, ll, post, *evidence, options, &result, spread_m);
+  } else {
+    FabMapPosterior(places, ll, post, options, &result, spread_m);
+  }
   AddTopMatches(places, ll, post, top_k, &result);
   return result;
+}
+
+}  // namespace
+
+LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
+                          const std::vector<double>& distances, AnswerMode mode, const AnswerOptions& options,
+                          int top_k, double* spread_m) {
+  const uint32_t n = places.num_places();
+  if (mode == AnswerMode::kPosterior && distances.size() == n && n > 0 && options.fingerprint_weight > 0.0) {
+    const Evidence every = CompleteEvidence(n, Evidence{}, &distances);
+    return Answer(places, ll, &every, mode, options, top_k, spread_m);
+  }
+  return Answer(places, ll, nullptr, mode, options, top_k, spread_m);
+}
+
+LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<double>& ll,
+                              const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
+                              int top_k, double* spread_m) {
+  if (mode == AnswerMode::kPosterior && matches != nullptr && options.fingerprint_weight > 0.0) {
+    const Evidence visited{matches->places.data(), matches->distances.data(), matches->places.size(), false};
+    return Answer(places, ll, &visited, mode, options, top_k, spread_m);
+  }
+  return Answer(places, ll, nullptr, mode, options, top_k, spread_m);
 }
 
 // The position weights of the posterior answer: tp * (ll - top) - lambda * distance, where every

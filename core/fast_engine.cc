@@ -2,7 +2,16 @@
 // tree children; their effect on the places is grouped per access point, where a place's set bins
 // are a prefix, so one prefix-sum table per touched access point scores every place that hears it.
 // Same numbers as the reference engine up to floating-point summation order.
+//
+// The posterior answer also needs the fingerprint distance of every place sharing an access point
+// with the query (fingerprint_distance.h), a sum over the same postings of the access points the
+// query hears: those are summed in the same pass, each place's likelihood and overlap side by side.
+#include <algorithm>
 #include <vector>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include "core/site_model_impl.h"
 
@@ -16,16 +25,52 @@ struct Scratch {
   std::vector<uint8_t> query_level;
   std::vector<double> bin_delta;
   std::vector<uint32_t> touched;
-  std::vector<uint32_t> touched_aps;
+  std::vector<uint32_t> touched_aps;  // the query's own access points first, in its order
   std::vector<double> prefix;
+  std::vector<double> overlap_term;
+  std::vector<double> overlap;         // per place; all zero between queries
+  std::vector<uint32_t> visited;       // places with an overlap, and their overlaps
+  std::vector<double> visited_overlap;
   uint32_t generation = 0;
 };
 
 thread_local Scratch scratch;
 
+// The places [0, n) with a nonzero overlap into visited/visited_overlap (in increasing order; both
+// sized n), their count returned; `overlap` is left all zero. The places a query shares access
+// points with come in runs (a building's, a floor's), so runs of zeros are skipped four at a time.
+size_t CollectOverlaps(double* overlap, uint32_t n, uint32_t* visited, double* visited_overlap) {
+  size_t count = 0;
+  uint32_t e = 0;
+  for (; e + 4 <= n; e += 4) {
+#if defined(__SSE2__)
+    const __m128d zero = _mm_setzero_pd();
+    const __m128d either = _mm_or_pd(_mm_cmpneq_pd(_mm_loadu_pd(overlap + e), zero),
+                                     _mm_cmpneq_pd(_mm_loadu_pd(overlap + e + 2), zero));
+    if (_mm_movemask_pd(either) == 0) continue;
+#else
+    if (overlap[e] == 0.0 && overlap[e + 1] == 0.0 && overlap[e + 2] == 0.0 && overlap[e + 3] == 0.0) continue;
+#endif
+    for (uint32_t i = e; i < e + 4; ++i) {
+      visited[count] = i;
+      visited_overlap[count] = overlap[i];
+      count += overlap[i] != 0.0 ? 1 : 0;
+      overlap[i] = 0.0;
+    }
+  }
+  for (; e < n; ++e) {
+    visited[count] = e;
+    visited_overlap[count] = overlap[e];
+    count += overlap[e] != 0.0 ? 1 : 0;
+    overlap[e] = 0.0;
+  }
+  return count;
+}
+
 }  // namespace
 
-void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out) {
+void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out,
+                        FingerprintMatches* matches) {
   const uint32_t k = static_cast<uint32_t>(model.encoder.bins_per_ap());
   const uint32_t aps = static_cast<uint32_t>(model.encoder.vocabulary().size());
   const uint32_t m = aps * k;
@@ -42,6 +87,13 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
   s.touched.clear();
   s.touched_aps.clear();
 
+  auto touch_ap = [&](uint32_t ap) {
+    if (s.ap_stamp[ap] != gen) {
+      s.ap_stamp[ap] = gen;
+      s.touched_aps.push_back(ap);
+      std::fill(s.bin_delta.begin() + ap * k, s.bin_delta.begin() + (ap + 1) * k, 0.0);
+    }
+  };
   auto touch = [&](uint32_t f) {
     if (s.feature_stamp[f] != gen) {
       s.feature_stamp[f] = gen;
@@ -50,6 +102,10 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
   };
   for (const ApLevel& l : query.levels) {
     s.query_level[l.ap] = l.level;
+    touch_ap(l.ap);
+  }
+  const size_t heard = s.touched_aps.size();
+  for (const ApLevel& l : query.levels) {
     const uint32_t first = l.ap * k;
     for (uint32_t f = first; f < first + l.level; ++f) {
       touch(f);
@@ -65,27 +121,56 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
     const int32_t p = model.tree.parent[f];
     const int u = p >= 0 && (static_cast<uint32_t>(p) % k) < s.query_level[static_cast<uint32_t>(p) / k] ? 1 : 0;
     constant += t.query_delta(f, v, u);
-    if (s.ap_stamp[ap] != gen) {
-      s.ap_stamp[ap] = gen;
-      s.touched_aps.push_back(ap);
-      std::fill(s.bin_delta.begin() + ap * k, s.bin_delta.begin() + (ap + 1) * k, 0.0);
-    }
+    touch_ap(ap);
     s.bin_delta[f] += t.place_delta(f, v, u);
   }
 
   const PlaceDatabase& db = model.places;
-  out->assign(t.entry_base().begin(), t.entry_base().end());
-  double* score = out->data();
   const uint32_t* entry = db.posting_entry();
   const uint8_t* level = db.posting_level();
   double* prefix = s.prefix.data();
-  for (uint32_t ap : s.touched_aps) {
+  auto fill_prefix = [&](uint32_t ap) {
     prefix[0] = 0.0;
     for (uint32_t b = 0; b < k; ++b) prefix[b + 1] = prefix[b] + s.bin_delta[ap * k + b];
+  };
+  const std::vector<double>& base = t.entry_base();
+  out->assign(base.begin(), base.end());
+  double* score = out->data();
+  const uint32_t n = db.num_places();
+  double* overlap = nullptr;
+  if (matches) {
+    if (s.overlap.size() < n) s.overlap.assign(n, 0.0), s.visited.resize(n), s.visited_overlap.resize(n);
+    s.overlap_term.resize(model.fingerprints.levels());
+    overlap = s.overlap.data();
+  }
+  const double* term = s.overlap_term.data();
+  for (size_t a = 0; a < s.touched_aps.size(); ++a) {
+    const uint32_t ap = s.touched_aps[a];
+    fill_prefix(ap);
+    uint32_t j = db.posting_begin(ap);
     const uint32_t end = db.posting_end(ap);
-    for (uint32_t j = db.posting_begin(ap); j < end; ++j) score[entry[j]] += prefix[level[j]];
+    if (overlap && a < heard) {
+      // The places' postings (sorted by entry, samples last) also sum the overlap.
+      const uint32_t places_end =
+          static_cast<uint32_t>(std::lower_bound(entry + j, entry + end, n) - entry);
+      model.fingerprints.OverlapTerms(s.query_level[ap], s.overlap_term.data());
+      for (; j < places_end; ++j) {
+        const uint32_t e = entry[j];
+        const uint8_t l = level[j];
+        score[e] += prefix[l];
+        overlap[e] += term[l];
+      }
+    }
+    for (; j < end; ++j) score[entry[j]] += prefix[level[j]];
   }
   for (double& x : *out) x += constant;
+  if (matches) {
+    const size_t count = CollectOverlaps(overlap, n, s.visited.data(), s.visited_overlap.data());
+    matches->places.assign(s.visited.data(), s.visited.data() + count);
+    matches->distances.resize(count);
+    model.fingerprints.FinishDistances(model.fingerprints.QuerySum(query), s.visited.data(),
+                                       s.visited_overlap.data(), count, matches->distances.data());
+  }
   for (const ApLevel& l : query.levels) s.query_level[l.ap] = 0;
 }
 

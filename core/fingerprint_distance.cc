@@ -32,6 +32,34 @@ PlaceFingerprints::PlaceFingerprints(const PlaceDatabase& places, const BinOptio
   }
 }
 
+void PlaceFingerprints::OverlapTerms(uint8_t query_level, double* term) const {
+  const double q = level_value_[query_level];
+  for (size_t b = 0; b < level_value_.size(); ++b) term[b] = std::abs(q - level_value_[b]) - q - level_value_[b];
+}
+
+double PlaceFingerprints::QuerySum(const EncodedScan& query) const {
+  double sum = 0.0;
+  for (const ApLevel& l : query.levels) sum += level_value_[l.level];
+  return sum;
+}
+
+void PlaceFingerprints::FinishDistances(double query_sum, const uint32_t* visited, const double* overlap,
+                                        size_t count, double* distance) const {
+  // Divisions dominate here: two per instruction where the target has them (IEEE division is
+  // exact-rounded either way, so the values are the same).
+  const double* place_sum = place_sum_.data();
+  size_t i = 0;
+#if defined(__SSE2__)
+  const __m128d one = _mm_set1_pd(1.0), tiny = _mm_set1_pd(1e-300), qs = _mm_set1_pd(query_sum);
+  for (; i + 2 <= count; i += 2) {
+    // max(tiny, x) is x < tiny ? tiny : x, as std::max(x, tiny).
+    const __m128d sum = _mm_max_pd(tiny, _mm_add_pd(qs, _mm_set_pd(place_sum[visited[i + 1]], place_sum[visited[i]])));
+    _mm_storeu_pd(distance + i, _mm_add_pd(one, _mm_div_pd(_mm_loadu_pd(overlap + i), sum)));
+  }
+#endif
+  for (; i < count; ++i) distance[i] = 1.0 + overlap[i] / std::max(query_sum + place_sum[visited[i]], 1e-300);
+}
+
 void PlaceFingerprints::Matches(const PlaceDatabase& places, const EncodedScan& query,
                                 FingerprintMatches* out) const {
   const uint32_t n = places.num_places();
@@ -39,21 +67,17 @@ void PlaceFingerprints::Matches(const PlaceDatabase& places, const EncodedScan& 
   thread_local std::vector<double> overlap;
   thread_local std::vector<uint8_t> touched;  // a plain store per posting: bits would chain on one word
   thread_local std::vector<double> term;       // the overlap term of each place level, for one query level
+  thread_local std::vector<double> visited_overlap;
   if (overlap.size() < n) overlap.assign(n, 0.0), touched.assign((n + 7) / 8 * 8, 0);
-  term.resize(level_value_.size());
+  term.resize(levels());
   // Raw pointers: through the vectors, every byte stored to `touched` could alias their insides.
   const uint32_t* entry = places.posting_entry();
   const uint8_t* level = places.posting_level();
   double* sum_diff = overlap.data();
   uint8_t* seen = touched.data();
   double* level_term = term.data();
-  const double* value = level_value_.data();
-  const size_t levels = level_value_.size();
-  double query_sum = 0.0;
   for (const ApLevel& l : query.levels) {
-    const double q = value[l.level];
-    query_sum += q;
-    for (size_t b = 0; b < levels; ++b) level_term[b] = std::abs(q - value[b]) - q - value[b];
+    OverlapTerms(l.level, level_term);
     const uint32_t end = places.posting_end(l.ap);
     for (uint32_t j = places.posting_begin(l.ap); j < end; ++j) {
       // Postings are sorted by entry, and the sample entries (never answered) come last.
@@ -64,35 +88,22 @@ void PlaceFingerprints::Matches(const PlaceDatabase& places, const EncodedScan& 
     }
   }
   out->places.clear();
-  out->distances.clear();
+  visited_overlap.clear();
   for (uint32_t w = 0; w < n; w += 8) {
     uint64_t bytes;
     std::memcpy(&bytes, seen + w, sizeof(bytes));
     if (bytes == 0) continue;
     for (uint32_t p = w; p < w + 8; ++p) {
-      if (seen[p]) out->places.push_back(p);
+      if (!seen[p]) continue;
+      out->places.push_back(p);
+      visited_overlap.push_back(sum_diff[p]);
       seen[p] = 0;
+      sum_diff[p] = 0.0;
     }
   }
-  // Divisions dominate here: two per instruction where the target has them (IEEE division is
-  // exact-rounded either way, so the values are the same).
-  const double* place_sum = place_sum_.data();
-  const size_t m = out->places.size();
-  out->distances.resize(m);
-  const uint32_t* visited = out->places.data();
-  double* distance = out->distances.data();
-  size_t i = 0;
-#if defined(__SSE2__)
-  const __m128d one = _mm_set1_pd(1.0), tiny = _mm_set1_pd(1e-300), qs = _mm_set1_pd(query_sum);
-  for (; i + 2 <= m; i += 2) {
-    const uint32_t a = visited[i], b = visited[i + 1];
-    // max(tiny, x) is x < tiny ? tiny : x, as std::max(x, tiny).
-    const __m128d sum = _mm_max_pd(tiny, _mm_add_pd(qs, _mm_set_pd(place_sum[b], place_sum[a])));
-    _mm_storeu_pd(distance + i, _mm_add_pd(one, _mm_div_pd(_mm_set_pd(sum_diff[b], sum_diff[a]), sum)));
-  }
-#endif
-  for (; i < m; ++i) distance[i] = 1.0 + sum_diff[visited[i]] / std::max(query_sum + place_sum[visited[i]], 1e-300);
-  for (size_t j = 0; j < m; ++j) sum_diff[visited[j]] = 0.0;
+  out->distances.resize(out->places.size());
+  FinishDistances(QuerySum(query), out->places.data(), visited_overlap.data(), out->places.size(),
+                  out->distances.data());
 }
 
 void PlaceFingerprints::Distances(const PlaceDatabase& places, const EncodedScan& query,

@@ -33,6 +33,18 @@ class PlaceFingerprints {
   // values Distances gives them. Uses per-thread scratch; thread-safe.
   void Matches(const PlaceDatabase& places, const EncodedScan& query, FingerprintMatches* out) const;
 
+  // The pieces of Matches, for the engine's pass that sums these distances together with the
+  // likelihoods (fast_engine.cc): the overlap a place gains from one query level for each of its own
+  // levels (term[0, levels()), negative for every heard level), the query's own sum, and the
+  // distances from the summed overlaps. Summed over the query's levels in its order, from 0, these
+  // give Matches' values bit for bit.
+  size_t levels() const { return level_value_.size(); }
+  void OverlapTerms(uint8_t query_level, double* term) const;
+  double QuerySum(const EncodedScan& query) const;
+  // distance[i] of place visited[i] from its summed overlap[i], for i in [0, count).
+  void FinishDistances(double query_sum, const uint32_t* visited, const double* overlap, size_t count,
+                       double* distance) const;
+
   size_t MemoryBytes() const;
 
  private:

@@ -29,7 +29,24 @@ PlaceDatabase PlaceDatabase::FromArrays(std::vector<uint32_t> offsets, std::vect
   db.num_places_ = num_places;
   db.num_aps_ = num_aps;
   db.BuildIndex();
+  db.BuildFloors();
   return db;
+}
+
+void PlaceDatabase::BuildFloors() {
+  floor_of_place_.resize(num_places_);
+  for (uint32_t p = 0; p < num_places_; ++p) {
+    const std::pair<int32_t, int32_t> key{locations_[p].building, locations_[p].floor};
+    size_t f = 0;
+    // Sites have a handful of floors, and neighbouring places share one: the last is the likely hit.
+    if (!floors_.empty() && floors_.back() == key) {
+      f = floors_.size() - 1;
+    } else {
+      while (f < floors_.size() && floors_[f] != key) ++f;
+      if (f == floors_.size()) floors_.push_back(key);
+    }
+    floor_of_place_[p] = static_cast<uint32_t>(f);
+  }
 }
 
 void PlaceDatabase::BuildIndex() {
@@ -51,7 +68,8 @@ void PlaceDatabase::BuildIndex() {
 size_t PlaceDatabase::MemoryBytes() const {
   return offsets_.capacity() * sizeof(uint32_t) + levels_.capacity() * sizeof(ApLevel) +
          (locations_.capacity() + sample_locations_.capacity()) * sizeof(Location) + ap_offsets_.capacity() * sizeof(uint32_t) +
-         posting_entry_.capacity() * sizeof(uint32_t) + posting_level_.capacity();
+         posting_entry_.capacity() * sizeof(uint32_t) + posting_level_.capacity() +
+         floors_.capacity() * sizeof(floors_[0]) + floor_of_place_.capacity() * sizeof(uint32_t);
 }
 
 }  // namespace fabloc

@@ -10,6 +10,7 @@
 #pragma once
 
 #include <cstdint>
+#include <utility>
 #include <vector>
 
 #include "core/features.h"
@@ -36,6 +37,10 @@ class PlaceDatabase {
   const ApLevel* levels_end(uint32_t e) const { return levels_.data() + offsets_[e + 1]; }
   const Location& location(uint32_t place) const { return locations_[place]; }
   const std::vector<Location>& locations() const { return locations_; }
+  // The distinct (building, floor) pairs of the places, in order of first appearance, and the index
+  // into them of each place's: the answer sums and filters places by floor through these.
+  const std::vector<std::pair<int32_t, int32_t>>& floors() const { return floors_; }
+  const uint32_t* floor_of_place() const { return floor_of_place_.data(); }
   // Locations of the samples (entry num_places() + i), or empty when unknown (older model files).
   const std::vector<Location>& sample_locations() const { return sample_locations_; }
 
@@ -56,6 +61,7 @@ class PlaceDatabase {
 
  private:
   void BuildIndex();
+  void BuildFloors();
 
   uint32_t num_places_ = 0;
   uint32_t num_aps_ = 0;
@@ -63,6 +69,8 @@ class PlaceDatabase {
   std::vector<ApLevel> levels_;
   std::vector<Location> locations_;
   std::vector<Location> sample_locations_;
+  std::vector<std::pair<int32_t, int32_t>> floors_;
+  std::vector<uint32_t> floor_of_place_;
   std::vector<uint32_t> ap_offsets_;
   std::vector<uint32_t> posting_entry_;
   std::vector<uint8_t> posting_level_;

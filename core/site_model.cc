@@ -59,6 +59,14 @@ const FingerprintMatches* SiteModel::Impl::AnswerMatches(const EncodedScan& quer
   return out;
 }
 
+const FingerprintMatches* SiteModel::Impl::FastEvidence(const EncodedScan& query, AnswerMode mode,
+                                                        const AnswerOptions& options, std::vector<double>* ll,
+                                                        FingerprintMatches* matches) const {
+  const bool used = mode == AnswerMode::kPosterior && options.fingerprint_weight > 0.0;
+  FastLogLikelihoods(*this, query, ll, used ? matches : nullptr);
+  return used ? matches : nullptr;
+}
+
 StatusOr<std::vector<EncodedScan>> EncodeScans(const FeatureEncoder& encoder,
                                                const std::vector<LabelledScan>& scans) {
   std::vector<EncodedScan> encoded;
@@ -203,8 +211,7 @@ StatusOr<LocalizeResult> SiteModel::Localize(const std::vector<Reading>& reading
     result = MakeAnswer(impl_->places, log_likelihoods, distances, options.answer, impl_->answer, options.top_k);
   } else {
     thread_local FingerprintMatches matches;
-    FastLogLikelihoods(*impl_, *query, &log_likelihoods);
-    const FingerprintMatches* used = impl_->AnswerMatches(*query, options.answer, impl_->answer, &matches);
+    const FingerprintMatches* used = impl_->FastEvidence(*query, options.answer, impl_->answer, &log_likelihoods, &matches);
     result = MakeFastAnswer(impl_->places, log_likelihoods, used, options.answer, impl_->answer, options.top_k);
   }
   result.unknown_bssids = query->unknown_bssids;

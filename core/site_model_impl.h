@@ -44,11 +44,17 @@ struct SiteModel::Impl {
   // The sparse form of the same evidence for MakeFastAnswer: null when not used, else `out`.
   const FingerprintMatches* AnswerMatches(const EncodedScan& query, AnswerMode mode, const AnswerOptions& options,
                                           FingerprintMatches* out) const;
+  // The fast engine's likelihoods into `ll` and, in the same pass, what AnswerMatches gives.
+  const FingerprintMatches* FastEvidence(const EncodedScan& query, AnswerMode mode, const AnswerOptions& options,
+                                         std::vector<double>* ll, FingerprintMatches* matches) const;
 };
 
 // log p(Z | entry) for every database entry (places then samples), into `out` (resized).
 void ReferenceLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out);
-void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out);
+// The fast engine also fills `matches`, when given, with model.fingerprints.Matches(query) (bit for
+// bit), summed in the same pass over the postings; the likelihoods are the same either way.
+void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out,
+                        FingerprintMatches* matches = nullptr);
 
 }  // namespace fabloc
 
