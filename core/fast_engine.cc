@@ -28,7 +28,8 @@ struct Scratch {
   std::vector<uint32_t> touched_aps;  // the query's own access points first, in its order
   std::vector<double> prefix;
   std::vector<double> overlap_term;
-  std::vector<double> overlap;         // per place; all zero between queries
+  std::vector<double> pair;            // (likelihood, overlap) per place
+  std::vector<double> level_pair;      // (prefix, overlap term) per place level, for one heard access point
   std::vector<uint32_t> visited;       // places with an overlap, and their overlaps
   std::vector<double> visited_overlap;
   uint32_t generation = 0;
@@ -36,33 +37,67 @@ struct Scratch {
 
 thread_local Scratch scratch;
 
-// The places [0, n) with a nonzero overlap into visited/visited_overlap (in increasing order; both
-// sized n), their count returned; `overlap` is left all zero. The places a query shares access
-// points with come in runs (a building's, a floor's), so runs of zeros are skipped four at a time.
-size_t CollectOverlaps(double* overlap, uint32_t n, uint32_t* visited, double* visited_overlap) {
+// pair[2e] += level_pair[2 * level], pair[2e + 1] += level_pair[2 * level + 1] over the postings
+// [begin, end): both sums in one add.
+void AddPairs(const uint32_t* entry, const uint8_t* level, uint32_t begin, uint32_t end, const double* level_pair,
+              double* pair) {
+  for (uint32_t j = begin; j < end; ++j) {
+    double* at = pair + 2 * static_cast<size_t>(entry[j]);
+    const double* add = level_pair + 2 * static_cast<size_t>(level[j]);
+#if defined(__SSE2__)
+    _mm_storeu_pd(at, _mm_add_pd(_mm_loadu_pd(at), _mm_loadu_pd(add)));
+#else
+    at[0] += add[0];
+    at[1] += add[1];
+#endif
+  }
+}
+
+// pair[2e] = base[e], pair[2e + 1] = 0 for e in [0, n).
+void StartPairs(const double* base, uint32_t n, double* pair) {
+  uint32_t e = 0;
+#if defined(__SSE2__)
+  const __m128d zero = _mm_setzero_pd();
+  for (; e + 2 <= n; e += 2) {
+    const __m128d b = _mm_loadu_pd(base + e);
+    _mm_storeu_pd(pair + 2 * e, _mm_unpacklo_pd(b, zero));
+    _mm_storeu_pd(pair + 2 * e + 2, _mm_unpackhi_pd(b, zero));
+  }
+#endif
+  for (; e < n; ++e) pair[2 * e] = base[e], pair[2 * e + 1] = 0.0;
+}
+
+// score[e] = pair[2e] + constant for e in [0, n), and the places with a nonzero overlap pair[2e + 1]
+// into visited/visited_overlap (in increasing order; both sized n), their count returned. The places
+// a query shares access points with come in runs (a building's, a floor's), so runs of zeros are
+// skipped four at a time.
+size_t FinishPairs(const double* pair, uint32_t n, double constant, double* score, uint32_t* visited,
+                   double* visited_overlap) {
   size_t count = 0;
   uint32_t e = 0;
-  for (; e + 4 <= n; e += 4) {
 #if defined(__SSE2__)
-    const __m128d zero = _mm_setzero_pd();
-    const __m128d either = _mm_or_pd(_mm_cmpneq_pd(_mm_loadu_pd(overlap + e), zero),
-                                     _mm_cmpneq_pd(_mm_loadu_pd(overlap + e + 2), zero));
-    if (_mm_movemask_pd(either) == 0) continue;
-#else
-    if (overlap[e] == 0.0 && overlap[e + 1] == 0.0 && overlap[e + 2] == 0.0 && overlap[e + 3] == 0.0) continue;
-#endif
+  const __m128d zero = _mm_setzero_pd(), c = _mm_set1_pd(constant);
+  for (; e + 4 <= n; e += 4) {
+    const __m128d p0 = _mm_loadu_pd(pair + 2 * e), p1 = _mm_loadu_pd(pair + 2 * e + 2);
+    const __m128d p2 = _mm_loadu_pd(pair + 2 * e + 4), p3 = _mm_loadu_pd(pair + 2 * e + 6);
+    _mm_storeu_pd(score + e, _mm_add_pd(_mm_unpacklo_pd(p0, p1), c));
+    _mm_storeu_pd(score + e + 2, _mm_add_pd(_mm_unpacklo_pd(p2, p3), c));
+    const __m128d o01 = _mm_unpackhi_pd(p0, p1), o23 = _mm_unpackhi_pd(p2, p3);
+    if (_mm_movemask_pd(_mm_or_pd(_mm_cmpneq_pd(o01, zero), _mm_cmpneq_pd(o23, zero))) == 0) continue;
     for (uint32_t i = e; i < e + 4; ++i) {
+      const double overlap = pair[2 * i + 1];
       visited[count] = i;
-      visited_overlap[count] = overlap[i];
-      count += overlap[i] != 0.0 ? 1 : 0;
-      overlap[i] = 0.0;
+      visited_overlap[count] = overlap;
+      count += overlap != 0.0 ? 1 : 0;
     }
   }
+#endif
   for (; e < n; ++e) {
+    score[e] = pair[2 * e] + constant;
+    const double overlap = pair[2 * e + 1];
     visited[count] = e;
-    visited_overlap[count] = overlap[e];
-    count += overlap[e] != 0.0 ? 1 : 0;
-    overlap[e] = 0.0;
+    visited_overlap[count] = overlap;
+    count += overlap != 0.0 ? 1 : 0;
   }
   return count;
 }
@@ -134,38 +169,51 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
     for (uint32_t b = 0; b < k; ++b) prefix[b + 1] = prefix[b] + s.bin_delta[ap * k + b];
   };
   const std::vector<double>& base = t.entry_base();
-  out->assign(base.begin(), base.end());
-  double* score = out->data();
+  const uint32_t entries = static_cast<uint32_t>(base.size());
   const uint32_t n = db.num_places();
-  double* overlap = nullptr;
-  if (matches) {
-    if (s.overlap.size() < n) s.overlap.assign(n, 0.0), s.visited.resize(n), s.visited_overlap.resize(n);
-    s.overlap_term.resize(model.fingerprints.levels());
-    overlap = s.overlap.data();
-  }
-  const double* term = s.overlap_term.data();
-  for (size_t a = 0; a < s.touched_aps.size(); ++a) {
-    const uint32_t ap = s.touched_aps[a];
-    fill_prefix(ap);
-    uint32_t j = db.posting_begin(ap);
-    const uint32_t end = db.posting_end(ap);
-    if (overlap && a < heard) {
-      // The places' postings (sorted by entry, samples last) also sum the overlap.
-      const uint32_t places_end =
-          static_cast<uint32_t>(std::lower_bound(entry + j, entry + end, n) - entry);
-      model.fingerprints.OverlapTerms(s.query_level[ap], s.overlap_term.data());
-      for (; j < places_end; ++j) {
-        const uint32_t e = entry[j];
-        const uint8_t l = level[j];
-        score[e] += prefix[l];
-        overlap[e] += term[l];
-      }
+  if (!matches) {
+    out->assign(base.begin(), base.end());
+    double* score = out->data();
+    for (uint32_t ap : s.touched_aps) {
+      fill_prefix(ap);
+      const uint32_t end = db.posting_end(ap);
+      for (uint32_t j = db.posting_begin(ap); j < end; ++j) score[entry[j]] += prefix[level[j]];
     }
-    for (; j < end; ++j) score[entry[j]] += prefix[level[j]];
-  }
-  for (double& x : *out) x += constant;
-  if (matches) {
-    const size_t count = CollectOverlaps(overlap, n, s.visited.data(), s.visited_overlap.data());
+    for (double& x : *out) x += constant;
+  } else {
+    // A place's likelihood and overlap side by side: one add and one store per posting sums both.
+    // The samples' likelihoods go straight to `out`.
+    out->resize(entries);
+    double* score = out->data();
+    std::copy(base.begin() + n, base.end(), score + n);
+    s.pair.resize(2 * static_cast<size_t>(n));
+    s.level_pair.resize(2 * static_cast<size_t>(model.fingerprints.levels()));
+    s.overlap_term.resize(model.fingerprints.levels());
+    if (s.visited.size() < n) s.visited.resize(n), s.visited_overlap.resize(n);
+    double* pair = s.pair.data();
+    double* level_pair = s.level_pair.data();
+    StartPairs(base.data(), n, pair);
+    for (size_t a = 0; a < s.touched_aps.size(); ++a) {
+      const uint32_t ap = s.touched_aps[a];
+      fill_prefix(ap);
+      uint32_t j = db.posting_begin(ap);
+      const uint32_t end = db.posting_end(ap);
+      // Postings are sorted by entry: the places' first, then the samples'.
+      const uint32_t places_end = static_cast<uint32_t>(std::lower_bound(entry + j, entry + end, n) - entry);
+      if (a < heard) {
+        model.fingerprints.OverlapTerms(s.query_level[ap], s.overlap_term.data());
+        for (size_t b = 0; b < s.overlap_term.size(); ++b) {
+          level_pair[2 * b] = b <= k ? prefix[b] : 0.0;  // levels above the bins (none in a valid model) add nothing
+          level_pair[2 * b + 1] = s.overlap_term[b];
+        }
+        AddPairs(entry, level, j, places_end, level_pair, pair);
+      } else {
+        for (; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
+      }
+      for (j = places_end; j < end; ++j) score[entry[j]] += prefix[level[j]];
+    }
+    for (uint32_t e = n; e < entries; ++e) score[e] += constant;
+    const size_t count = FinishPairs(pair, n, constant, score, s.visited.data(), s.visited_overlap.data());
     matches->places.assign(s.visited.data(), s.visited.data() + count);
     matches->distances.resize(count);
     model.fingerprints.FinishDistances(model.fingerprints.QuerySum(query), s.visited.data(),

@@ -1,17 +1,21 @@
 // Tests of the posterior answer (core/answer.h) and the fingerprint distances it weighs
 // (core/fingerprint_distance.h): the engine's distances against a brute-force Sorensen over powed
-// RSSI, the sparse MakeFastAnswer against the plain MakeAnswer bit for bit on UJIIndoorLoc and on
-// random sites, and hand-made cases of the building vote and of the FAB-MAP-only posterior.
+// RSSI, the sparse MakeFastAnswer against the plain MakeAnswer bit for bit on UJIIndoorLoc (jittered
+// training scans and held-out users), WiFine and random sites, and hand-made cases of the building
+// vote and of the FAB-MAP-only posterior.
 // These reach into the model's inside (site_model_impl.h): the pieces under test live there.
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdint>
+#include <fstream>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "core/answer.h"
 #include "core/csv_dataset.h"
+#include "core/evaluation.h"
 #include "core/fingerprint_distance.h"
 #include "core/knn.h"
 #include "core/site_model.h"
@@ -67,33 +71,43 @@ void ExpectSameResult(const LocalizeResult& a, const LocalizeResult& b) {
   }
 }
 
-// MakeFastAnswer over the sparse matches against MakeAnswer over brute-force dense distances, on
-// the same log-likelihoods, for every query; and the public Localize of both engines within
-// rounding of each other (every 10th query: the reference engine is slow by design).
-void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<std::vector<Reading>>& queries) {
+// MakeFastAnswer over the sparse matches the engine sums with the likelihoods against MakeAnswer
+// over brute-force dense distances, on the same log-likelihoods, for every query (with the site's
+// own answer settings and with the defaults); and the public Localize of both engines within
+// rounding of each other (every `reference_every`th query: the reference engine is slow by design).
+void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<std::vector<Reading>>& queries,
+                                     size_t reference_every = 10) {
   const SiteModel::Impl& impl = model.impl();
   const PlaceDatabase& places = impl.places;
   const BinOptions& bins = impl.encoder.bins();
-  std::vector<double> ll, distances;
-  FingerprintMatches matches;
+  std::vector<double> ll, ll_alone, distances;
+  FingerprintMatches matches, alone;
   for (size_t q = 0; q < queries.size(); ++q) {
     const std::vector<Reading>& readings = queries[q];
     auto query = impl.encoder.Encode(readings);
     ASSERT_TRUE(query.ok()) << query.status().ToString();
-    FastLogLikelihoods(impl, *query, &ll);
+    FastLogLikelihoods(impl, *query, &ll, &matches);
+    // Summed in the likelihood pass, the matches are those of PlaceFingerprints::Matches bit for bit,
+    // and the likelihoods those of the engine without them.
+    FastLogLikelihoods(impl, *query, &ll_alone);
+    ASSERT_EQ(ll, ll_alone);
+    impl.fingerprints.Matches(places, *query, &alone);
+    ASSERT_EQ(matches.places, alone.places);
+    ASSERT_EQ(matches.distances, alone.distances);
     impl.fingerprints.Distances(places, *query, &distances);
-    impl.fingerprints.Matches(places, *query, &matches);
     for (uint32_t p = 0; p < places.num_places(); p += 7) {
       ASSERT_NEAR(distances[p], BruteSorensen(query->levels, PlaceLevels(places, p), bins), 1e-12);
     }
-    AnswerOptions options = impl.answer;
-    options.fingerprint_weight = 20.0;
-    options.position_temperature = 0.05;
-    const LocalizeResult plain = MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 3);
-    const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 3);
-    ExpectSameResult(plain, fast);
+    AnswerOptions defaults = impl.answer;
+    defaults.fingerprint_weight = 20.0;
+    defaults.position_temperature = 0.05;
+    for (const AnswerOptions& options : {impl.answer, defaults}) {
+      const LocalizeResult plain = MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 3);
+      const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 3);
+      ExpectSameResult(plain, fast);
+    }
 
-    if (q % 10 != 0) continue;  // the reference engine is slow by design
+    if (q % reference_every != 0) continue;  // the reference engine is slow by design
     LocalizeOptions fast_engine, reference_engine;
     reference_engine.engine = EngineKind::kReference;
     auto a = model.Localize(readings, fast_engine);
@@ -159,6 +173,45 @@ TEST(AnswerTest, FastAnswerEqualsPlainAnswerOnUjiIndoorLoc) {
   auto model = SiteModel::Train(training, options);
   ASSERT_TRUE(model.ok()) << model.status().ToString();
   ExpectFastAnswersEqualReference(**model, queries);
+}
+
+// Queries from users the model never saw (UJIIndoorLoc's users are its phones' holders): a site
+// tuned on held-out users answers new users, whose scans match its places less well than a jittered
+// training scan does, so the unvisited places count more often.
+TEST(AnswerTest, FastAnswerEqualsPlainAnswerForHeldOutUsers) {
+  auto all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
+  ASSERT_TRUE(all.ok()) << all.status().ToString();
+  const HeldOutSplit split = SplitByUserOrPhone(*all, 0.2, 7);
+  ASSERT_FALSE(split.held_out.empty());
+  std::vector<LabelledScan> training;
+  for (size_t k = 0; k < split.train.size(); k += 3) training.push_back((*all)[split.train[k]]);
+  std::vector<std::vector<Reading>> queries;
+  for (size_t k = 0; k < split.held_out.size(); k += 23) queries.push_back((*all)[split.held_out[k]].readings);
+  TrainOptions options;
+  options.detector = DetectorParams{0.3135, 0.0004};
+  auto model = SiteModel::Train(training, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  ExpectFastAnswersEqualReference(**model, queries, 25);
+}
+
+// WiFine's walked trajectories, a second site with other phones and buildings: trained on its
+// training trajectories, asked with its validation ones. Skipped where the data set is not installed.
+TEST(AnswerTest, FastAnswerEqualsPlainAnswerOnWiFine) {
+  const std::string dir = "/work/shared/datasets/wifine/";
+  if (!std::ifstream(dir + "train.csv.gz").good()) GTEST_SKIP() << "WiFine is not installed at " << dir;
+  auto train = LoadUjiCsvFile(dir + "train.csv.gz");
+  auto validation = LoadUjiCsvFile(dir + "validation.csv.gz");
+  ASSERT_TRUE(train.ok()) << train.status().ToString();
+  ASSERT_TRUE(validation.ok()) << validation.status().ToString();
+  std::vector<LabelledScan> training;
+  for (size_t i = 0; i < train->size(); i += 2) training.push_back((*train)[i]);
+  std::vector<std::vector<Reading>> queries;
+  for (size_t i = 0; i < validation->size(); i += 17) queries.push_back((*validation)[i].readings);
+  TrainOptions options;
+  options.detector = DetectorParams{0.3135, 0.0004};
+  auto model = SiteModel::Train(training, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  ExpectFastAnswersEqualReference(**model, queries, 40);
 }
 
 TEST(AnswerTest, FastAnswerEqualsPlainAnswerOnRandomSites) {
