@@ -47,9 +47,10 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
                           int top_k, double* spread_m = nullptr);
 
 // The same answer (bit for bit) from the fingerprint distances of only the places sharing an
-// access point with the query (`matches`; null when the answer should use FAB-MAP alone). Visits
-// those places instead of all of them when they prove the others too light to matter, which is
-// the usual case; otherwise it is MakeAnswer over all places. MakeAnswer stays the plain reference.
+// access point with the query (`matches`; null when the answer should use FAB-MAP alone). Both run
+// one answer tail (answer.cc): MakeAnswer's over every place, this one's over the matched places,
+// which each step of the answer joins with just those others (at distance 1) that the matched ones
+// do not prove too light for it. MakeAnswer stays the plain reference.
 LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<double>& log_likelihoods,
                               const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
                               int top_k, double* spread_m = nullptr);

@@ -213,6 +213,8 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
       for (j = places_end; j < end; ++j) score[entry[j]] += prefix[level[j]];
     }
     for (uint32_t e = n; e < entries; ++e) score[e] += constant;
+    // Every overlap term of a heard level is negative (fingerprint_distance.h), so the places with an
+    // overlap are exactly those sharing an access point with the query.
     const size_t count = FinishPairs(pair, n, constant, score, s.visited.data(), s.visited_overlap.data());
     matches->places.assign(s.visited.data(), s.visited.data() + count);
     matches->distances.resize(count);
