@@ -5,7 +5,9 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <cstdio>
 #include <cmath>
 #include <map>
@@ -41,7 +43,23 @@ struct EvalArgs {
   std::string report_dir;  // --report: write DIR/index.html and DIR/predictions.csv
   std::string compare;     // --compare knn: evaluate the kNN baseline too, beside the method
   bool track = false;      // --track: score the test scans as tracks through track tokens
+  std::string save_model;  // --save-model: write the model trained on --train to this file
 };
+
+// The training time stamped into a model: SOURCE_DATE_EPOCH (seconds) when set, as reproducible
+// builds do, so that two runs on the same training file write the same bytes; otherwise now.
+StatusOr<std::optional<int64_t>> TrainedAtFromEnvironment() {
+  const char* epoch = std::getenv("SOURCE_DATE_EPOCH");
+  if (epoch == nullptr || *epoch == '\0') return std::optional<int64_t>();
+  char* end = nullptr;
+  errno = 0;
+  const long long seconds = std::strtoll(epoch, &end, 10);
+  if (errno != 0 || *end != '\0' || seconds < 0 || seconds > 253402300799LL) {
+    return Status::InvalidArgument(std::string("SOURCE_DATE_EPOCH must be whole seconds since 1970, got '") + epoch +
+                                   "'");
+  }
+  return std::optional<int64_t>(static_cast<int64_t>(seconds) * 1000);
+}
 
 using Clock = std::chrono::steady_clock;
 
@@ -130,9 +148,16 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
     options.tune_answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
     if (args.pzge > 0.0 || args.pzgne > 0.0) options.detector = DetectorParams{args.pzge, args.pzgne};
     options.progress = [&](const std::string& stage, size_t done, size_t total) { progress.Show(stage, done, total); };
+    auto trained_at = TrainedAtFromEnvironment();
+    if (!trained_at.ok()) return trained_at.status();
+    options.trained_at_unix_ms = *trained_at;
     auto trained = SiteModel::Train(*train, options);
     if (!trained.ok()) return trained.status();
     model = std::move(trained).value();
+    if (!args.save_model.empty()) {
+      Status saved = SaveModelFile(*model, args.save_model);
+      if (!saved.ok()) return saved.WithContext("--save-model " + args.save_model);
+    }
     places = model->info().places;
     features = model->info().features;
     pzge = model->info().detector.pzge;
@@ -267,6 +292,9 @@ int RunEval(const EvalArgs& args) {
     Status ready = PrepareReportDir(args.report_dir);
     if (!ready.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", ready.message().c_str()), 1;
   }
+  if (!args.save_model.empty() && args.method == "knn") {
+    return std::fprintf(stderr, "fabloc eval: --save-model needs --method fabmap (kNN keeps no model file)\n"), 2;
+  }
   auto train = LoadUjiCsvFile(args.train_path);
   if (!train.ok()) return std::fprintf(stderr, "fabloc eval: %s\n", train.status().message().c_str()), 1;
   auto test = LoadUjiCsvFile(args.test_path);
@@ -363,6 +391,8 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
                   "BUILDING:FLOOR: train without that floor's scans and report new_place_auc, how well "
                   "new_place_probability tells its test scans from the rest");
   cmd->add_flag("--json", args->json, "Print the metrics as one JSON object");
+  cmd->add_option("--save-model", args->save_model,
+                  "Write the model trained on --train to this file (stamped SOURCE_DATE_EPOCH when set)");
   cmd->add_option("--report", args->report_dir,
                   "Also write DIR/index.html (a self-contained report) and DIR/predictions.csv");
   cmd->add_option("--compare", args->compare, "Also evaluate this method beside --method (knn)")

@@ -16,6 +16,14 @@ namespace {
 
 constexpr double kHeldOutFraction = 0.2;
 constexpr size_t kMaxValidationScans = 2000;
+// The detector lattice is scored on at most this many of a fold's held-out scans, spread evenly
+// over them: it scores FAB-MAP's own answer (every place's tempered weight) at each of ~190
+// settings, the bulk of a training's time on a large site, and its choice barely moves the fused
+// answer (tuning.h). The answer's settings and radii are still fitted on every held-out scan.
+constexpr size_t kMaxDetectorScans = 800;
+// Folds the accuracy radii are calibrated on: the two tuning folds and more, each holding out other
+// users, so that the radii follow the site's users and not the few one fold happens to hold out.
+constexpr int kCalibrationFolds = 4;
 // The posterior answer's temperature while the detector is tuned.
 constexpr double kDetectorTuningTemperature = 0.1;
 constexpr double kLatticeStep = 0.05;
@@ -178,14 +186,15 @@ std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, con
                                       int threads) {
   std::vector<MetricsAccumulator> acc(options.size());
   auto worker = [&](size_t first, size_t last) {
-    std::vector<double> ll, distances;
+    std::vector<double> ll;
+    FingerprintMatches matches;
     for (const Fold* fold : folds) {
       const SiteModel::Impl& model = *fold->model;
       for (const Query& q : fold->queries) {
         FastLogLikelihoods(model, q.scan, &ll);
-        model.AnswerDistances(q.scan, AnswerMode::kPosterior, options[first], &distances);
+        model.fingerprints.Matches(model.places, q.scan, &matches);
         for (size_t o = first; o < last; ++o) {
-          acc[o].Add(q.truth, MakeAnswer(model.places, ll, distances, AnswerMode::kPosterior, options[o], 0).location);
+          acc[o].Add(q.truth, MakeFastAnswer(model.places, ll, &matches, AnswerMode::kPosterior, options[o], 0).location);
         }
       }
     }
@@ -206,13 +215,15 @@ std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, con
 // held-out scans of `folds`: first the building-and-floor decision (the fingerprint weight and the
 // temperature; building-and-floor accuracy first, then the mean 2D error), then the position at that
 // decision (position temperature and places averaged; mean 2D error: they cannot change the floor).
-// Candidates span the settings that won on some UJIIndoorLoc or WiFine fold; `start` is kept on
-// ties, so a site without a preference keeps the defaults of answer.h.
+// Candidates span the settings that won on some UJIIndoorLoc or WiFine fold, and on towards the
+// fingerprint side (weight 80: nearly the kNN baseline's decision; up to 24 places averaged, as a
+// walked survey's dense places allow); `start` is kept on ties, so a site without a preference
+// keeps the defaults of answer.h.
 AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOptions& start, int threads,
                          EvalMetrics* metrics) {
   std::vector<AnswerOptions> decisions{start};
-  for (double weight : {5.0, 10.0, 20.0, 40.0}) {
-    for (double temperature : {0.002, 0.005, 0.02}) {
+  for (double weight : {5.0, 10.0, 20.0, 40.0, 80.0}) {
+    for (double temperature : {0.002, 0.005, 0.01, 0.02}) {
       AnswerOptions o = start;
       o.fingerprint_weight = weight;
       o.temperature = temperature;
@@ -228,8 +239,8 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   }
   const AnswerOptions decided = decisions[best];
   std::vector<AnswerOptions> positions{decided};
-  for (double temperature : {0.02, 0.05, 0.1, 0.2}) {
-    for (int n : {1, 3, 5, 8, 12}) {
+  for (double temperature : {0.01, 0.02, 0.05, 0.1, 0.2}) {
+    for (int n : {1, 3, 5, 8, 12, 16, 24}) {
       AnswerOptions o = decided;
       o.position_temperature = temperature;
       o.position_places = n;
@@ -249,16 +260,18 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
 // `folds`: each fold's model never saw the users (or phones, or trajectories) it answers.
 void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* answer) {
   std::vector<std::pair<double, double>> posterior, top1;
-  std::vector<double> ll, distances;
+  std::vector<double> ll;
+  FingerprintMatches matches;
   for (const Fold* fold : folds) {
     const SiteModel::Impl& model = *fold->model;
     for (const Query& q : fold->queries) {
       FastLogLikelihoods(model, q.scan, &ll);
-      model.AnswerDistances(q.scan, AnswerMode::kPosterior, *answer, &distances);
+      const FingerprintMatches* used = model.AnswerMatches(q.scan, AnswerMode::kPosterior, *answer, &matches);
       double spread = 0.0;
-      const Location a = MakeAnswer(model.places, ll, distances, AnswerMode::kPosterior, *answer, 0, &spread).location;
+      const Location a =
+          MakeFastAnswer(model.places, ll, used, AnswerMode::kPosterior, *answer, 0, &spread).location;
       posterior.emplace_back(spread, std::hypot(a.x - q.truth.x, a.y - q.truth.y));
-      const Location b = MakeAnswer(model.places, ll, {}, AnswerMode::kTop1, *answer, 0).location;
+      const Location b = MakeFastAnswer(model.places, ll, nullptr, AnswerMode::kTop1, *answer, 0).location;
       top1.emplace_back(0.0, std::hypot(b.x - q.truth.x, b.y - q.truth.y));
     }
   }
@@ -285,7 +298,10 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   AnswerOptions fabmap_only = model.answer;
   fabmap_only.temperature = kDetectorTuningTemperature;
   fabmap_only.fingerprint_weight = 0.0;
-  GridEvaluator grid(model, queries, options.tune_answer, fabmap_only, threads, options.progress);
+  std::vector<Query> detector_queries;
+  const size_t stride = (queries.size() + kMaxDetectorScans - 1) / kMaxDetectorScans;
+  for (size_t i = 0; i < queries.size(); i += std::max<size_t>(stride, 1)) detector_queries.push_back(queries[i]);
+  GridEvaluator grid(model, detector_queries, options.tune_answer, fabmap_only, threads, options.progress);
   if (options.tune == TuneMode::kGrid) {
     auto all = Lattice(0, kGeSteps, 0, kGneSteps, 1);
     grid.set_expected_total(all.size());
@@ -318,6 +334,14 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   if (options.tune_answer == AnswerMode::kPosterior) {
     result.answer = TuneAnswer(folds, model.answer, threads, &result.metrics);
   }
+  std::vector<Fold> more;
+  more.reserve(kCalibrationFolds);
+  for (int f = static_cast<int>(folds.size()); f < kCalibrationFolds; ++f) {
+    auto fold = MakeFold(scans, options, result.detector, SplitMix64(second_seed));
+    if (!fold.ok()) return fold.status();
+    if (fold->model) more.push_back(std::move(fold).value());
+  }
+  for (const Fold& fold : more) folds.push_back(&fold);
   CalibrateAccuracy(folds, &result.answer);
   return result;
 }
