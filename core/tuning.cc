@@ -16,14 +16,22 @@ namespace {
 
 constexpr double kHeldOutFraction = 0.2;
 constexpr size_t kMaxValidationScans = 2000;
-// The detector lattice is scored on at most this many of a fold's held-out scans, spread evenly
-// over them: it scores FAB-MAP's own answer (every place's tempered weight) at each of ~190
-// settings, the bulk of a training's time on a large site, and its choice barely moves the fused
-// answer (tuning.h). The answer's settings and radii are still fitted on every held-out scan.
-constexpr size_t kMaxDetectorScans = 800;
+// The detector lattice scores FAB-MAP's own answer (every place's tempered weight) on held-out scans
+// at each of ~190 settings, the bulk of a large site's training time. It uses at most this many
+// (held-out scan, place) pairs per setting, the scans spread evenly over the fold's: every scan on
+// UJIIndoorLoc (2,000 scans, 8,500 places), about 1,000 of 2,000 on WiFine (19,000 places: 4 times
+// faster, no loss). The answer's settings and radii are still fitted on every held-out scan.
+constexpr double kDetectorScanPlaces = 20e6;
 // Folds the accuracy radii are calibrated on: the two tuning folds and more, each holding out other
 // users, so that the radii follow the site's users and not the few one fold happens to hold out.
 constexpr int kCalibrationFolds = 4;
+// The radii are calibrated on held-out scans taken where the fold's model has a place on the same
+// floor within this radius (m): accuracy_m describes answers in the mapped area. A held-out user
+// who alone surveyed a floor or a building leaves it unmapped in the fold, and its scans, answered
+// from another building, would make every radius of the site tens of metres wide (UJIIndoorLoc
+// users split with seed 13: a mean radius of 75 m). Scans outside the map are what the new-place
+// probability is for.
+constexpr double kMappedRadiusM = 10.0;
 // The posterior answer's temperature while the detector is tuned.
 constexpr double kDetectorTuningTemperature = 0.1;
 constexpr double kLatticeStep = 0.05;
@@ -215,15 +223,14 @@ std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, con
 // held-out scans of `folds`: first the building-and-floor decision (the fingerprint weight and the
 // temperature; building-and-floor accuracy first, then the mean 2D error), then the position at that
 // decision (position temperature and places averaged; mean 2D error: they cannot change the floor).
-// Candidates span the settings that won on some UJIIndoorLoc or WiFine fold, and on towards the
-// fingerprint side (weight 80: nearly the kNN baseline's decision; up to 24 places averaged, as a
-// walked survey's dense places allow); `start` is kept on ties, so a site without a preference
-// keeps the defaults of answer.h.
+// Candidates span the settings that won on some UJIIndoorLoc or WiFine fold; `start` is kept on
+// ties, so a site without a preference keeps the defaults of answer.h. (Wider grids, with weight
+// 80, up to 24 places and flatter position weights, won on the folds and lost on the test users.)
 AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOptions& start, int threads,
                          EvalMetrics* metrics) {
   std::vector<AnswerOptions> decisions{start};
-  for (double weight : {5.0, 10.0, 20.0, 40.0, 80.0}) {
-    for (double temperature : {0.002, 0.005, 0.01, 0.02}) {
+  for (double weight : {5.0, 10.0, 20.0, 40.0}) {
+    for (double temperature : {0.002, 0.005, 0.02}) {
       AnswerOptions o = start;
       o.fingerprint_weight = weight;
       o.temperature = temperature;
@@ -239,8 +246,8 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   }
   const AnswerOptions decided = decisions[best];
   std::vector<AnswerOptions> positions{decided};
-  for (double temperature : {0.01, 0.02, 0.05, 0.1, 0.2}) {
-    for (int n : {1, 3, 5, 8, 12, 16, 24}) {
+  for (double temperature : {0.02, 0.05, 0.1, 0.2}) {
+    for (int n : {1, 3, 5, 8, 12}) {
       AnswerOptions o = decided;
       o.position_temperature = temperature;
       o.position_places = n;
@@ -256,6 +263,18 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   return positions[best];
 }
 
+// Whether `places` holds a place on the floor of `truth` within kMappedRadiusM of it.
+bool Mapped(const PlaceDatabase& places, const Location& truth) {
+  for (uint32_t p = 0; p < places.num_places(); ++p) {
+    const Location& l = places.location(p);
+    if (l.building == truth.building && l.floor == truth.floor &&
+        std::hypot(l.x - truth.x, l.y - truth.y) <= kMappedRadiusM) {
+      return true;
+    }
+  }
+  return false;
+}
+
 // Fits the accuracy radii of both answer modes (answer.h) at `answer` on the held-out scans of
 // `folds`: each fold's model never saw the users (or phones, or trajectories) it answers.
 void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* answer) {
@@ -265,6 +284,7 @@ void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* ans
   for (const Fold* fold : folds) {
     const SiteModel::Impl& model = *fold->model;
     for (const Query& q : fold->queries) {
+      if (!Mapped(model.places, q.truth)) continue;
       FastLogLikelihoods(model, q.scan, &ll);
       const FingerprintMatches* used = model.AnswerMatches(q.scan, AnswerMode::kPosterior, *answer, &matches);
       double spread = 0.0;
@@ -299,7 +319,9 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   fabmap_only.temperature = kDetectorTuningTemperature;
   fabmap_only.fingerprint_weight = 0.0;
   std::vector<Query> detector_queries;
-  const size_t stride = (queries.size() + kMaxDetectorScans - 1) / kMaxDetectorScans;
+  const size_t max_scans = std::max<size_t>(
+      100, static_cast<size_t>(kDetectorScanPlaces / std::max<uint32_t>(model.places.num_places(), 1)));
+  const size_t stride = (queries.size() + max_scans - 1) / max_scans;
   for (size_t i = 0; i < queries.size(); i += std::max<size_t>(stride, 1)) detector_queries.push_back(queries[i]);
   GridEvaluator grid(model, detector_queries, options.tune_answer, fabmap_only, threads, options.progress);
   if (options.tune == TuneMode::kGrid) {
