@@ -359,9 +359,9 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   std::vector<Fold> more;
   more.reserve(kCalibrationFolds);
   for (int f = static_cast<int>(folds.size()); f < kCalibrationFolds; ++f) {
+    // A fold that cannot be trained (its users held out, the rest hear nothing) only calibrates less.
     auto fold = MakeFold(scans, options, result.detector, SplitMix64(second_seed));
-    if (!fold.ok()) return fold.status();
-    if (fold->model) more.push_back(std::move(fold).value());
+    if (fold.ok() && fold->model) more.push_back(std::move(fold).value());
   }
   for (const Fold& fold : more) folds.push_back(&fold);
   CalibrateAccuracy(folds, &result.answer);

@@ -26,7 +26,7 @@ class EvalCommandTest : public ::testing::Test {
  protected:
   void SetUp() override {
     train_ = work_.path() + "/train.csv";
-    ASSERT_TRUE(testing::WriteUjiSubset(train_, 1200));
+    ASSERT_TRUE(testing::WriteUjiSubset(train_, 1500));
   }
 
   // A tuned `fabloc eval` of `train` on `test`, writing its model to `model`.
@@ -43,8 +43,8 @@ class EvalCommandTest : public ::testing::Test {
 
 TEST_F(EvalCommandTest, ModelFileDependsOnTheTrainingFileOnly) {
   const std::string test_a = work_.path() + "/test_a.csv", test_b = work_.path() + "/test_b.csv";
-  ASSERT_TRUE(testing::WriteUjiSubset(test_a, 150, 1200));
-  ASSERT_TRUE(testing::WriteUjiSubset(test_b, 150, 1350));
+  ASSERT_TRUE(testing::WriteUjiSubset(test_a, 150, 1500));
+  ASSERT_TRUE(testing::WriteUjiSubset(test_b, 150, 1650));
   const std::string model_a = work_.path() + "/a.fabloc", model_b = work_.path() + "/b.fabloc";
   const testing::CommandResult a = Eval(train_, test_a, model_a);
   ASSERT_EQ(a.exit_code, 0) << a;
@@ -57,7 +57,7 @@ TEST_F(EvalCommandTest, ModelFileDependsOnTheTrainingFileOnly) {
 
   // The same test file, another training file: another model (the bytes are not a constant).
   const std::string other_train = work_.path() + "/other_train.csv", model_c = work_.path() + "/c.fabloc";
-  ASSERT_TRUE(testing::WriteUjiSubset(other_train, 1200, 300));
+  ASSERT_TRUE(testing::WriteUjiSubset(other_train, 1500, 300));
   const testing::CommandResult c = Eval(other_train, test_a, model_c);
   ASSERT_EQ(c.exit_code, 0) << c;
   EXPECT_FALSE(bytes_a == Slurp(model_c));
@@ -65,7 +65,7 @@ TEST_F(EvalCommandTest, ModelFileDependsOnTheTrainingFileOnly) {
 
 TEST_F(EvalCommandTest, BadSourceDateEpochOrKnnModelIsRefusedByName) {
   const std::string test = work_.path() + "/test.csv", model = work_.path() + "/m.fabloc";
-  ASSERT_TRUE(testing::WriteUjiSubset(test, 50, 1200));
+  ASSERT_TRUE(testing::WriteUjiSubset(test, 50, 1500));
   const testing::CommandResult bad = Eval(train_, test, model, "yesterday");
   EXPECT_EQ(bad.exit_code, 1) << bad;
   EXPECT_NE(bad.err.find("SOURCE_DATE_EPOCH"), std::string::npos) << bad;
