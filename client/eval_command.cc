@@ -5,7 +5,9 @@
 
 #include <CLI/CLI.hpp>
 #include <algorithm>
+#include <cerrno>
 #include <chrono>
+#include <cstdlib>
 #include <cstdio>
 #include <cmath>
 #include <map>
@@ -46,6 +48,21 @@ struct EvalArgs {
   std::string save_path;   // --save-model: write the trained model here
   bool refit_track = false;  // --refit-track: fit the stored model's tracking filter again on --train
 };
+
+// The training time stamped into a model: SOURCE_DATE_EPOCH (seconds) when set, as reproducible
+// builds do, so that two runs on the same training file write the same bytes; otherwise now.
+StatusOr<std::optional<int64_t>> TrainedAtFromEnvironment() {
+  const char* epoch = std::getenv("SOURCE_DATE_EPOCH");
+  if (epoch == nullptr || *epoch == '\0') return std::optional<int64_t>();
+  char* end = nullptr;
+  errno = 0;
+  const long long seconds = std::strtoll(epoch, &end, 10);
+  if (errno != 0 || *end != '\0' || seconds < 0 || seconds > 253402300799LL) {
+    return Status::InvalidArgument(std::string("SOURCE_DATE_EPOCH must be whole seconds since 1970, got '") + epoch +
+                                   "'");
+  }
+  return std::optional<int64_t>(static_cast<int64_t>(seconds) * 1000);
+}
 
 using Clock = std::chrono::steady_clock;
 
@@ -135,6 +152,9 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
     options.tune_answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
     if (args.pzge > 0.0 || args.pzgne > 0.0) options.detector = DetectorParams{args.pzge, args.pzgne};
     options.progress = [&](const std::string& stage, size_t done, size_t total) { progress.Show(stage, done, total); };
+    auto trained_at = TrainedAtFromEnvironment();
+    if (!trained_at.ok()) return trained_at.status();
+    options.trained_at_unix_ms = *trained_at;
     auto trained = args.model_path.empty() ? SiteModel::Train(*train, options) : LoadModelFile(args.model_path);
     if (!trained.ok()) return trained.status();
     model = std::move(trained).value();
@@ -153,7 +173,7 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
     }
     if (!args.save_path.empty()) {
       Status saved = SaveModelFile(*model, args.save_path);
-      if (!saved.ok()) return saved.WithContext("--save-model");
+      if (!saved.ok()) return saved.WithContext("--save-model " + args.save_path);
     }
     places = model->info().places;
     features = model->info().features;
@@ -405,7 +425,8 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
   cmd->add_option("--model", args->model_path,
                   "Evaluate this stored model file instead of training one (--train then only gives the "
                   "answer scored for refused scans and the report's training places)");
-  cmd->add_option("--save-model", args->save_path, "Also write the trained model to this file (reusable with --model)");
+  cmd->add_option("--save-model", args->save_path, "Also write the trained model to this file (reusable with --model; stamped "
+                  "SOURCE_DATE_EPOCH when set)");
   cmd->add_flag("--refit-track", args->refit_track,
                 "With --model: fit its tracking filter again on --train (its own training file), as training "
                 "would, without tuning the rest again");
