@@ -306,16 +306,14 @@ StatusOr<TrackedAnswer> LocalizeTracked(const SiteModel& model, const std::vecto
   thread_local std::vector<double> log_likelihoods;
   thread_local FingerprintMatches matches;
   thread_local std::vector<PlaceEvidence> evidence;
-  FastLogLikelihoods(impl, *query, &log_likelihoods);
-  const FingerprintMatches* used = impl.AnswerMatches(*query, options.answer, impl.answer, &matches);
+  // The tracked evidence is the posterior answer's whatever the answer mode asked for.
+  const FingerprintMatches* evidence_matches =
+      impl.FastEvidence(*query, AnswerMode::kPosterior, impl.answer, &log_likelihoods, &matches);
+  const FingerprintMatches* used = options.answer == AnswerMode::kPosterior ? evidence_matches : nullptr;
   TrackedAnswer answer;
   answer.result = MakeFastAnswer(impl.places, log_likelihoods, used, options.answer, impl.answer, options.top_k);
   answer.result.unknown_bssids = query->unknown_bssids;
   answer.result.known_readings = query->known_readings;
-  // The tracked evidence is the posterior answer's whatever the answer mode asked for.
-  const FingerprintMatches* evidence_matches =
-      options.answer == AnswerMode::kPosterior ? used
-                                               : impl.AnswerMatches(*query, AnswerMode::kPosterior, impl.answer, &matches);
   CollectPlaceEvidence(impl.places, log_likelihoods, evidence_matches, impl.answer, kEvidencePlaces, &evidence);
   const AccuracyCalibration& calibration =
       options.answer == AnswerMode::kTop1 ? impl.answer.top1_accuracy : impl.answer.accuracy;

@@ -111,8 +111,7 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
     for (size_t i : track) {
       auto query = impl.encoder.Encode(held_out[i].readings);
       if (!query.ok()) return query.status().WithContext("tracking fit: held-out scan");
-      FastLogLikelihoods(impl, *query, &ll);
-      const FingerprintMatches* used_matches = impl.AnswerMatches(*query, AnswerMode::kPosterior, answer, &matches);
+      const FingerprintMatches* used_matches = impl.FastEvidence(*query, AnswerMode::kPosterior, answer, &ll, &matches);
       Replay r;
       r.truth = held_out[i].location;
       r.timestamp_s = held_out[i].timestamp;
