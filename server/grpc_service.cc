@@ -6,6 +6,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <utility>
 
 #include "server/grpc_status.h"
 
@@ -111,26 +112,35 @@ RequestContext GrpcService::ContextOf(grpc::CallbackServerContext* context) {
   return ctx;
 }
 
+namespace {
+
+// A unary call: `handle(ctx, done)` runs with the call's RequestContext, and `done(status)` finishes
+// the call (at once, or later from a pool thread). The request id goes back as initial metadata.
+template <typename Handle>
+grpc::ServerUnaryReactor* Unary(grpc::CallbackServerContext* context, Handle handle) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  const RequestContext ctx = GrpcService::ContextOf(context);
+  context->AddInitialMetadata("x-request-id", ctx.request_id);
+  handle(ctx, [reactor](const Status& s) { reactor->Finish(ToGrpcStatus(s)); });
+  return reactor;
+}
+
+}  // namespace
+
 grpc::ServerUnaryReactor* GrpcService::Localize(grpc::CallbackServerContext* context,
                                                 const v1::LocalizeRequest* request,
                                                 v1::LocalizeResponse* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  RequestContext ctx = ContextOf(context);
-  context->AddInitialMetadata("x-request-id", ctx.request_id);
-  service_->Localize(ctx, request, response,
-                     [reactor](const Status& s) { reactor->Finish(ToGrpcStatus(s)); });
-  return reactor;
+  return Unary(context, [&](const RequestContext& ctx, auto done) {
+    service_->Localize(ctx, request, response, std::move(done));
+  });
 }
 
 grpc::ServerUnaryReactor* GrpcService::LocalizeBatch(grpc::CallbackServerContext* context,
                                                      const v1::LocalizeBatchRequest* request,
                                                      v1::LocalizeBatchResponse* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  RequestContext ctx = ContextOf(context);
-  context->AddInitialMetadata("x-request-id", ctx.request_id);
-  service_->LocalizeBatch(ctx, request, response,
-                          [reactor](const Status& s) { reactor->Finish(ToGrpcStatus(s)); });
-  return reactor;
+  return Unary(context, [&](const RequestContext& ctx, auto done) {
+    service_->LocalizeBatch(ctx, request, response, std::move(done));
+  });
 }
 
 grpc::ServerReadReactor<v1::TrainRequest>* GrpcService::Train(grpc::CallbackServerContext* context,
@@ -141,41 +151,33 @@ grpc::ServerReadReactor<v1::TrainRequest>* GrpcService::Train(grpc::CallbackServ
 grpc::ServerUnaryReactor* GrpcService::ListSites(grpc::CallbackServerContext* context,
                                                  const v1::ListSitesRequest* request,
                                                  v1::ListSitesResponse* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  RequestContext ctx = ContextOf(context);
-  context->AddInitialMetadata("x-request-id", ctx.request_id);
-  reactor->Finish(ToGrpcStatus(service_->ListSites(ctx, *request, response)));
-  return reactor;
+  return Unary(context, [&](const RequestContext& ctx, auto done) {
+    done(service_->ListSites(ctx, *request, response));
+  });
 }
 
 grpc::ServerUnaryReactor* GrpcService::GetSite(grpc::CallbackServerContext* context,
                                                const v1::GetSiteRequest* request,
                                                v1::Site* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  RequestContext ctx = ContextOf(context);
-  context->AddInitialMetadata("x-request-id", ctx.request_id);
-  reactor->Finish(ToGrpcStatus(service_->GetSite(ctx, *request, response)));
-  return reactor;
+  return Unary(context, [&](const RequestContext& ctx, auto done) {
+    done(service_->GetSite(ctx, *request, response));
+  });
 }
 
 grpc::ServerUnaryReactor* GrpcService::DeleteSite(grpc::CallbackServerContext* context,
                                                   const v1::DeleteSiteRequest* request,
                                                   v1::DeleteSiteResponse* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  RequestContext ctx = ContextOf(context);
-  context->AddInitialMetadata("x-request-id", ctx.request_id);
-  reactor->Finish(ToGrpcStatus(service_->DeleteSite(ctx, *request, response)));
-  return reactor;
+  return Unary(context, [&](const RequestContext& ctx, auto done) {
+    done(service_->DeleteSite(ctx, *request, response));
+  });
 }
 
 grpc::ServerUnaryReactor* GrpcService::ListPlaces(grpc::CallbackServerContext* context,
                                                   const v1::ListPlacesRequest* request,
                                                   v1::ListPlacesResponse* response) {
-  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  RequestContext ctx = ContextOf(context);
-  context->AddInitialMetadata("x-request-id", ctx.request_id);
-  reactor->Finish(ToGrpcStatus(service_->ListPlaces(ctx, *request, response)));
-  return reactor;
+  return Unary(context, [&](const RequestContext& ctx, auto done) {
+    done(service_->ListPlaces(ctx, *request, response));
+  });
 }
 
 }  // namespace fabloc::server

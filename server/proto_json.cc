@@ -586,32 +586,26 @@ class Reader {
     bool quoted;
     FABLOC_RETURN_IF_ERROR(ReadNumberText(field, &text, &quoted));
     switch (field->cpp_type()) {
-      case FieldDescriptor::CPPTYPE_INT32: {
-        int32_t v = 0;
-        FABLOC_RETURN_IF_ERROR(ParseInteger(text, &v));
-        add ? r->AddInt32(message, field, v) : r->SetInt32(message, field, v);
-        break;
-      }
-      case FieldDescriptor::CPPTYPE_INT64: {
-        int64_t v = 0;
-        FABLOC_RETURN_IF_ERROR(ParseInteger(text, &v));
-        add ? r->AddInt64(message, field, v) : r->SetInt64(message, field, v);
-        break;
-      }
-      case FieldDescriptor::CPPTYPE_UINT32: {
-        uint32_t v = 0;
-        FABLOC_RETURN_IF_ERROR(ParseInteger(text, &v));
-        add ? r->AddUInt32(message, field, v) : r->SetUInt32(message, field, v);
-        break;
-      }
-      case FieldDescriptor::CPPTYPE_UINT64: {
-        uint64_t v = 0;
-        FABLOC_RETURN_IF_ERROR(ParseInteger(text, &v));
-        add ? r->AddUInt64(message, field, v) : r->SetUInt64(message, field, v);
-        break;
-      }
+      case FieldDescriptor::CPPTYPE_INT32:
+        return StoreInteger<int32_t>(text, message, field, add, &Reflection::AddInt32, &Reflection::SetInt32);
+      case FieldDescriptor::CPPTYPE_INT64:
+        return StoreInteger<int64_t>(text, message, field, add, &Reflection::AddInt64, &Reflection::SetInt64);
+      case FieldDescriptor::CPPTYPE_UINT32:
+        return StoreInteger<uint32_t>(text, message, field, add, &Reflection::AddUInt32, &Reflection::SetUInt32);
+      case FieldDescriptor::CPPTYPE_UINT64:
+        return StoreInteger<uint64_t>(text, message, field, add, &Reflection::AddUInt64, &Reflection::SetUInt64);
       default: return FieldError("unsupported field type");
     }
+  }
+
+  // Parses `text` as a T and appends it to a repeated `field` (`add`) or sets it.
+  template <typename T>
+  Status StoreInteger(std::string_view text, Message* message, const FieldDescriptor* field, bool add,
+                      void (Reflection::*add_value)(Message*, const FieldDescriptor*, T) const,
+                      void (Reflection::*set_value)(Message*, const FieldDescriptor*, T) const) {
+    T v = 0;
+    FABLOC_RETURN_IF_ERROR(ParseInteger(text, &v));
+    (message->GetReflection()->*(add ? add_value : set_value))(message, field, v);
     return Status::Ok();
   }
 

@@ -2,6 +2,15 @@
 # binaries (paths passed in as compile definitions) on loopback with ephemeral ports.
 include(GoogleTest)
 
+# ThreadSanitizer runs the code 5 to 15 times slower, and two cores run the whole suite: its tests
+# get four times their usual time limit (the limits stop a hung test, they measure nothing).
+set(FABLOC_TEST_TIMEOUT_SCALE 1)
+if(FABLOC_SANITIZE MATCHES "thread")
+  set(FABLOC_TEST_TIMEOUT_SCALE 4)
+endif()
+math(EXPR FABLOC_UNIT_TEST_TIMEOUT "600 * ${FABLOC_TEST_TIMEOUT_SCALE}")
+math(EXPR FABLOC_INTEGRATION_TEST_TIMEOUT "900 * ${FABLOC_TEST_TIMEOUT_SCALE}")
+
 set(FABLOC_TEST_DEFS
   FABLOC_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   FABLOC_BINARY_DIR="${CMAKE_BINARY_DIR}")
@@ -11,7 +20,7 @@ if(FABLOC_CORE_TESTS)
   add_executable(core_tests ${FABLOC_CORE_TESTS})
   target_link_libraries(core_tests PRIVATE fabloc_core GTest::gtest_main GTest::gmock)
   target_compile_definitions(core_tests PRIVATE ${FABLOC_TEST_DEFS})
-  gtest_discover_tests(core_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 600)
+  gtest_discover_tests(core_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT ${FABLOC_UNIT_TEST_TIMEOUT})
 endif()
 
 file(GLOB FABLOC_SERVER_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/server/*_test.cc)
@@ -21,7 +30,7 @@ if(FABLOC_SERVER_TESTS AND TARGET fabloc-server)
   target_compile_definitions(server_tests PRIVATE ${FABLOC_TEST_DEFS}
     FABLOC_SERVER_BIN="$<TARGET_FILE:fabloc-server>" FABLOC_CLI_BIN="$<TARGET_FILE:fabloc>")
   add_dependencies(server_tests fabloc-server fabloc)
-  gtest_discover_tests(server_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+  gtest_discover_tests(server_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT ${FABLOC_INTEGRATION_TEST_TIMEOUT} RUN_SERIAL TRUE)
 endif()
 
 file(GLOB FABLOC_CLIENT_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/client/*_test.cc)
@@ -31,7 +40,7 @@ if(FABLOC_CLIENT_TESTS AND TARGET fabloc-server)
   target_compile_definitions(client_tests PRIVATE ${FABLOC_TEST_DEFS}
     FABLOC_SERVER_BIN="$<TARGET_FILE:fabloc-server>" FABLOC_CLI_BIN="$<TARGET_FILE:fabloc>")
   add_dependencies(client_tests fabloc-server fabloc)
-  gtest_discover_tests(client_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT 900 RUN_SERIAL TRUE)
+  gtest_discover_tests(client_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT ${FABLOC_INTEGRATION_TEST_TIMEOUT} RUN_SERIAL TRUE)
 endif()
 
 # The dashboard and the eval report in headless Chromium (tests/browser/); screenshots go to
@@ -42,7 +51,7 @@ if(TARGET fabloc-server AND TARGET split_by_user)
     COMMAND ${FABLOC_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/dashboard_browser_test.mjs
       --server $<TARGET_FILE:fabloc-server> --cli $<TARGET_FILE:fabloc> --split $<TARGET_FILE:split_by_user>
       --source ${PROJECT_SOURCE_DIR} --artifacts ${CMAKE_BINARY_DIR}/test-artifacts)
-  set_tests_properties(browser.dashboard_and_report PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+  set_tests_properties(browser.dashboard_and_report PROPERTIES TIMEOUT ${FABLOC_UNIT_TEST_TIMEOUT} RUN_SERIAL TRUE)
 endif()
 
 # Ordinary builds replay the fuzz corpora and regression inputs (tests/fuzz/CMakeLists.txt).

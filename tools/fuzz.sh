@@ -1,16 +1,22 @@
 #!/usr/bin/env bash
-# Builds the libFuzzer targets (clang, ASan + UBSan) and runs each for SECONDS (default 30: the short
-# CI run; pass more for a long one), starting from the seed corpora in tests/fuzz/corpus/.
+# Builds the libFuzzer targets (clang, ASan + UBSan) and runs each, one after the other, for SECONDS
+# (default 30: the short CI run; pass more for a long one), starting from the seed corpora in
+# tests/fuzz/corpus/ and from what earlier runs found.
 #   tools/fuzz.sh [SECONDS] [TARGET...]         BUILD_DIR default build-fuzz
+#   FUZZ_RUNS=10000000 tools/fuzz.sh 86400      a long run: each target stops after 10^7 executions
+#                                               (or SECONDS, whichever comes first)
 # New inputs go to BUILD_DIR/fuzz-corpus/<target>/ (the source tree is not touched); a crashing
 # input is saved as BUILD_DIR/fuzz-artifacts/<target>-crash-*; copy it to
 # tests/fuzz/regressions/<target>/ once fixed, and the ordinary suite replays it for good.
 # A single allocation above 128 MB counts as a crash: inputs are a few KB, so that much memory
 # means the input controls an allocation size (a memory amplification a client could use).
-# Prints the executions per target; exits non-zero when any target found a crash.
+# Prints the executions, their rate and the corpus size per target; exits non-zero when any target
+# found a crash. -reload=0: one job per target, so there is no other job's corpus to re-read (a
+# long run would otherwise list and stat its growing corpus directory every second).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-30}"
+runs="${FUZZ_RUNS:--1}"
 shift || true
 targets=("$@")
 if [[ ${#targets[@]} -eq 0 ]]; then
@@ -40,7 +46,14 @@ for target in "${targets[@]}"; do
   log="$build_dir/fuzz-$target.log"
   echo "== $target: ${seconds} s (log: $log)"
   status=0
-  "$build_dir/bin/$target" -max_total_time="$seconds" -timeout=20 -rss_limit_mb=2560 -malloc_limit_mb=128 \
+  # The longest input worth mutating: the largest seed or regression input of the target.
+  case "$target" in
+    fuzz_csv) max_len=16384 ;;
+    fuzz_model_file) max_len=8192 ;;
+    *) max_len=4096 ;;
+  esac
+  "$build_dir/bin/$target" -max_total_time="$seconds" -runs="$runs" -max_len="$max_len" -reload=0 \
+    -timeout=20 -rss_limit_mb=2560 -malloc_limit_mb=128 \
     -print_final_stats=1 -artifact_prefix="$artifacts/$target-" \
     "$corpus" "tests/fuzz/corpus/$target" "tests/fuzz/regressions/$target" >"$log" 2>&1 || status=$?
   execs="$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)"
@@ -51,7 +64,7 @@ for target in "${targets[@]}"; do
     summary+=("$target: FAILED (exit $status) after ${execs:-?} executions; see $log and $artifacts/")
     grep -m5 -E 'ERROR|contract violated|runtime error' "$log" || true
   else
-    summary+=("$target: ${execs:-?} executions, ${rate:-?}/s, ${cov:-cov ?}, corpus $(ls "$corpus" | wc -l) inputs")
+    summary+=("$target: ${execs:-?} executions, ${rate:-?}/s, ${cov:-cov ?}, corpus $(ls "$corpus" | wc -l) inputs ($(du -sk "$corpus" | cut -f1) KB)")
   fi
 done
 echo "== fuzz summary (${seconds} s per target)"

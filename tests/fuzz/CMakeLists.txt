@@ -22,8 +22,16 @@ foreach(target IN LISTS FABLOC_FUZZ_TARGETS)
     add_test(NAME ${target}_replay
              COMMAND ${target} ${CMAKE_CURRENT_SOURCE_DIR}/corpus/${target}
                      ${CMAKE_CURRENT_SOURCE_DIR}/regressions/${target})
-    set_tests_properties(${target}_replay PROPERTIES TIMEOUT 300)
+    math(EXPR replay_timeout "300 * ${FABLOC_TEST_TIMEOUT_SCALE}")
+    set_tests_properties(${target}_replay PROPERTIES TIMEOUT ${replay_timeout})
   endif()
   target_include_directories(${target} PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(${target} PRIVATE ${${target}_LIBS})
 endforeach()
+
+# Writes the small seed models of corpus/fuzz_model_file/ (see write_model_seeds.cc); not a test.
+if(NOT FABLOC_BUILD_FUZZERS)
+  add_executable(write_model_seeds write_model_seeds.cc)
+  target_include_directories(write_model_seeds PRIVATE ${PROJECT_SOURCE_DIR})
+  target_link_libraries(write_model_seeds PRIVATE fabloc_core)
+endif()

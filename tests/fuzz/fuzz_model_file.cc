@@ -1,8 +1,9 @@
 // libFuzzer target: the model-file loader (SiteModel::Deserialize), then Localize on what it accepts.
 //
-// Each input is tried twice: as is, and "sealed" (magic, version, payload length and CRC-32
-// rewritten to match), so mutations reach the body parser instead of stopping at the checksum.
-// A model that loads must answer a scan without crashing; an error must name the source.
+// Each input is tried twice: as is, and "sealed" (magic, payload length and CRC-32 rewritten to
+// match, the format version brought into the readable range), so mutations reach the body parser
+// of every format version instead of stopping at the checksum. A model that loads must answer a
+// scan without crashing; an error must name the source.
 #include <zlib.h>
 
 #include <cstdint>
@@ -13,6 +14,7 @@
 #include <string_view>
 
 #include "core/site_model.h"
+#include "tests/fuzz/tiny_site.h"
 
 namespace {
 
@@ -26,11 +28,23 @@ void Check(bool condition, const char* what) {
   }
 }
 
+// The format version this build writes (and the newest it reads): that of a model it serializes.
+uint32_t NewestFormatVersion() {
+  const std::string bytes = fabloc::fuzz::TrainTinySite()->Serialize();
+  uint32_t version = 0;
+  std::memcpy(&version, bytes.data() + 8, sizeof version);
+  return version;
+}
+
 std::string Seal(std::string_view input) {
+  static const uint32_t newest = NewestFormatVersion();
   std::string bytes(input);
   if (bytes.size() < kHeaderBytes + kTrailerBytes) bytes.resize(kHeaderBytes + kTrailerBytes, '\0');
   std::memcpy(bytes.data(), "FABLOCM\n", 8);
-  const uint32_t version = 1;
+  // The input's own version when readable, else one picked by it: versions 1 to `newest` all fuzzed.
+  uint32_t version = 0;
+  std::memcpy(&version, bytes.data() + 8, sizeof version);
+  if (version < 1 || version > newest) version = 1 + version % newest;
   std::memcpy(bytes.data() + 8, &version, sizeof version);
   const uint64_t payload = bytes.size() - kHeaderBytes - kTrailerBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof payload);

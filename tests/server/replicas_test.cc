@@ -116,19 +116,10 @@ TEST(ReplicasTest, RetrainThroughTheBalancerReachesBothReplicasWithoutFailedRequ
   const std::vector<LabelledScan> second_scans = testing::ReadScans(second_csv);
   ASSERT_EQ(second_scans.size(), kRows);
 
-  std::vector<std::unique_ptr<ServerProcess>> replicas;
-  for (int i = 0; i < 2; ++i) {
-    testing::ServerProcessOptions options;
-    options.model_dir = model_dir;
-    options.args = {"--watch-interval-ms", "200", "--threads", "2"};
-    replicas.push_back(ServerProcess::Start(options));
-    ASSERT_NE(replicas.back(), nullptr);
-  }
-  std::unique_ptr<testing::NginxBalancer> nginx = testing::NginxBalancer::Start(
-      {"127.0.0.1:" + std::to_string(replicas[0]->http_port()),
-       "127.0.0.1:" + std::to_string(replicas[1]->http_port())},
-      {replicas[0]->grpc_target(), replicas[1]->grpc_target()});
-  ASSERT_NE(nginx, nullptr);
+  std::unique_ptr<testing::BalancedReplicas> balanced = testing::StartBalancedReplicas(model_dir);
+  ASSERT_NE(balanced, nullptr);
+  const std::vector<std::unique_ptr<ServerProcess>>& replicas = balanced->replicas;
+  const std::unique_ptr<testing::NginxBalancer>& nginx = balanced->nginx;
 
   // First model: a CSV upload over HTTP through the balancer.
   std::ifstream csv_in(first_csv);

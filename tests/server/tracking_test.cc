@@ -273,19 +273,10 @@ TEST_F(TrackingTest, LocalizeBatchAnswersInOrderLikeTheSingleCalls) {
 
 TEST_F(TrackingTest, TwoReplicasBehindNginxAnswerAlternateScansLikeOneReplica) {
   testing::ScopedTempDir models("fabloc-tracking-models");
-  std::vector<std::unique_ptr<ServerProcess>> replicas;
-  for (int i = 0; i < 2; ++i) {
-    testing::ServerProcessOptions options;
-    options.model_dir = models.path();
-    options.args = {"--watch-interval-ms", "200", "--threads", "2"};
-    replicas.push_back(ServerProcess::Start(options));
-    ASSERT_NE(replicas.back(), nullptr);
-  }
-  std::unique_ptr<testing::NginxBalancer> nginx = testing::NginxBalancer::Start(
-      {"127.0.0.1:" + std::to_string(replicas[0]->http_port()),
-       "127.0.0.1:" + std::to_string(replicas[1]->http_port())},
-      {replicas[0]->grpc_target(), replicas[1]->grpc_target()});
-  ASSERT_NE(nginx, nullptr);
+  std::unique_ptr<testing::BalancedReplicas> balanced = testing::StartBalancedReplicas(models.path());
+  ASSERT_NE(balanced, nullptr);
+  const std::vector<std::unique_ptr<ServerProcess>>& replicas = balanced->replicas;
+  const std::unique_ptr<testing::NginxBalancer>& nginx = balanced->nginx;
   auto through_nginx = Connect(Protocol::kGrpc, nginx->grpc_address());
   const std::string version = Train(through_nginx.get(), kSite, scans_);
   ASSERT_FALSE(version.empty()) << nginx->ErrorLog();

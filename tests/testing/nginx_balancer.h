@@ -2,7 +2,8 @@
 // in front of fabloc-server replicas on loopback, so tests exercise the balancer configuration an
 // operator deploys. The file's upstream servers and listen ports are rewritten to the replicas'
 // ephemeral ports; a generated main config keeps the pid file, logs and temp files in a temp dir
-// (`-p`), `daemon off;`, so no root and no system paths are needed.
+// (`-p`), `daemon off;`, so no root and no system paths are needed. StartBalancedReplicas starts
+// replicas and the balancer together.
 #pragma once
 
 #include <signal.h>
@@ -19,6 +20,7 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/testing/die_with_parent.h"
 #include "tests/testing/loopback_ports.h"
 #include "tests/testing/server_process.h"
 
@@ -132,9 +134,11 @@ class NginxBalancer {
     std::vector<char*> argv;
     for (std::string& a : args) argv.push_back(a.data());
     argv.push_back(nullptr);
+    const pid_t parent = getpid();
     pid_ = fork();
     if (pid_ < 0) return false;
     if (pid_ == 0) {
+      if (!DieWithParent(parent)) _exit(127);
       execvp("nginx", argv.data());
       execv("/usr/sbin/nginx", argv.data());
       _exit(127);
@@ -158,5 +162,34 @@ class NginxBalancer {
   int http_port_ = 0;
   int grpc_port_ = 0;
 };
+
+// fabloc-server replicas sharing one model directory behind one nginx: the scale-out deploy/ runs.
+// Members end in reverse order: nginx first, then the replicas.
+struct BalancedReplicas {
+  std::vector<std::unique_ptr<ServerProcess>> replicas;
+  std::unique_ptr<NginxBalancer> nginx;
+};
+
+// Starts `count` replicas on `model_dir`, each watching it every 200 ms with 2 worker threads (so
+// one replica picks up a model another trained), and nginx in front of all of them. Null after
+// ADD_FAILURE when a replica or nginx does not start.
+inline std::unique_ptr<BalancedReplicas> StartBalancedReplicas(const std::string& model_dir,
+                                                               int count = 2) {
+  auto balanced = std::make_unique<BalancedReplicas>();
+  std::vector<std::string> http_backends, grpc_backends;
+  for (int i = 0; i < count; ++i) {
+    ServerProcessOptions options;
+    options.model_dir = model_dir;
+    options.args = {"--watch-interval-ms", "200", "--threads", "2"};
+    std::unique_ptr<ServerProcess> replica = ServerProcess::Start(options);
+    if (replica == nullptr) return nullptr;  // Start reported why
+    http_backends.push_back("127.0.0.1:" + std::to_string(replica->http_port()));
+    grpc_backends.push_back(replica->grpc_target());
+    balanced->replicas.push_back(std::move(replica));
+  }
+  balanced->nginx = NginxBalancer::Start(http_backends, grpc_backends);
+  if (balanced->nginx == nullptr) return nullptr;
+  return balanced;
+}
 
 }  // namespace fabloc::testing

@@ -20,6 +20,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/testing/die_with_parent.h"
+
 extern char** environ;
 
 namespace fabloc::testing {
@@ -77,12 +79,14 @@ inline CommandResult RunCommand(const std::vector<std::string>& argv,
   for (std::string& entry : env_entries) env_ptrs.push_back(entry.data());
   env_ptrs.push_back(nullptr);
 
+  const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) {
     ADD_FAILURE() << "fork: " << std::strerror(errno);
     return result;
   }
   if (pid == 0) {
+    if (!DieWithParent(parent)) _exit(126);
     const int in = open(in_path.c_str(), O_RDONLY);
     const int out = open(out_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);
     const int err = open(err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0600);

@@ -1,5 +1,5 @@
 // ServerProcess implementation: fork+execve with a prepared environment (no allocation after fork),
-// output to a log file, ports from the ready file's JSON.
+// output to a log file, ports from the ready file's JSON; the child dies with the test process.
 #include "tests/testing/server_process.h"
 
 #include <fcntl.h>
@@ -15,6 +15,8 @@
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
+
+#include "tests/testing/die_with_parent.h"
 
 extern char** environ;
 
@@ -104,6 +106,7 @@ std::unique_ptr<ServerProcess> ServerProcess::Start(ServerProcessOptions options
     ADD_FAILURE() << "cannot create server log " << p->log_path_ << ": " << std::strerror(errno);
     return nullptr;
   }
+  const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) {
     close(log_fd);
@@ -111,7 +114,9 @@ std::unique_ptr<ServerProcess> ServerProcess::Start(ServerProcessOptions options
     return nullptr;
   }
   if (pid == 0) {
-    // Child: only async-signal-safe calls until exec.
+    // Child: only async-signal-safe calls until exec. It dies with the test process, so a test
+    // that aborts leaves no server behind.
+    if (!DieWithParent(parent)) _exit(127);
     dup2(log_fd, STDOUT_FILENO);
     dup2(log_fd, STDERR_FILENO);
     const int devnull = open("/dev/null", O_RDONLY);
