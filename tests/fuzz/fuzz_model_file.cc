@@ -65,12 +65,16 @@ void TryModel(std::string_view bytes) {
   std::vector<fabloc::Reading> scan;
   const auto& bssids = m.encoder().vocabulary().bssids();
   for (size_t i = 0; i < bssids.size() && i < 16; ++i) scan.push_back({bssids[i], -40.0 - 5.0 * i});
-  scan.push_back({"not-in-vocabulary", -60.0});
+  // An access point the site does not know; a mutated vocabulary may hold any name, this one too.
+  std::string unknown = "not-in-vocabulary";
+  while (m.encoder().vocabulary().Find(unknown) >= 0) unknown += "+";
+  scan.push_back({unknown, -60.0});
   for (auto answer : {fabloc::AnswerMode::kPosterior, fabloc::AnswerMode::kTop1}) {
     fabloc::LocalizeOptions options;
     options.answer = answer;
     options.top_k = 3;
     auto result = m.Localize(scan, options);
+    if (!result.ok()) std::fprintf(stderr, "%s\n", result.status().ToString().c_str());
     Check(result.ok(), "a loaded model answers a valid scan");
     Check(result->matches.size() <= 3, "top_k respected");
   }
