@@ -1,8 +1,9 @@
 // libFuzzer target: the model-file loader (SiteModel::Deserialize), then Localize on what it accepts.
 //
-// Each input is tried twice: as is, and "sealed" (magic, version, payload length and CRC-32
-// rewritten to match), so mutations reach the body parser instead of stopping at the checksum.
-// A model that loads must answer a scan without crashing; an error must name the source.
+// Each input is tried twice: as is, and "sealed" (magic, payload length and CRC-32 rewritten to
+// match, the format version brought into the readable range), so mutations reach the body parser
+// of every format version instead of stopping at the checksum. A model that loads must answer a
+// scan without crashing; an error must name the source.
 #include <zlib.h>
 
 #include <cstdint>
@@ -13,6 +14,7 @@
 #include <string_view>
 
 #include "core/site_model.h"
+#include "tests/fuzz/tiny_site.h"
 
 namespace {
 
@@ -26,11 +28,23 @@ void Check(bool condition, const char* what) {
   }
 }
 
+// The format version this build writes (and the newest it reads): that of a model it serializes.
+uint32_t NewestFormatVersion() {
+  const std::string bytes = fabloc::fuzz::TrainTinySite()->Serialize();
+  uint32_t version = 0;
+  std::memcpy(&version, bytes.data() + 8, sizeof version);
+  return version;
+}
+
 std::string Seal(std::string_view input) {
+  static const uint32_t newest = NewestFormatVersion();
   std::string bytes(input);
   if (bytes.size() < kHeaderBytes + kTrailerBytes) bytes.resize(kHeaderBytes + kTrailerBytes, '\0');
   std::memcpy(bytes.data(), "FABLOCM\n", 8);
-  const uint32_t version = 1;
+  // The input's own version when readable, else one picked by it: versions 1 to `newest` all fuzzed.
+  uint32_t version = 0;
+  std::memcpy(&version, bytes.data() + 8, sizeof version);
+  if (version < 1 || version > newest) version = 1 + version % newest;
   std::memcpy(bytes.data() + 8, &version, sizeof version);
   const uint64_t payload = bytes.size() - kHeaderBytes - kTrailerBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof payload);
@@ -51,12 +65,16 @@ void TryModel(std::string_view bytes) {
   std::vector<fabloc::Reading> scan;
   const auto& bssids = m.encoder().vocabulary().bssids();
   for (size_t i = 0; i < bssids.size() && i < 16; ++i) scan.push_back({bssids[i], -40.0 - 5.0 * i});
-  scan.push_back({"not-in-vocabulary", -60.0});
+  // An access point the site does not know; a mutated vocabulary may hold any name, this one too.
+  std::string unknown = "not-in-vocabulary";
+  while (m.encoder().vocabulary().Find(unknown) >= 0) unknown += "+";
+  scan.push_back({unknown, -60.0});
   for (auto answer : {fabloc::AnswerMode::kPosterior, fabloc::AnswerMode::kTop1}) {
     fabloc::LocalizeOptions options;
     options.answer = answer;
     options.top_k = 3;
     auto result = m.Localize(scan, options);
+    if (!result.ok()) std::fprintf(stderr, "%s\n", result.status().ToString().c_str());
     Check(result.ok(), "a loaded model answers a valid scan");
     Check(result->matches.size() <= 3, "top_k respected");
   }
