@@ -227,7 +227,8 @@ TEST(CrashSafetyTest, SigkillDuringRetrainLeavesThePreviousOrTheNewCompleteModel
       trainer.join();
       if (trigger) {
         fired += trigger->fired();
-        EXPECT_TRUE(trigger->fired()) << "the save never reached '" << plan.name << "'";
+        EXPECT_TRUE(trigger->fired()) << "the save never reached '" << plan.name << "'; the retrain answered "
+                                      << trained.ToString() << "\n" << server->Log();
         trigger.reset();
       }
       server->Kill();
