@@ -8,9 +8,22 @@
 
 #include "core/csv_dataset.h"
 #include "server/proto_json.h"
+#include "server/request_validation.h"
 
 namespace fabloc::server {
 namespace {
+
+// The CSV loader takes any header name before LONGITUDE as an access point, so its readings still
+// need the checks every API applies to a reading (a BSSID of at most 64 bytes, an RSSI in range).
+Status CheckCsvReadings(const std::vector<LabelledScan>& scans) {
+  for (size_t i = 0; i < scans.size(); ++i) {
+    for (const Reading& reading : scans[i].readings) {
+      Status valid = ValidateReading(reading.bssid, reading.rssi_dbm, "reading");
+      if (!valid.ok()) return valid.WithContext("request body (CSV), scan " + std::to_string(i + 1));
+    }
+  }
+  return Status::Ok();
+}
 
 constexpr std::string_view kBody = "request body";
 
@@ -79,6 +92,7 @@ Status DecodeTrainingInput(std::string_view body, std::string_view content_type,
     FABLOC_RETURN_IF_ERROR(input->SetHeader(path_site, options));
     StatusOr<std::vector<LabelledScan>> scans = ParseUjiCsv(body, "request body (CSV)");
     if (!scans.ok()) return scans.status();
+    FABLOC_RETURN_IF_ERROR(CheckCsvReadings(*scans));
     return input->AddScans(std::move(*scans));
   }
   // A TrainBody {site, options, scans}, or the whole stream as one TrainRequest {header, scans}.

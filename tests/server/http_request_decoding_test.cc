@@ -116,6 +116,22 @@ TEST(HttpRequestDecodingTest, CsvBodyTakesItsOptionsFromTheQuery) {
   EXPECT_EQ(input.scans()[0].readings.size(), 1u) << "100 is 'not heard'";
 }
 
+TEST(HttpRequestDecodingTest, CsvAccessPointColumnsPassTheReadingChecks) {
+  // Found by fuzz_http_request_decoding: a header name of any length became a BSSID.
+  const std::string long_name = "WAP" + std::string(62, '9');
+  TrainingInput input;
+  Status s = DecodeTrainingInput("WAP001," + long_name + ",LONGITUDE,LATITUDE,FLOOR,BUILDINGID,USERID,PHONEID\n"
+                                 "-40,100,1,2,0,0,1,1\n-45,-60,3,4,1,0,2,1\n",
+                                 "text/csv", {}, "campus", &input);
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument);
+  EXPECT_THAT(s.message(), HasSubstr("request body (CSV), scan 2: reading.bssid: 65 bytes long"));
+  EXPECT_TRUE(input.scans().empty());
+  TrainingInput sixty_four;
+  EXPECT_TRUE(DecodeTrainingInput("WAP001," + long_name.substr(1) +
+                                      ",LONGITUDE,LATITUDE,FLOOR,BUILDINGID,USERID,PHONEID\n-45,-60,3,4,1,0,2,1\n",
+                                  "text/csv", {}, "campus", &sixty_four).ok());
+}
+
 TEST(HttpRequestDecodingTest, QueryParameterErrorsNameTheParameter) {
   v1::TrainOptions options;
   Status s = TrainOptionsFromQuery({{"colour", "red"}}, &options);
