@@ -8,19 +8,13 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/testing/file_contents.h"
 #include "tests/testing/run_command.h"
 #include "tests/testing/server_process.h"
 #include "tests/testing/uji_subset.h"
 
 namespace fabloc {
 namespace {
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 class EvalCommandTest : public ::testing::Test {
  protected:
@@ -51,16 +45,16 @@ TEST_F(EvalCommandTest, ModelFileDependsOnTheTrainingFileOnly) {
   const testing::CommandResult b = Eval(train_, test_b, model_b);
   ASSERT_EQ(b.exit_code, 0) << b;
   EXPECT_NE(a.out, b.out) << "two test files, the same metrics: the comparison below would prove nothing";
-  const std::string bytes_a = Slurp(model_a);
+  const std::string bytes_a = testing::FileContents(model_a);
   ASSERT_FALSE(bytes_a.empty());
-  EXPECT_TRUE(bytes_a == Slurp(model_b)) << "the model trained on one training file changed with the test file";
+  EXPECT_TRUE(bytes_a == testing::FileContents(model_b)) << "the model trained on one training file changed with the test file";
 
   // The same test file, another training file: another model (the bytes are not a constant).
   const std::string other_train = work_.path() + "/other_train.csv", model_c = work_.path() + "/c.fabloc";
   ASSERT_TRUE(testing::WriteUjiSubset(other_train, 1500, 300));
   const testing::CommandResult c = Eval(other_train, test_a, model_c);
   ASSERT_EQ(c.exit_code, 0) << c;
-  EXPECT_FALSE(bytes_a == Slurp(model_c));
+  EXPECT_FALSE(bytes_a == testing::FileContents(model_c));
 }
 
 TEST_F(EvalCommandTest, BadSourceDateEpochOrKnnModelIsRefusedByName) {
@@ -73,7 +67,7 @@ TEST_F(EvalCommandTest, BadSourceDateEpochOrKnnModelIsRefusedByName) {
       {FABLOC_CLI_BIN, "eval", "--train", train_, "--test", test, "--method", "knn", "--save-model", model});
   EXPECT_EQ(knn.exit_code, 2) << knn;
   EXPECT_NE(knn.err.find("--save-model"), std::string::npos) << knn;
-  EXPECT_TRUE(Slurp(model).empty()) << "no model file is written on a refusal";
+  EXPECT_TRUE(testing::FileContents(model).empty()) << "no model file is written on a refusal";
 }
 
 }  // namespace

@@ -13,19 +13,13 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include "tests/testing/file_contents.h"
 #include "tests/testing/run_command.h"
 #include "tests/testing/server_process.h"
 #include "tests/testing/uji_subset.h"
 
 namespace fabloc {
 namespace {
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  std::stringstream s;
-  s << in.rdbuf();
-  return s.str();
-}
 
 // Every reference the HTML makes to something outside itself (an empty list when self-contained).
 std::vector<std::string> ExternalReferences(const std::string& html) {
@@ -68,7 +62,7 @@ TEST_F(EvalReportTest, TunedRunWritesASelfContainedPageWithEverySection) {
   const nlohmann::json summary = nlohmann::json::parse(run.out);
   ASSERT_TRUE(summary.contains("compare") && summary["compare"].contains("knn")) << summary.dump();
 
-  const std::string html = Slurp(dir + "/index.html");
+  const std::string html = testing::FileContents(dir + "/index.html");
   ASSERT_FALSE(html.empty());
   const std::vector<std::string> external = ExternalReferences(html);
   EXPECT_TRUE(external.empty()) << "first external reference: " << external.front();
@@ -126,7 +120,7 @@ TEST_F(EvalReportTest, FixedDetectorRunSaysThereIsNoSurface) {
       Eval({"--report", dir, "--pzge", std::to_string(testing::kTestPzge), "--pzgne", std::to_string(testing::kTestPzgne)});
   ASSERT_EQ(run.exit_code, 0) << run;
   EXPECT_NE(run.out.find("score"), std::string::npos) << "the text summary still prints";
-  const std::string html = Slurp(dir + "/index.html");
+  const std::string html = testing::FileContents(dir + "/index.html");
   EXPECT_NE(html.find("not tuned: there is no surface"), std::string::npos);
   EXPECT_TRUE(ExternalReferences(html).empty());
 }
