@@ -121,6 +121,17 @@ void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<s
   }
 }
 
+// The same, on a model trained on `training` with the paper's detector.
+void ExpectFastAnswersEqualReferenceOnModelOf(const std::vector<LabelledScan>& training,
+                                              const std::vector<std::vector<Reading>>& queries,
+                                              size_t reference_every = 10) {
+  TrainOptions options;
+  options.detector = DetectorParams{0.3135, 0.0004};
+  auto model = SiteModel::Train(training, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  ExpectFastAnswersEqualReference(**model, queries, reference_every);
+}
+
 TEST(FingerprintDistanceTest, EqualsBruteForceSorensenOverPowedRssi) {
   auto scans = testing::MakeSyntheticSite({});
   TrainOptions options;
@@ -168,11 +179,7 @@ TEST(AnswerTest, FastAnswerEqualsPlainAnswerOnUjiIndoorLoc) {
   }
   queries.push_back({});                             // hears nothing: every place at distance 1
   queries.push_back({(*all)[0].readings.front()});  // one access point only
-  TrainOptions options;
-  options.detector = DetectorParams{0.3135, 0.0004};
-  auto model = SiteModel::Train(training, options);
-  ASSERT_TRUE(model.ok()) << model.status().ToString();
-  ExpectFastAnswersEqualReference(**model, queries);
+  ExpectFastAnswersEqualReferenceOnModelOf(training, queries);
 }
 
 // Queries from users the model never saw (UJIIndoorLoc's users are its phones' holders): a site
@@ -187,17 +194,14 @@ TEST(AnswerTest, FastAnswerEqualsPlainAnswerForHeldOutUsers) {
   for (size_t k = 0; k < split.train.size(); k += 3) training.push_back((*all)[split.train[k]]);
   std::vector<std::vector<Reading>> queries;
   for (size_t k = 0; k < split.held_out.size(); k += 23) queries.push_back((*all)[split.held_out[k]].readings);
-  TrainOptions options;
-  options.detector = DetectorParams{0.3135, 0.0004};
-  auto model = SiteModel::Train(training, options);
-  ASSERT_TRUE(model.ok()) << model.status().ToString();
-  ExpectFastAnswersEqualReference(**model, queries, 25);
+  ExpectFastAnswersEqualReferenceOnModelOf(training, queries, 25);
 }
 
 // WiFine's walked trajectories, a second site with other phones and buildings: trained on its
 // training trajectories, asked with its validation ones. Skipped where the data set is not installed.
 TEST(AnswerTest, FastAnswerEqualsPlainAnswerOnWiFine) {
-  const std::string dir = "/work/shared/datasets/wifine/";
+  // The project's datasets sit beside the repository, in ../shared/datasets.
+  const std::string dir = FABLOC_SOURCE_DIR "/../shared/datasets/wifine/";
   if (!std::ifstream(dir + "train.csv.gz").good()) GTEST_SKIP() << "WiFine is not installed at " << dir;
   auto train = LoadUjiCsvFile(dir + "train.csv.gz");
   auto validation = LoadUjiCsvFile(dir + "validation.csv.gz");
@@ -207,11 +211,7 @@ TEST(AnswerTest, FastAnswerEqualsPlainAnswerOnWiFine) {
   for (size_t i = 0; i < train->size(); i += 2) training.push_back((*train)[i]);
   std::vector<std::vector<Reading>> queries;
   for (size_t i = 0; i < validation->size(); i += 17) queries.push_back((*validation)[i].readings);
-  TrainOptions options;
-  options.detector = DetectorParams{0.3135, 0.0004};
-  auto model = SiteModel::Train(training, options);
-  ASSERT_TRUE(model.ok()) << model.status().ToString();
-  ExpectFastAnswersEqualReference(**model, queries, 40);
+  ExpectFastAnswersEqualReferenceOnModelOf(training, queries, 40);
 }
 
 TEST(AnswerTest, FastAnswerEqualsPlainAnswerOnRandomSites) {
