@@ -204,6 +204,17 @@ def run(args):
         pb.LocalizeRequest(readings=probe.readings, timestamp_ms=1765000003000)]), timeout=10)
     check(len(batch.answers) == 2, f"LocalizeBatch gave {len(batch.answers)} answers for 2 scans")
     check(all(a.track_token for a in batch.answers), "a tracked LocalizeBatch answer has no track_token")
+    check(not batch.errors, f"LocalizeBatch of two good scans reported errors: {list(batch.errors)}")
+    unknown = pb.Reading(bssid="00:00:5e:00:53:ff", rssi_dbm=-60)
+    mixed = stub.LocalizeBatch(pb.LocalizeBatchRequest(site=args.site, scans=[
+        pb.LocalizeRequest(readings=probe.readings),
+        pb.LocalizeRequest(readings=[unknown]),
+        pb.LocalizeRequest(readings=probe.readings)]), timeout=10)
+    check(len(mixed.answers) == 3, f"LocalizeBatch gave {len(mixed.answers)} answers for 3 scans")
+    check([(e.index, e.code, e.reason) for e in mixed.errors] == [(1, "NOT_FOUND", "NO_KNOWN_ACCESS_POINT")],
+          f"LocalizeBatch errors for a scan of an unknown access point: {list(mixed.errors)}")
+    check(not mixed.answers[1].HasField("location") and mixed.answers[0].HasField("location")
+          and mixed.answers[2].HasField("location"), "the failed scan's answer is not the empty one")
     seen["localize"] = {
         "building": answer.location.building, "floor": answer.location.floor,
         "x": answer.location.x, "y": answer.location.y, "confidence": answer.confidence,
