@@ -16,6 +16,10 @@
 #   e.g. ... build /tmp/models 10 16 --default-site-pzge 0.57 --default-site-pzgne 0.0032
 #   (fixed detector parameters skip the tuning of the first start)
 # FABLOC_CLI: the `fabloc` binary that drives gRPC (default BUILD_DIR/bin/fabloc).
+# FABLOC_MEASURE_PROFILE=1: also samples the server with `perf record` during the HTTP and gRPC
+# localize rows and prints where its CPU went: the engine (core's fabloc:: functions and libm),
+# the kernel (network, scheduling), and the rest of user space (HTTP/gRPC stacks, JSON, malloc),
+# with the largest symbols of each run.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 build=${1:-build}
@@ -120,9 +124,11 @@ run_wrk() {  # name url [lua script [script args...]]
   echo "== $name: wrk -t2 -c$connections -d${seconds}s $url"
   local before
   before=$(server_ticks)
+  start_profile "$name"
   wrk -t2 -c"$connections" -d"${seconds}s" --latency "${script[@]}" "$url" -- "$@" >"$work/$name.txt"
   local after
   after=$(server_ticks)
+  stop_profile
   figures[$name]=$(wrk_figures "$work/$name.txt")
   local total
   total=$(sed -n 's/^ *\([0-9]*\) requests in .*/\1/p' "$work/$name.txt")
@@ -134,14 +140,66 @@ run_bench() {  # name [bench flags...]
   echo "== $name: fabloc bench -c 4 -d $seconds $*"
   local before
   before=$(server_ticks)
+  start_profile "$name"
   "$cli" --json --grpc "127.0.0.1:$grpc" bench --site ujiindoorloc -c 4 -d "$seconds" "$@" \
     >"$work/$name.json"
   local after
   after=$(server_ticks)
+  stop_profile
   figures[$name]=$(bench_figures "$work/$name.json")
   local total
   total=$(python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(r['requests_ok'] + r['requests_failed'])" "$work/$name.json")
   cpu_us[$name]=$(cpu_per_request "$before" "$after" "$total")
+}
+
+# perf samples of the server during a localize row (FABLOC_MEASURE_PROFILE=1), one file per row.
+profile_pid=
+profiled=()
+start_profile() {
+  profile_pid=
+  [ "${FABLOC_MEASURE_PROFILE:-0}" = 1 ] || return 0
+  case $1 in *localize) ;; *) return 0 ;; esac
+  perf record -q -F 499 -p "$pid" -o "$work/$1.perf" >/dev/null 2>&1 &
+  profile_pid=$!
+  profiled+=("$1")
+}
+stop_profile() {
+  [ -n "$profile_pid" ] || return 0
+  kill -INT "$profile_pid" 2>/dev/null || true
+  wait "$profile_pid" 2>/dev/null || true
+  profile_pid=
+}
+# "engine E %, kernel K %, other user space U %" and the largest symbols, from a perf file; with
+# the row's server CPU per request (us) also what the engine and the rest cost per request.
+profile_summary() {
+  perf report -i "$1" --stdio --no-children --sort dso,sym -g none --percent-limit 0 2>/dev/null |
+    python3 -c '
+import re, sys
+cpu_us = float(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1] else 0.0
+shares = {"engine": 0.0, "kernel": 0.0, "other user space": 0.0}
+top = []
+for line in sys.stdin:
+    m = re.match(r"\s*([\d.]+)%\s+(\S+)\s+\[(.)\]\s+(.*)$", line)
+    if not m:
+        continue
+    pct, dso, kind, sym = float(m.group(1)), m.group(2), m.group(3), m.group(4).strip()
+    if kind == "k" or dso.startswith("[kernel"):
+        part = "kernel"
+    elif dso.startswith("libm.") or (sym.startswith("fabloc::") and not sym.startswith("fabloc::server::")):
+        part = "engine"
+    else:
+        part = "other user space"
+    shares[part] += pct
+    top.append((pct, part, sym[:60]))
+total = sum(shares.values()) or 1.0
+line = ", ".join(f"{k} {v:.0f} %" for k, v in shares.items())
+if cpu_us > 0:
+    engine = cpu_us * shares["engine"] / total
+    line += f"; of {cpu_us:.0f} us per request, engine {engine:.0f} us, the rest {cpu_us - engine:.0f} us"
+print(line)
+for pct, part, sym in sorted(top, reverse=True)[:6]:
+    print(f"    {pct:5.1f} %  {part:16s} {sym}")
+' "${2:-}"
 }
 
 run_wrk nginx "http://127.0.0.1:$nginx_port/"
@@ -168,4 +226,7 @@ echo "ratio HTTP localize / healthz:     $(ratio "$http_rps" "$healthz_rps")"
 echo "ratio gRPC localize / gRPC health: $(ratio "$grpc_rps" "$health_rps")"
 echo "ratio healthz / nginx:             $(ratio "$healthz_rps" "$nginx_rps")"
 echo "server CPU per request, localize / stack alone: HTTP $(ratio "${cpu_us[http_localize]}" "${cpu_us[healthz]}"), gRPC $(ratio "${cpu_us[grpc_localize]}" "${cpu_us[grpc_health]}")"
+for name in "${profiled[@]}"; do
+  echo "profile of the server during $name (perf, user + kernel samples): $(profile_summary "$work/$name.perf" "${cpu_us[$name]}")"
+done
 curl -s "http://127.0.0.1:$http/metrics" | grep -E '^fabloc_(rejected_total|site_model_bytes)' || true
