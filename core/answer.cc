@@ -20,9 +20,11 @@ constexpr double kCutoffNats = 40.0;
 // places at that weight (10^4 x 3e-7) add a fraction of a percent of the heaviest place.
 constexpr double kTemperedCutoff = 15.0;
 
+double Largest(const double* x, size_t n);
+
 double LogMeanExp(const double* begin, const double* end) {
   if (begin == end) return -std::numeric_limits<double>::infinity();
-  double m = *std::max_element(begin, end);
+  double m = Largest(begin, static_cast<size_t>(end - begin));
   double sum = 0.0;
   for (const double* p = begin; p != end; ++p) {
     if (*p > m - kCutoffNats) sum += std::exp(*p - m);
@@ -145,15 +147,18 @@ double NewPlaceLogLikelihood(const PlaceDatabase& places, const std::vector<doub
   const std::vector<Location>& at = places.sample_locations();
   if (at.empty() || !(options.new_place_exclusion_m > 0.0)) return LogMeanExp(ll.data() + n, ll.data() + ll.size());
   thread_local std::vector<double> kept;
-  kept.clear();
+  kept.resize(at.size());
+  double* keep = kept.data();
+  size_t count = 0;
   const Location& here = places.location(best);
   const double r2 = options.new_place_exclusion_m * options.new_place_exclusion_m;
   for (size_t s = 0; s < at.size(); ++s) {
     const double dx = at[s].x - here.x, dy = at[s].y - here.y;
     const bool beside = at[s].building == here.building && at[s].floor == here.floor && dx * dx + dy * dy <= r2;
-    if (!beside) kept.push_back(ll[n + s]);
+    keep[count] = ll[n + s];
+    count += beside ? 0 : 1;
   }
-  return LogMeanExp(kept.data(), kept.data() + kept.size());
+  return LogMeanExp(keep, keep + count);
 }
 
 KnownPosterior PosteriorOverKnown(const PlaceDatabase& places, const std::vector<double>& ll,
@@ -386,6 +391,26 @@ double ListedLogWeights(const double* ll, double top, double t, const Evidence& 
   return Largest(out, evidence.count);
 }
 
+// A distance that at least kBuildingVoters of distance[0, count) do not exceed (infinity when that
+// bound would not help): the kBuildingVoters-th smallest of the minima of as many runs. Places come
+// grouped by floor, so the running nearest ones change often; places beyond the bound cannot be
+// among the nearest and skip that bookkeeping.
+double VoterBound(const double* distance, size_t count) {
+  constexpr size_t kRuns = 64;
+  constexpr double kNone = std::numeric_limits<double>::infinity();
+  if (count < 4 * kRuns) return kNone;
+  double run_min[kRuns];
+  for (size_t r = 0; r < kRuns; ++r) {
+    const size_t begin = count * r / kRuns, end = count * (r + 1) / kRuns;
+    double m = distance[begin];
+    for (size_t i = begin + 1; i < end; ++i) m = distance[i] < m ? distance[i] : m;
+    run_min[r] = m;
+  }
+  std::nth_element(run_min, run_min + (kBuildingVoters - 1), run_min + kRuns);
+  const double bound = run_min[kBuildingVoters - 1];
+  return bound >= 0.0 ? bound : kNone;  // a NaN bound would skip every place
+}
+
 // The building of the kBuildingVoters places nearest in fingerprint distance: the listed places,
 // then (when the evidence is not complete) unlisted ones at distance 1 in increasing order while
 // they can still enter.
@@ -396,8 +421,9 @@ int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, doub
   // (places come in increasing order, so a tie loses).
   double last = std::numeric_limits<double>::infinity();
   const double* distance = evidence.distance;
+  const double bound = VoterBound(distance, evidence.count);
   for (size_t i = 0; i < evidence.count; ++i) {
-    if (!(distance[i] < last)) continue;
+    if (!(distance[i] <= bound && distance[i] < last)) continue;
     KeepLargest(&voters, kBuildingVoters, -distance[i], evidence.place[i]);
     if (voters.size() == kBuildingVoters) last = -voters.back().first;
   }

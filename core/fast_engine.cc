@@ -198,8 +198,8 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
       fill_prefix(ap);
       uint32_t j = db.posting_begin(ap);
       const uint32_t end = db.posting_end(ap);
-      // Postings are sorted by entry: the places' first, then the samples'.
-      const uint32_t places_end = static_cast<uint32_t>(std::lower_bound(entry + j, entry + end, n) - entry);
+      // The places' postings first, then the samples'.
+      const uint32_t places_end = db.posting_places_end(ap);
       if (a < heard) {
         model.fingerprints.OverlapTerms(s.query_level[ap], s.overlap_term.data());
         for (size_t b = 0; b < s.overlap_term.size(); ++b) {

@@ -1,6 +1,8 @@
 // Building the place database and its per-access-point inverted index; see place_database.h.
 #include "core/place_database.h"
 
+#include <algorithm>
+
 namespace fabloc {
 
 PlaceDatabase PlaceDatabase::Build(const std::vector<EncodedScan>& places, std::vector<Location> locations,
@@ -63,11 +65,17 @@ void PlaceDatabase::BuildIndex() {
       posting_level_[slot] = levels_[k].level;
     }
   }
+  places_end_.resize(num_aps_);
+  for (uint32_t a = 0; a < num_aps_; ++a) {
+    places_end_[a] = static_cast<uint32_t>(
+        std::lower_bound(posting_entry_.begin() + ap_offsets_[a], posting_entry_.begin() + ap_offsets_[a + 1], num_places_) -
+        posting_entry_.begin());
+  }
 }
 
 size_t PlaceDatabase::MemoryBytes() const {
   return offsets_.capacity() * sizeof(uint32_t) + levels_.capacity() * sizeof(ApLevel) +
-         (locations_.capacity() + sample_locations_.capacity()) * sizeof(Location) + ap_offsets_.capacity() * sizeof(uint32_t) +
+         (locations_.capacity() + sample_locations_.capacity()) * sizeof(Location) + (ap_offsets_.capacity() + places_end_.capacity()) * sizeof(uint32_t) +
          posting_entry_.capacity() * sizeof(uint32_t) + posting_level_.capacity() +
          floors_.capacity() * sizeof(floors_[0]) + floor_of_place_.capacity() * sizeof(uint32_t);
 }

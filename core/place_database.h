@@ -47,6 +47,8 @@ class PlaceDatabase {
   // Postings of access point `ap`: entries [posting_begin, posting_end) of posting_entry/level.
   uint32_t posting_begin(uint32_t ap) const { return ap_offsets_[ap]; }
   uint32_t posting_end(uint32_t ap) const { return ap_offsets_[ap + 1]; }
+  // The end of the places' postings of `ap`, where its samples' begin (postings are sorted by entry).
+  uint32_t posting_places_end(uint32_t ap) const { return places_end_[ap]; }
   const uint32_t* posting_entry() const { return posting_entry_.data(); }
   const uint8_t* posting_level() const { return posting_level_.data(); }
 
@@ -72,6 +74,7 @@ class PlaceDatabase {
   std::vector<std::pair<int32_t, int32_t>> floors_;
   std::vector<uint32_t> floor_of_place_;
   std::vector<uint32_t> ap_offsets_;
+  std::vector<uint32_t> places_end_;
   std::vector<uint32_t> posting_entry_;
   std::vector<uint8_t> posting_level_;
 };
