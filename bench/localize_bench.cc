@@ -1,5 +1,6 @@
 // Query benchmarks on one model of the full UJIIndoorLoc training set (all 19,937 scans, 5 dBm
-// bins): per-query latency of the fast engine (p50/p99 counters), the reference engine on the same
+// bins): per-query latency of the fast engine (p50/p99 counters, and each query's least over a few
+// rounds, default answer beside top-1), the reference engine on the same
 // queries with the speed ratio and a check that both give the same log-likelihoods and answers, and
 // the model's resident and file size.
 #include <benchmark/benchmark.h>
@@ -76,6 +77,48 @@ void BM_Localize(benchmark::State& state) {
   state.counters["p99_us"] = Quantile(latencies, 0.99);
 }
 
+// The default answer and top-1 on every query, alternating, `range(0)` rounds: each query's least
+// latency over the rounds, for both answers (p50 and mean of those). On a shared machine the least
+// of a few rounds is the engine's own cost, which a single run's quantiles mix with the
+// scheduler's; the ratio of the two answers compares them in the same conditions.
+void BM_LeastOfRounds(benchmark::State& state) {
+  const SiteModel& model = BundledModel();
+  const auto& queries = Queries();
+  LocalizeOptions posterior, top1;
+  top1.answer = AnswerMode::kTop1;
+  std::vector<double> least_posterior(queries.size(), INFINITY), least_top1(queries.size(), INFINITY);
+  for (auto _ : state) {
+    for (int64_t round = 0; round < state.range(0); ++round) {
+      for (size_t q = 0; q < queries.size(); ++q) {
+        auto start = std::chrono::steady_clock::now();
+        auto a = model.Localize(queries[q], posterior);
+        least_posterior[q] = std::min(least_posterior[q], Microseconds(start));
+        start = std::chrono::steady_clock::now();
+        auto b = model.Localize(queries[q], top1);
+        least_top1[q] = std::min(least_top1[q], Microseconds(start));
+        if (!a.ok() || !b.ok()) {
+          state.SkipWithError("localize failed");
+          return;
+        }
+        benchmark::DoNotOptimize(a->location);
+        benchmark::DoNotOptimize(b->location);
+      }
+    }
+  }
+  auto mean = [](const std::vector<double>& v) {
+    double sum = 0.0;
+    for (double x : v) sum += x;
+    return sum / static_cast<double>(v.size());
+  };
+  state.counters["default_mean_us"] = mean(least_posterior);
+  state.counters["top1_mean_us"] = mean(least_top1);
+  state.counters["default_p50_us"] = Quantile(least_posterior, 0.50);
+  state.counters["top1_p50_us"] = Quantile(least_top1, 0.50);
+  state.counters["default_p99_us"] = Quantile(least_posterior, 0.99);
+  state.counters["top1_p99_us"] = Quantile(least_top1, 0.99);
+  state.counters["default_over_top1"] = state.counters["default_p50_us"] / state.counters["top1_p50_us"];
+}
+
 // Fast against reference on the same queries in the same run: mean per-query time of each, the
 // ratio, the largest relative log-likelihood difference over every place, and how many answers
 // (building, floor, position) differ.
@@ -144,6 +187,7 @@ BENCHMARK(BM_Localize)->Setup(Prepare)->ArgNames({"top1", "reference"})
     ->Args({0, 0})->Args({1, 0})->Iterations(3000)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_Localize)->Setup(Prepare)->ArgNames({"top1", "reference"})
     ->Args({0, 1})->Iterations(10)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_LeastOfRounds)->Setup(Prepare)->Arg(8)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_FastVersusReference)->Setup(Prepare)->Arg(12)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_ModelMemory)->Setup(Prepare)->Iterations(3)->Unit(benchmark::kMillisecond);
 
