@@ -386,11 +386,12 @@ double ListedLogWeights(const double* ll, double top, double t, const Evidence& 
   return Largest(out, evidence.count);
 }
 
-// The building of the kBuildingVoters places nearest in fingerprint distance: the listed places,
-// then (when the evidence is not complete) unlisted ones at distance 1 in increasing order while
-// they can still enter.
-int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, double* share) {
-  thread_local std::vector<std::pair<double, uint32_t>> voters;  // (-distance, place)
+// The building of the kBuildingVoters places nearest in fingerprint distance (into `voters`, as
+// (-distance, place), nearest first): the listed places, then (when the evidence is not complete)
+// unlisted ones at distance 1 in increasing order while they can still enter.
+int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, double* share,
+                     std::vector<std::pair<double, uint32_t>>* nearest_voters) {
+  std::vector<std::pair<double, uint32_t>>& voters = *nearest_voters;
   voters.clear();
   // The farthest voter's distance once there are kBuildingVoters: only a nearer place can enter
   // (places come in increasing order, so a tie loses).
@@ -440,6 +441,25 @@ class Nearest {
   size_t keep_;
   double last_ = -std::numeric_limits<double>::infinity();
 };
+
+// Moves the answered position options.position_knn_blend of the way to the kNN position of
+// `voters` ((-distance, place)): the mean of those on the answered floor, each weighing
+// 1 / (distance + 1e-6) as in the vote. Unchanged when no voter is on that floor.
+void BlendVotersPosition(const PlaceDatabase& places, const std::vector<std::pair<double, uint32_t>>& voters,
+                         uint32_t floor_index, const AnswerOptions& options, LocalizeResult* result) {
+  double wx = 0.0, wy = 0.0, wsum = 0.0;
+  for (const auto& [negative_distance, p] : voters) {
+    if (places.floor_of_place()[p] != floor_index) continue;
+    const double w = 1.0 / (-negative_distance + 1e-6);
+    wx += w * places.location(p).x;
+    wy += w * places.location(p).y;
+    wsum += w;
+  }
+  if (!(wsum > 0.0)) return;
+  const double b = options.position_knn_blend;
+  result->location.x = (1.0 - b) * result->location.x + b * (wx / wsum);
+  result->location.y = (1.0 - b) * result->location.y + b * (wy / wsum);
+}
 
 // The posterior answer without fingerprint evidence: the tempered FAB-MAP posterior over every
 // place decides the building and the floor, and weighs the position.
@@ -495,7 +515,8 @@ void FingerprintPosterior(const PlaceDatabase& places, const std::vector<double>
   // temperature spreads the weight over many places, and a big building's many weak matches must
   // not outvote a small building's few strong ones.
   double building_share = 1.0;
-  const int32_t building = VoteBuilding(places, evidence, &building_share);
+  thread_local std::vector<std::pair<double, uint32_t>> voters;
+  const int32_t building = VoteBuilding(places, evidence, &building_share, &voters);
   thread_local std::vector<uint8_t> in_building;  // per floor index
   in_building.resize(floors.size());
   for (size_t f = 0; f < floors.size(); ++f) in_building[f] = floors[f].first == building ? 1 : 0;
@@ -573,6 +594,18 @@ void FingerprintPosterior(const PlaceDatabase& places, const std::vector<double>
     });
   }
   SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
+  if (options.position_knn_blend > 0.0) BlendVotersPosition(places, voters, floor_index, options, result);
+}
+
+// The new-place probability from the nearest place's fingerprint distance (answer.h); unlisted
+// places are at distance 1.
+double FingerprintNewPlace(const Evidence& evidence, const AnswerOptions& options) {
+  double nearest = 1.0;
+  for (size_t i = 0; i < evidence.count; ++i) nearest = std::min(nearest, evidence.distance[i]);
+  const double prior = options.new_place_prior;
+  const double logit =
+      options.new_place_offset + options.new_place_slope * nearest + std::log(prior) - std::log1p(-prior);
+  return 1.0 / (1.0 + std::exp(-logit));
 }
 
 // Every answer from its evidence: null for FAB-MAP alone.
@@ -581,6 +614,9 @@ LocalizeResult Answer(const PlaceDatabase& places, const std::vector<double>& ll
   LocalizeResult result;
   if (places.num_places() == 0) return result;
   const KnownPosterior post = PosteriorOverKnown(places, ll, options, &result);
+  if (evidence && options.new_place_slope > 0.0 && options.new_place_prior > 0.0) {
+    result.new_place_probability = FingerprintNewPlace(*evidence, options);
+  }
   if (mode == AnswerMode::kTop1) {
     result.location = places.location(post.best);
     result.confidence = 1.0 / post.sum;

@@ -9,7 +9,18 @@
 // fingerprint distance (the most robust building decision); the floor is the one with the most
 // weight w within that building. The position is the mean of that floor's `position_places`
 // heaviest places, weighted alike but with the sharper `position_temperature` in place of
-// `temperature`. fingerprint_weight = 0 is the tempered FAB-MAP posterior alone, building included.
+// `temperature`. With `position_knn_blend` b > 0 the position moves that share of the way to the
+// kNN baseline's own position, the mean of the voters on the answered floor weighted by
+// 1 / distance: two estimates whose errors differ average to a better one, and the site's
+// held-out users choose b. fingerprint_weight = 0 is the tempered FAB-MAP posterior alone,
+// building included.
+//
+// The new-place probability: with fingerprint evidence and a fitted slope, a logistic function of
+// the nearest place's fingerprint distance d, logit = new_place_offset + new_place_slope * d +
+// logit(new_place_prior), fitted per site on a training floor left out of a model (tuning.h): a
+// scan taken where no place was surveyed is far in fingerprint distance from every place, whatever
+// its FAB-MAP likelihoods. Otherwise (top-1, FAB-MAP alone, older model files) FAB-MAP's own
+// new-place hypothesis, the samples held apart from the places.
 #pragma once
 
 #include <vector>
@@ -32,6 +43,12 @@ struct AnswerOptions {
   double new_place_exclusion_m = 10.0;
   double fingerprint_weight = 20.0;
   double position_temperature = 0.05;
+  // Share of the position taken from the voters' kNN position, in [0, 1]; 0 is the places' mean.
+  double position_knn_blend = 0.0;
+  // The new-place probability's logistic fit on the nearest fingerprint distance (above); a slope
+  // of 0 is not fitted.
+  double new_place_offset = 0.0;
+  double new_place_slope = 0.0;
   // The accuracy radius of each answer mode, fitted on held-out training scans (tuning.h). The
   // posterior answer's is looked up by the weighted RMS distance of the places it averaged from the
   // answered position; top-1's has a single bin.

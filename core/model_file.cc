@@ -24,7 +24,10 @@ constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // Version 3 added the accuracy radii; older files load without them (accuracy_m 0, "unknown").
 // Version 4 added the tracking filter's parameters after the places; older files load with the
 // filter off (their sites never had it fitted), so a tracked scan is answered alone.
-constexpr uint32_t kFormatVersion = 4;
+// Version 5 added the posterior position's share of the kNN position and the new-place
+// probability's fit on the nearest fingerprint distance after the tracking parameters; older files
+// load with share 0 and slope 0, answering as before (FAB-MAP's own new-place hypothesis).
+constexpr uint32_t kFormatVersion = 5;
 constexpr uint32_t kOldestReadableVersion = 1;
 constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
 constexpr size_t kTrailerBytes = 4;             // CRC-32 of header and payload
@@ -193,6 +196,9 @@ std::string SiteModel::Serialize() const {
   }
   w.Put<uint8_t>(m.track.smooth ? 1 : 0);
   for (double v : {m.track.accel_sigma, m.track.measurement_sigma_m, m.track.gate}) w.Put(v);
+  w.Put(m.answer.position_knn_blend);
+  w.Put(m.answer.new_place_offset);
+  w.Put(m.answer.new_place_slope);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -296,6 +302,23 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     }
   } else {
     impl->track.enabled = false;
+  }
+  AnswerOptions& answer = impl->answer;
+  if (version >= 5) {
+    if (!r.Get(&answer.position_knn_blend) || !r.Get(&answer.new_place_offset) || !r.Get(&answer.new_place_slope)) {
+      return r.error();
+    }
+    if (!(answer.position_knn_blend >= 0.0) || !(answer.position_knn_blend <= 1.0)) {
+      return Status::DataLoss(name + ": corrupt model file: kNN position share out of [0, 1]");
+    }
+    if (!std::isfinite(answer.new_place_offset) || !std::isfinite(answer.new_place_slope) ||
+        !(answer.new_place_slope >= 0.0)) {
+      return Status::DataLoss(name + ": corrupt model file: new-place offset or slope out of range");
+    }
+  } else {
+    answer.position_knn_blend = 0.0;
+    answer.new_place_offset = 0.0;
+    answer.new_place_slope = 0.0;
   }
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");

@@ -3,9 +3,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
+#include <limits>
 #include <map>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <set>
 #include <thread>
 
@@ -222,7 +225,8 @@ std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, con
 // Fits the posterior answer to the site, at a fixed detector setting, in two stages scored on the
 // held-out scans of `folds`: first the building-and-floor decision (the fingerprint weight and the
 // temperature; building-and-floor accuracy first, then the mean 2D error), then the position at that
-// decision (position temperature and places averaged; mean 2D error: they cannot change the floor).
+// decision (position temperature and places averaged, then the share of the voters' kNN position;
+// mean 2D error: they cannot change the floor).
 // Candidates span the settings that won on some UJIIndoorLoc or WiFine fold; `start` is kept on
 // ties, so a site without a preference keeps the defaults of answer.h. (Wider grids, with weight
 // 80, up to 24 places and flatter position weights, won on the folds and lost on the test users.)
@@ -259,8 +263,20 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   for (size_t o = 1; o < positions.size(); ++o) {
     if (scored[o].mean_error_m < scored[best].mean_error_m) best = o;
   }
+  // The share of the voters' kNN position in the answer's (answer.h), at that position setting.
+  std::vector<AnswerOptions> blends{positions[best]};
+  for (double share : {0.25, 0.5, 0.75}) {
+    AnswerOptions o = positions[best];
+    o.position_knn_blend = share;
+    blends.push_back(o);
+  }
+  scored = ScoreAnswers(folds, blends, threads);
+  best = 0;
+  for (size_t o = 1; o < blends.size(); ++o) {
+    if (scored[o].mean_error_m < scored[best].mean_error_m) best = o;
+  }
   *metrics = scored[best];
-  return positions[best];
+  return blends[best];
 }
 
 // Whether `places` holds a place on the floor of `truth` within kMappedRadiusM of it.
@@ -297,6 +313,107 @@ void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* ans
   }
   answer->accuracy = AccuracyCalibration::Fit(std::move(posterior), kAccuracyBins);
   answer->top1_accuracy = AccuracyCalibration::Fit(std::move(top1), 1);
+}
+
+// Scans the new-place fit asks its floor-less model, per class, at most.
+constexpr size_t kNewPlaceScansPerClass = 1000;
+// A floor is left out for the new-place fit only with at least this many scans, in a building with
+// another floor surveyed (the scans of a floor taken away then still reach the site's map).
+constexpr size_t kMinNewPlaceFloorScans = 50;
+
+// The weighted logistic regression of `positive` on `x` (offset, slope), by Newton's method, each
+// class weighing one half; a small ridge on the slope keeps separable classes finite. Unset when it
+// does not converge to a finite fit.
+std::optional<std::pair<double, double>> FitLogistic(const std::vector<double>& x, const std::vector<bool>& positive) {
+  constexpr double kRidge = 1e-3;
+  size_t positives = 0;
+  for (bool p : positive) positives += p ? 1 : 0;
+  const size_t negatives = x.size() - positives;
+  if (positives == 0 || negatives == 0) return std::nullopt;
+  const double wp = 0.5 / static_cast<double>(positives), wn = 0.5 / static_cast<double>(negatives);
+  double a = 0.0, b = 0.0;
+  for (int iteration = 0; iteration < 100; ++iteration) {
+    double ga = 0.0, gb = kRidge * b, haa = 0.0, hab = 0.0, hbb = kRidge;
+    for (size_t i = 0; i < x.size(); ++i) {
+      const double p = 1.0 / (1.0 + std::exp(-(a + b * x[i])));
+      const double w = positive[i] ? wp : wn;
+      const double r = w * (p - (positive[i] ? 1.0 : 0.0));
+      const double h = w * p * (1.0 - p);
+      ga += r;
+      gb += r * x[i];
+      haa += h;
+      hab += h * x[i];
+      hbb += h * x[i] * x[i];
+    }
+    const double det = haa * hbb - hab * hab;
+    if (!(det > 0.0)) return std::nullopt;
+    const double da = (hbb * ga - hab * gb) / det, db = (haa * gb - hab * ga) / det;
+    a -= da;
+    b -= db;
+    if (!std::isfinite(a) || !std::isfinite(b)) return std::nullopt;
+    if (std::abs(da) + std::abs(db) < 1e-9) break;
+  }
+  return std::make_pair(a, b);
+}
+
+// Fits the new-place probability (answer.h): a model trained without one floor of the site and
+// without the users `seed` holds out answers scans of that floor, which it never mapped, and the
+// held-out users' scans of the other floors, which it did; the logistic regression of "unmapped" on
+// the nearest place's fingerprint distance gives the offset and slope (the classes weigh alike:
+// the prior is new_place_prior's). The floor is drawn by `seed` among those of at least
+// kMinNewPlaceFloorScans scans in a building with another floor. `answer` keeps slope 0 (FAB-MAP's
+// own new-place hypothesis) when the site has no such floor, the model cannot be trained or the
+// fit does not rise with the distance.
+void FitNewPlace(const std::vector<LabelledScan>& scans, const TrainOptions& options, const DetectorParams& detector,
+                 uint64_t seed, AnswerOptions* answer) {
+  std::map<std::pair<int32_t, int32_t>, size_t> floor_scans;
+  for (const LabelledScan& s : scans) ++floor_scans[{s.location.building, s.location.floor}];
+  std::vector<std::pair<int32_t, int32_t>> candidates;
+  for (const auto& [floor, count] : floor_scans) {
+    const auto first = floor_scans.lower_bound({floor.first, std::numeric_limits<int32_t>::min()});
+    const bool another = std::next(first) != floor_scans.end() && std::next(first)->first.first == floor.first;
+    if (count >= kMinNewPlaceFloorScans && another) candidates.push_back(floor);
+  }
+  if (candidates.empty()) return;
+  uint64_t state = seed ^ 0x4e3ULL;
+  const std::pair<int32_t, int32_t> left_out = candidates[UniformBelow(state, candidates.size())];
+  auto on_left_out = [&](const LabelledScan& s) {
+    return s.location.building == left_out.first && s.location.floor == left_out.second;
+  };
+  const HeldOutSplit split = SplitByUserOrPhone(scans, kHeldOutFraction, seed);
+  std::vector<LabelledScan> train;
+  std::vector<size_t> unmapped, mapped;
+  for (size_t i : split.train) {
+    if (on_left_out(scans[i])) {
+      unmapped.push_back(i);
+    } else {
+      train.push_back(scans[i]);
+    }
+  }
+  for (size_t i : split.held_out) (on_left_out(scans[i]) ? unmapped : mapped).push_back(i);
+  if (train.size() < 2 || unmapped.empty() || mapped.empty()) return;
+  auto model = BuildModelImpl(train, options, detector);
+  if (!model.ok()) return;
+  std::vector<double> nearest;
+  std::vector<bool> positive;
+  FingerprintMatches matches;
+  for (std::vector<size_t>* group : {&unmapped, &mapped}) {
+    for (size_t i = group->size(); i > 1; --i) std::swap((*group)[i - 1], (*group)[UniformBelow(state, i)]);
+    if (group->size() > kNewPlaceScansPerClass) group->resize(kNewPlaceScansPerClass);
+    for (size_t i : *group) {
+      auto query = (*model)->encoder.Encode(scans[i].readings);
+      if (!query.ok()) continue;
+      (*model)->fingerprints.Matches((*model)->places, *query, &matches);
+      double d = 1.0;
+      for (double m : matches.distances) d = std::min(d, m);
+      nearest.push_back(d);
+      positive.push_back(group == &unmapped);
+    }
+  }
+  const auto fit = FitLogistic(nearest, positive);
+  if (!fit || !(fit->second > 0.0)) return;
+  answer->new_place_offset = fit->first;
+  answer->new_place_slope = fit->second;
 }
 
 }  // namespace
@@ -365,6 +482,7 @@ StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, cons
   }
   for (const Fold& fold : more) folds.push_back(&fold);
   CalibrateAccuracy(folds, &result.answer);
+  FitNewPlace(scans, options, result.detector, options.split.seed, &result.answer);
   return result;
 }
 
@@ -377,6 +495,7 @@ StatusOr<AnswerOptions> CalibrateAnswer(const std::vector<LabelledScan>& scans, 
   if (!fold.ok() || !fold->model) return calibrated;
   fold->model->answer = answer;
   CalibrateAccuracy({&*fold}, &calibrated);
+  FitNewPlace(scans, options, detector, options.split.seed, &calibrated);
   return calibrated;
 }
 

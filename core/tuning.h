@@ -4,10 +4,11 @@
 // trajectory), a model is built from the rest, and detector settings are scored on the held-out
 // scans: building-and-floor accuracy first, then the mean error of the right answers, with FAB-MAP's
 // own answer (the posterior without fingerprint evidence, or top-1). The posterior answer's
-// decision (fingerprint weight, temperature) and position (position temperature, places averaged)
-// are then fitted at that detector on that fold and on a second one holding out other users, and
+// decision (fingerprint weight, temperature) and position (position temperature, places averaged,
+// share of the kNN position) are then fitted at that detector on that fold and on a second one holding out other users, and
 // the accuracy radii of both answers calibrated on those folds and two more (accuracy_calibration.h),
-// so that they follow most of the site's users. On a large site the detector lattice is scored on
+// so that they follow most of the site's users; the new-place probability is fitted on a model
+// trained without one of the site's floors. On a large site the detector lattice is scored on
 // a share of the first fold's held-out scans (it dominated the training time). The
 // paper's full grid spans ln PzGe -0.01..-4 and ln PzGne -2..-8 in steps of 0.05; the fast default
 // searches that lattice coarse-to-fine.

@@ -101,7 +101,12 @@ void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<s
     AnswerOptions defaults = impl.answer;
     defaults.fingerprint_weight = 20.0;
     defaults.position_temperature = 0.05;
-    for (const AnswerOptions& options : {impl.answer, defaults}) {
+    // Half the kNN position and the fitted new-place probability, which the site may not have fitted.
+    AnswerOptions blended = defaults;
+    blended.position_knn_blend = 0.5;
+    blended.new_place_offset = -3.0;
+    blended.new_place_slope = 8.0;
+    for (const AnswerOptions& options : {impl.answer, defaults, blended}) {
       const LocalizeResult plain = MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 3);
       const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 3);
       ExpectSameResult(plain, fast);
@@ -270,6 +275,11 @@ TEST(AnswerTest, FastAnswerEqualsPlainAnswerWhenFewPlacesAreVisited) {
     options.position_temperature = 0.5 * unit(rng) + 1e-3;
     options.fingerprint_weight = trial % 5 == 0 ? 4.0 : 20.0;
     options.position_places = 1 + static_cast<int>(rng() % (few ? 2 : 10));
+    if (trial % 2 == 1) {
+      options.position_knn_blend = trial % 6 == 1 ? 1.0 : unit(rng);
+      options.new_place_offset = -5.0 * unit(rng);
+      options.new_place_slope = 10.0 * unit(rng);
+    }
     SCOPED_TRACE("trial " + std::to_string(trial));
     ExpectSameResult(MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 2),
                      MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 2));
@@ -355,6 +365,57 @@ TEST(AnswerTest, ZeroFingerprintWeightIsTheFabMapOnlyPosterior) {
   EXPECT_NEAR(without.confidence, 0.5, 1e-3);
   // The 8 heaviest of floor 0 tie; the smaller place ids win: x = 0, 2, .., 14.
   EXPECT_NEAR(without.location.x, 7.0, 1e-9);
+}
+
+// The kNN share moves the position toward the voters of the answered floor (1 / distance weights),
+// never the building or floor.
+TEST(AnswerTest, KnnShareMovesThePositionToTheAnsweredFloorsVoters) {
+  HandMadeSite site = MakeHandMadeSite();
+  // Building 1's three places (x = 100, 101, 102; y = 50) at distances 0.05, 0.1, 0.2: they still
+  // outvote building 0 (20 + 10 + 5 against 8 x 2), and their kNN mean x (about 3520 / 35) differs from
+  // the answer's, which weighs them e^-1, e^-2, e^-4.
+  site.distances[30] = 0.05, site.distances[31] = 0.1, site.distances[32] = 0.2;
+  const FingerprintMatches matches = site.Matches();
+  AnswerOptions options = HandMadeOptions(20.0);
+  const LocalizeResult alone = MakeAnswer(site.places, site.ll, site.distances, AnswerMode::kPosterior, options, 0);
+  ASSERT_EQ(alone.location.building, 1);
+  const double e1 = std::exp(-1.0), e2 = std::exp(-2.0), e4 = std::exp(-4.0);
+  EXPECT_NEAR(alone.location.x, (100.0 * e1 + 101.0 * e2 + 102.0 * e4) / (e1 + e2 + e4), 1e-9);
+  const double w0 = 1.0 / (0.05 + 1e-6), w1 = 1.0 / (0.1 + 1e-6), w2 = 1.0 / (0.2 + 1e-6);  // the vote's weights
+  const double knn_x = (w0 * 100.0 + w1 * 101.0 + w2 * 102.0) / (w0 + w1 + w2);
+  for (double share : {0.25, 1.0}) {
+    options.position_knn_blend = share;
+    const LocalizeResult blended =
+        MakeAnswer(site.places, site.ll, site.distances, AnswerMode::kPosterior, options, 0);
+    EXPECT_EQ(blended.location.building, alone.location.building);
+    EXPECT_EQ(blended.location.floor, alone.location.floor);
+    EXPECT_NEAR(blended.location.x, (1.0 - share) * alone.location.x + share * knn_x, 1e-6);
+    EXPECT_NEAR(blended.location.y, (1.0 - share) * alone.location.y + share * 50.0, 1e-9);
+    ExpectSameResult(MakeFastAnswer(site.places, site.ll, &matches, AnswerMode::kPosterior, options, 0), blended);
+  }
+}
+
+// With a fitted slope the new-place probability is the logistic of the nearest fingerprint
+// distance, with the prior's log-odds added.
+TEST(AnswerTest, FittedNewPlaceProbabilityFollowsTheNearestFingerprintDistance) {
+  const HandMadeSite site = MakeHandMadeSite();
+  AnswerOptions options = HandMadeOptions(20.0);
+  options.new_place_prior = 0.1;
+  options.new_place_offset = -4.0;
+  options.new_place_slope = 10.0;
+  const LocalizeResult answer = MakeAnswer(site.places, site.ll, site.distances, AnswerMode::kPosterior, options, 0);
+  const double logit = -4.0 + 10.0 * 0.05 + std::log(0.1 / 0.9);  // nearest place at distance 0.05
+  EXPECT_NEAR(answer.new_place_probability, 1.0 / (1.0 + std::exp(-logit)), 1e-12);
+  // Farther from every place, more likely new.
+  HandMadeSite far = site;
+  for (double& d : far.distances) d = std::min(1.0, d + 0.4);
+  EXPECT_GT(MakeAnswer(far.places, far.ll, far.distances, AnswerMode::kPosterior, options, 0).new_place_probability,
+            answer.new_place_probability);
+  // Without fingerprint evidence (and so for top-1) FAB-MAP's own hypothesis answers.
+  const LocalizeResult fabmap = MakeAnswer(site.places, site.ll, {}, AnswerMode::kPosterior, options, 0);
+  options.new_place_slope = 0.0;
+  EXPECT_EQ(fabmap.new_place_probability,
+            MakeAnswer(site.places, site.ll, {}, AnswerMode::kPosterior, options, 0).new_place_probability);
 }
 
 }  // namespace

@@ -6,10 +6,12 @@
 #include <unistd.h>
 #include <zlib.h>
 
+#include <array>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -24,8 +26,10 @@ using ::testing::HasSubstr;
 
 constexpr size_t kHeaderBytes = 24;  // magic 8, version 4, reserved 4, payload length 8
 constexpr size_t kTrailerBytes = 4;  // CRC-32
-// Version 4's tracking parameters at the end of the payload: two flags and ten f64.
+// Version 4's tracking parameters near the end of the payload: two flags and ten f64.
 constexpr size_t kTrackSectionBytes = 2 + 10 * sizeof(double);
+// Version 5's kNN position share, new-place offset and slope at the end of the payload.
+constexpr size_t kVersionFiveBytes = 3 * sizeof(double);
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
 constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
 // Where version 3 put the new-place exclusion radius and the accuracy radii: after the position
@@ -226,7 +230,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 5u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 6u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -239,9 +243,19 @@ TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
 
 // The bytes version 3 added: the exclusion radius and the accuracy radii in the options block, and
 // the sample locations after the place locations. Removing them gives the version 2 layout.
-// The model's file as version 3 wrote it: without the tracking parameters (resealed).
-std::string AsVersionThree(const SiteModel& model) {
+// The model's file as version 4 wrote it: without the kNN share and new-place fit (resealed).
+std::string AsVersionFour(const SiteModel& model) {
   std::string bytes = model.Serialize();
+  bytes.erase(bytes.size() - kTrailerBytes - kVersionFiveBytes, kVersionFiveBytes);
+  const uint32_t version = 4;
+  std::memcpy(bytes.data() + 8, &version, sizeof(version));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// The model's file as version 3 wrote it: without the tracking parameters either (resealed).
+std::string AsVersionThree(const SiteModel& model) {
+  std::string bytes = AsVersionFour(model);
   bytes.erase(bytes.size() - kTrailerBytes - kTrackSectionBytes, kTrackSectionBytes);
   const uint32_t version = 3;
   std::memcpy(bytes.data() + 8, &version, sizeof(version));
@@ -291,7 +305,69 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 4u);
+  EXPECT_EQ(version, 5u);
+}
+
+// The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
+std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
+  std::string bytes = model.Serialize();
+  const size_t at = bytes.size() - kTrailerBytes - kVersionFiveBytes;
+  const double fields[3] = {share, offset, slope};
+  std::memcpy(bytes.data() + at, fields, sizeof(fields));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// Version 4 files (before the kNN position share and the new-place fit) load with share 0 and
+// slope 0: the places' mean and FAB-MAP's own new-place hypothesis, as they answered; the fields
+// round-trip through a version 5 file.
+TEST(ModelFileTest, VersionFourFileLoadsAnsweringAsBefore) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  auto fitted = SiteModel::Deserialize(WithVersionFiveFields(*model, 0.5, -6.0, 12.0), "v5.fabloc");
+  ASSERT_TRUE(fitted.ok()) << fitted.status().ToString();
+  EXPECT_EQ((*fitted)->impl().answer.position_knn_blend, 0.5);
+  EXPECT_EQ((*fitted)->impl().answer.new_place_offset, -6.0);
+  EXPECT_EQ((*fitted)->impl().answer.new_place_slope, 12.0);
+  EXPECT_EQ((*fitted)->Serialize(), WithVersionFiveFields(*model, 0.5, -6.0, 12.0)) << "the fields round-trip";
+  auto loaded = SiteModel::Deserialize(AsVersionFour(**fitted), "v4.fabloc");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_EQ((*loaded)->impl().answer.position_knn_blend, 0.0);
+  EXPECT_EQ((*loaded)->impl().answer.new_place_slope, 0.0);
+  auto unfitted = SiteModel::Deserialize(WithVersionFiveFields(*model, 0.0, 0.0, 0.0), "unfitted.fabloc");
+  ASSERT_TRUE(unfitted.ok()) << unfitted.status().ToString();
+  LocalizeOptions posterior;
+  auto scans = testing::MakeSyntheticSite({});
+  size_t new_place_differs = 0, position_differs = 0;
+  for (size_t i = 0; i < scans.size(); i += 7) {
+    auto a = (*unfitted)->Localize(scans[i].readings, posterior);
+    auto b = (*loaded)->Localize(scans[i].readings, posterior);
+    auto c = (*fitted)->Localize(scans[i].readings, posterior);
+    ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+    EXPECT_EQ(a->new_place_probability, b->new_place_probability);
+    EXPECT_EQ(a->location.x, b->location.x);
+    EXPECT_EQ(b->location.floor, c->location.floor) << "the share moves the position, never the floor";
+    new_place_differs += b->new_place_probability != c->new_place_probability ? 1 : 0;
+    position_differs += b->location.x != c->location.x ? 1 : 0;
+  }
+  EXPECT_GT(new_place_differs, 0u);
+  EXPECT_GT(position_differs, 0u);
+}
+
+// A kNN share outside [0, 1], a NaN or infinite offset or slope, or a negative slope, behind a
+// valid checksum is refused.
+TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  const std::vector<std::array<double, 3>> bad{{-0.1, 0.0, 1.0}, {1.5, 0.0, 1.0}, {nan, 0.0, 1.0}, {0.5, nan, 1.0},
+                                               {0.5, inf, 1.0},  {0.5, 0.0, -1.0}, {0.5, 0.0, nan}, {0.5, 0.0, inf}};
+  for (const auto& [share, offset, slope] : bad) {
+    auto loaded = SiteModel::Deserialize(WithVersionFiveFields(*model, share, offset, slope), "fit.fabloc");
+    EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss) << share << " " << offset << " " << slope;
+    EXPECT_THAT(loaded.status().message(), HasSubstr("fit.fabloc"));
+    EXPECT_THAT(loaded.status().message(), HasSubstr("out of"));
+  }
 }
 
 // Version 3 files (before the tracking filter) load with the filter off and answer single scans
@@ -321,7 +397,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 4u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 5u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -331,7 +407,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 4u);
+  EXPECT_EQ(version, 5u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);

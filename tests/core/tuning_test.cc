@@ -6,9 +6,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <optional>
 #include <set>
 #include <utility>
 
+#include "core/answer_quality.h"
+#include "core/site_model_impl.h"
 #include "tests/testing/synthetic_site.h"
 
 namespace fabloc {
@@ -70,6 +73,39 @@ TEST(TuningTest, GivenDetectorLeavesNoSurface) {
   StatusOr<std::shared_ptr<const SiteModel>> model = SiteModel::Train(Site(), options);
   ASSERT_TRUE(model.ok());
   EXPECT_TRUE((*model)->info().tuning_surface.empty());
+}
+
+// The new-place fit leaves a training floor out of a model and learns how far in fingerprint
+// distance scans of an unmapped floor are: a site trained without one of its floors then tells that
+// floor's scans, taken by a user it never saw, from the mapped floors' scans.
+TEST(TuningTest, NewPlaceFitSeparatesAnUnmappedFloorsScans) {
+  testing::SyntheticSiteOptions o;
+  o.buildings = 1;
+  o.floors = 3;
+  o.users = 4;
+  o.locations_per_floor = 20;
+  const std::vector<LabelledScan> scans = testing::MakeSyntheticSite(o);
+  const FloorId unmapped{0, 1};
+  std::vector<LabelledScan> training, queries;
+  for (const LabelledScan& s : scans) (s.user_id == 3 ? queries : training).push_back(s);
+  training = WithoutFloor(training, unmapped);
+  TrainOptions options;
+  options.threads = 1;
+  options.detector = DetectorParams{0.61, 0.003};
+  StatusOr<std::shared_ptr<const SiteModel>> model = SiteModel::Train(training, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  EXPECT_GT((*model)->impl().answer.new_place_slope, 0.0) << "fitted on the training floors alone";
+  std::vector<double> probability;
+  std::vector<bool> on_unmapped;
+  for (const LabelledScan& q : queries) {
+    auto answer = (*model)->Localize(q.readings, LocalizeOptions{});
+    ASSERT_TRUE(answer.ok()) << answer.status().ToString();
+    probability.push_back(answer->new_place_probability);
+    on_unmapped.push_back(q.location.building == unmapped.building && q.location.floor == unmapped.floor);
+  }
+  const std::optional<double> auc = RocAuc(probability, on_unmapped);
+  ASSERT_TRUE(auc.has_value());
+  EXPECT_GE(*auc, 0.9);
 }
 
 }  // namespace
