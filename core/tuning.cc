@@ -317,9 +317,10 @@ void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* ans
 
 // Scans the new-place fit asks its floor-less model, per class, at most.
 constexpr size_t kNewPlaceScansPerClass = 1000;
-// A floor is left out for the new-place fit only with at least this many scans, in a building with
-// another floor surveyed (the scans of a floor taken away then still reach the site's map).
-constexpr size_t kMinNewPlaceFloorScans = 50;
+// A floor is left out for the new-place fit only where the held-out users took at least this many
+// scans, in a building with another floor surveyed (a floor taken away still leaves its building
+// in the map).
+constexpr size_t kMinNewPlaceFloorScans = 20;
 
 // The weighted logistic regression of `positive` on `x` (offset, slope), by Newton's method, each
 // class weighing one half; a small ridge on the slope keeps separable classes finite. Unset when it
@@ -357,17 +358,20 @@ std::optional<std::pair<double, double>> FitLogistic(const std::vector<double>& 
 }
 
 // Fits the new-place probability (answer.h): a model trained without one floor of the site and
-// without the users `seed` holds out answers scans of that floor, which it never mapped, and the
-// held-out users' scans of the other floors, which it did; the logistic regression of "unmapped" on
+// without the users `seed` holds out answers those users' scans of that floor, which it never
+// mapped, and their scans of the other floors, which it did (both classes from users and phones
+// it never saw, so that only the floor tells them apart); the logistic regression of "unmapped" on
 // the nearest place's fingerprint distance gives the offset and slope (the classes weigh alike:
-// the prior is new_place_prior's). The floor is drawn by `seed` among those of at least
-// kMinNewPlaceFloorScans scans in a building with another floor. `answer` keeps slope 0 (FAB-MAP's
-// own new-place hypothesis) when the site has no such floor, the model cannot be trained or the
-// fit does not rise with the distance.
+// the prior is new_place_prior's). The floor is drawn by `seed` among those where the held-out
+// users took at least kMinNewPlaceFloorScans scans, in a building with another floor. `answer`
+// keeps slope 0 (FAB-MAP's own new-place hypothesis) when the site has no such floor, the model
+// cannot be trained or the fit does not rise with the distance.
 void FitNewPlace(const std::vector<LabelledScan>& scans, const TrainOptions& options, const DetectorParams& detector,
                  uint64_t seed, AnswerOptions* answer) {
-  std::map<std::pair<int32_t, int32_t>, size_t> floor_scans;
-  for (const LabelledScan& s : scans) ++floor_scans[{s.location.building, s.location.floor}];
+  const HeldOutSplit split = SplitByUserOrPhone(scans, kHeldOutFraction, seed);
+  std::map<std::pair<int32_t, int32_t>, size_t> floor_scans;  // held-out scans per floor of the site
+  for (const LabelledScan& s : scans) floor_scans[{s.location.building, s.location.floor}] += 0;
+  for (size_t i : split.held_out) ++floor_scans[{scans[i].location.building, scans[i].location.floor}];
   std::vector<std::pair<int32_t, int32_t>> candidates;
   for (const auto& [floor, count] : floor_scans) {
     const auto first = floor_scans.lower_bound({floor.first, std::numeric_limits<int32_t>::min()});
@@ -380,16 +384,11 @@ void FitNewPlace(const std::vector<LabelledScan>& scans, const TrainOptions& opt
   auto on_left_out = [&](const LabelledScan& s) {
     return s.location.building == left_out.first && s.location.floor == left_out.second;
   };
-  const HeldOutSplit split = SplitByUserOrPhone(scans, kHeldOutFraction, seed);
   std::vector<LabelledScan> train;
-  std::vector<size_t> unmapped, mapped;
   for (size_t i : split.train) {
-    if (on_left_out(scans[i])) {
-      unmapped.push_back(i);
-    } else {
-      train.push_back(scans[i]);
-    }
+    if (!on_left_out(scans[i])) train.push_back(scans[i]);
   }
+  std::vector<size_t> unmapped, mapped;
   for (size_t i : split.held_out) (on_left_out(scans[i]) ? unmapped : mapped).push_back(i);
   if (train.size() < 2 || unmapped.empty() || mapped.empty()) return;
   auto model = BuildModelImpl(train, options, detector);

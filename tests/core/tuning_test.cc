@@ -83,7 +83,7 @@ TEST(TuningTest, NewPlaceFitSeparatesAnUnmappedFloorsScans) {
   o.buildings = 1;
   o.floors = 3;
   o.users = 4;
-  o.locations_per_floor = 20;
+  o.locations_per_floor = 30;
   const std::vector<LabelledScan> scans = testing::MakeSyntheticSite(o);
   const FloorId unmapped{0, 1};
   std::vector<LabelledScan> training, queries;
