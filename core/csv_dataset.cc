@@ -13,6 +13,7 @@
 #include <cstring>
 #include <functional>
 #include <limits>
+#include <memory>
 #include <unordered_set>
 
 #include <sys/stat.h>
@@ -23,6 +24,12 @@ namespace {
 
 constexpr double kMinRssi = -150.0;
 constexpr double kMaxRssi = 0.0;
+
+// Files are read, and gzip inflated, a chunk at a time. The buffers are allocated per load and left
+// uninitialised: a training upload of a few KB must not cost the page faults of zero-filling
+// megabytes (a 1 MB zero-filled buffer per load made a small gzip input 10x slower to read under
+// ASan, and the CSV fuzzer 10x slower).
+constexpr size_t kChunkBytes = size_t{1} << 16;
 
 enum class ColumnKind { kWap, kLongitude, kLatitude, kFloor, kBuilding, kUserId, kPhoneId, kTimestamp, kIgnored };
 
@@ -95,18 +102,17 @@ bool IsBlank(std::string_view line) { return Trim(line).empty() && line.find('"'
 
 Status ParseHeader(std::string_view line, std::string_view source, std::vector<Column>* columns) {
   std::string prefix = std::string(source) + " line 1";
-  std::unordered_set<std::string> seen;
+  std::unordered_set<std::string_view> seen;  // views into `line`
+  columns->reserve(static_cast<size_t>(std::count(line.begin(), line.end(), ',')) + 1);
   size_t start = 0;
   while (true) {
     size_t comma = line.find(',', start);
     std::string_view raw = line.substr(start, comma == std::string_view::npos ? std::string_view::npos : comma - start);
-    Column column;
-    column.name = std::string(Trim(raw));
-    column.kind = KindOf(column.name);
-    if (!column.name.empty() && !seen.insert(column.name).second) {
-      return Status::InvalidArgument(prefix + " column " + column.name + ": the column appears twice in the header");
+    const std::string_view name = Trim(raw);
+    if (!name.empty() && !seen.insert(name).second) {
+      return Status::InvalidArgument(prefix + " column " + std::string(name) + ": the column appears twice in the header");
     }
-    columns->push_back(std::move(column));
+    columns->push_back(Column{std::string(name), KindOf(name)});
     if (comma == std::string_view::npos) break;
     start = comma + 1;
   }
@@ -293,7 +299,7 @@ using InflateOutput = std::function<Status(std::string_view text)>;
 Status Inflate(const InflateInput& input, const InflateOutput& output, const std::string& path) {
   z_stream zs{};
   if (inflateInit2(&zs, 16 + MAX_WBITS) != Z_OK) return Status::Internal(path + ": cannot initialise zlib");
-  std::vector<char> out(1 << 20);
+  const std::unique_ptr<char[]> out = std::make_unique_for_overwrite<char[]>(kChunkBytes);
   bool eof = false;
   auto refill = [&]() -> Status {
     if (zs.avail_in != 0 || eof) return Status::Ok();
@@ -309,11 +315,11 @@ Status Inflate(const InflateInput& input, const InflateOutput& output, const std
   while (status.ok()) {
     status = refill();
     if (!status.ok()) break;
-    zs.next_out = reinterpret_cast<Bytef*>(out.data());
-    zs.avail_out = static_cast<uInt>(out.size());
+    zs.next_out = reinterpret_cast<Bytef*>(out.get());
+    zs.avail_out = static_cast<uInt>(kChunkBytes);
     const int rc = inflate(&zs, Z_NO_FLUSH);
-    const size_t produced = out.size() - zs.avail_out;
-    if (produced > 0) status = output(std::string_view(out.data(), produced));
+    const size_t produced = kChunkBytes - zs.avail_out;
+    if (produced > 0) status = output(std::string_view(out.get(), produced));
     if (!status.ok()) break;
     if (rc == Z_STREAM_END) {
       status = refill();
@@ -365,7 +371,7 @@ Status Gunzip(const std::string& compressed, const std::string& path, std::strin
 
 // Streams the gzip file `f` (whose first bytes, `first`, were already read) to `lines`.
 Status StreamGunzip(std::FILE* f, std::string first, const std::string& path, LineSplitter* lines) {
-  std::vector<unsigned char> buffer(1 << 16);
+  const std::unique_ptr<unsigned char[]> buffer = std::make_unique_for_overwrite<unsigned char[]>(kChunkBytes);
   bool first_given = false;
   return Inflate(
       [&](const unsigned char** data, size_t* size) -> Status {
@@ -375,8 +381,8 @@ Status StreamGunzip(std::FILE* f, std::string first, const std::string& path, Li
           *size = first.size();
           return Status::Ok();
         }
-        *size = std::fread(buffer.data(), 1, buffer.size(), f);
-        *data = buffer.data();
+        *size = std::fread(buffer.get(), 1, kChunkBytes, f);
+        *data = buffer.get();
         if (*size == 0 && std::ferror(f)) {
           return Status::InvalidArgument(path + ": cannot read: " + std::strerror(errno));
         }
@@ -416,10 +422,10 @@ StatusOr<std::vector<LabelledScan>> LoadUjiCsvFile(const std::string& path) {
     status = StreamGunzip(f, std::move(first), path, &lines);
   } else {
     status = lines.Add(first);
-    std::vector<char> buffer(1 << 20);
+    const std::unique_ptr<char[]> buffer = std::make_unique_for_overwrite<char[]>(kChunkBytes);
     size_t n = 0;
-    while (status.ok() && (n = std::fread(buffer.data(), 1, buffer.size(), f)) > 0) {
-      status = lines.Add(std::string_view(buffer.data(), n));
+    while (status.ok() && (n = std::fread(buffer.get(), 1, kChunkBytes, f)) > 0) {
+      status = lines.Add(std::string_view(buffer.get(), n));
     }
     if (status.ok() && std::ferror(f)) {
       status = Status::InvalidArgument(path + ": cannot read: " + std::strerror(errno));

@@ -34,7 +34,10 @@ CC="${CC:-clang}" CXX="${CXX:-clang++}" cmake -S . -B "$build_dir" -DCMAKE_BUILD
   -DFABLOC_BUILD_FUZZERS=ON -DFABLOC_BUILD_TESTS=OFF -DFABLOC_BUILD_BENCH=OFF "${launcher[@]}" >/dev/null
 cmake --build "$build_dir" -j"$jobs" --target "${targets[@]}"
 
-export ASAN_OPTIONS="abort_on_error=1:detect_leaks=1"
+# An execution allocates a few MB at most, so a 16 MB quarantine still catches a use after free
+# within it; ASan's default 256 MB makes every allocation touch pages released since, which cost
+# the CSV target a third of its time in page faults.
+export ASAN_OPTIONS="abort_on_error=1:detect_leaks=1:quarantine_size_mb=16"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
 artifacts="$build_dir/fuzz-artifacts"
 mkdir -p "$artifacts"
