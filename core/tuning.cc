@@ -161,7 +161,9 @@ struct Fold {
 };
 
 // Builds the fold that holds out the users (or phones) SplitByUserOrPhone draws with `split_seed`.
-// An empty fold (no model) when the scans cannot be split.
+// An empty fold (no model) when the scans cannot be split, or when the scans it keeps cannot be
+// trained (on a small site, the users left may hear no access point): the fold is skipped, and what
+// is wrong with the site as a whole is for the site's own training to say.
 StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptions& options,
                         const DetectorParams& detector, uint64_t split_seed) {
   Fold fold;
@@ -171,7 +173,7 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
   train.reserve(split.train.size());
   for (size_t i : split.train) train.push_back(scans[i]);
   auto model = BuildModelImpl(train, options, detector);
-  if (!model.ok()) return model.status().WithContext("tuning model");
+  if (!model.ok()) return fold;
   fold.model = std::move(model).value();
 
   std::vector<size_t> picked = split.held_out;
@@ -304,6 +306,11 @@ void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* ans
 StatusOr<TuningResult> TuneDetector(const std::vector<LabelledScan>& scans, const TrainOptions& options) {
   TuningResult result;
   auto first = MakeFold(scans, options, DetectorParams(), options.split.seed);
+  // A first fold that cannot be trained is replaced by another draw of held-out users.
+  uint64_t retry_seed = options.split.seed ^ 0xf01dULL;
+  for (int retry = 1; retry < kCalibrationFolds && first.ok() && !first->model; ++retry) {
+    first = MakeFold(scans, options, DetectorParams(), SplitMix64(retry_seed));
+  }
   if (!first.ok()) return first.status();
   if (!first->model) return result;
   SiteModel::Impl& model = *first->model;

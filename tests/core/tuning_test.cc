@@ -63,6 +63,37 @@ TEST(TuningTest, SurfaceHoldsEveryScoredSettingAndTheChosenOneIsItsBest) {
   EXPECT_EQ((*model)->place_locations().size(), info.places);
 }
 
+// A small site where only one user's scans hear an access point: a tuning fold that holds that user
+// out keeps only silent scans, and cannot be trained. That fold is skipped (another draw of users
+// takes its place), so the site still trains, and is still tuned.
+TEST(TuningTest, AFoldWhoseKeptScansHearNoAccessPointIsSkipped) {
+  testing::SyntheticSiteOptions o;
+  o.buildings = 1;
+  o.floors = 1;
+  o.users = 3;
+  o.locations_per_floor = 10;
+  std::vector<LabelledScan> scans = testing::MakeSyntheticSite(o);
+  for (LabelledScan& scan : scans) {
+    if (scan.user_id != 0) scan.readings.clear();
+  }
+  int silent_first_folds = 0;
+  for (uint64_t seed = 1; seed <= 6; ++seed) {
+    // The first tuning fold holds out a fifth of the scans, drawn by users with the split seed.
+    const HeldOutSplit split = SplitByUserOrPhone(scans, 0.2, seed);
+    bool kept_scans_hear_nothing = !split.held_out.empty();
+    for (size_t i : split.train) kept_scans_hear_nothing = kept_scans_hear_nothing && scans[i].readings.empty();
+    silent_first_folds += kept_scans_hear_nothing ? 1 : 0;
+
+    TrainOptions options;
+    options.threads = 1;
+    options.split.seed = seed;
+    StatusOr<std::shared_ptr<const SiteModel>> model = SiteModel::Train(scans, options);
+    ASSERT_TRUE(model.ok()) << "seed " << seed << ": " << model.status().ToString();
+    EXPECT_FALSE((*model)->info().tuning_surface.empty()) << "seed " << seed << ": the detector was not tuned";
+  }
+  EXPECT_GT(silent_first_folds, 0) << "no seed's first fold keeps only silent scans: the test shows nothing";
+}
+
 TEST(TuningTest, GivenDetectorLeavesNoSurface) {
   TrainOptions options;
   options.threads = 1;
