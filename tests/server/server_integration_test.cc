@@ -481,6 +481,14 @@ TEST(ServerIntegrationTest, HealthReadinessMetricsAndRequestIds) {
   EXPECT_THAT(metrics->body, HasSubstr("fabloc_site_model_bytes{site=\"campus\""));
 }
 
+// ThreadSanitizer runs the server 5 to 15 times slower: its waits scale by the factor the suite's
+// time limits do under it (tests/CMakeLists.txt).
+#if defined(__SANITIZE_THREAD__)
+constexpr int kSanitizerSlowdown = 4;
+#else
+constexpr int kSanitizerSlowdown = 1;
+#endif
+
 TEST(ServerIntegrationTest, RetrainUnderConcurrentLoadFailsNoRequest) {
   ScopedTempDir models;
   InstallModel(models.path(), "campus", "000001");
@@ -516,7 +524,13 @@ TEST(ServerIntegrationTest, RetrainUnderConcurrentLoadFailsNoRequest) {
   std::vector<std::thread> threads;
   for (auto& c : clients) threads.emplace_back(run_client, c.get());
 
-  ASSERT_TRUE(testing::WaitFor([&] { return ok.load() >= 50; }, std::chrono::seconds(120)));
+  const auto patience = std::chrono::seconds(120) * kSanitizerSlowdown;
+  if (!testing::WaitFor([&] { return ok.load() >= 50; }, patience)) {
+    stop.store(true);
+    for (std::thread& t : threads) t.join();
+    FAIL() << "50 answers did not come in " << patience.count() << " s: " << ok.load() << " answered, "
+           << failed.load() << " failed (first: " << first_failure << ")";
+  }
   auto trainer = GrpcClientFor(*server);
   client::TrainCall call;
   call.site = "campus";
@@ -525,10 +539,11 @@ TEST(ServerIntegrationTest, RetrainUnderConcurrentLoadFailsNoRequest) {
   auto trained = trainer->Train(call, EveryNth(Building0(), 3, 1));
   const int ok_at_swap = ok.load();
   EXPECT_GT(ok_at_swap, ok_before_training) << "no request was answered while the site retrained";
-  ASSERT_TRUE(trained.ok()) << trained.status().ToString();
-  EXPECT_EQ(trained->site().model_version(), "000002");
+  // No ASSERT while the clients run: a test that returns with their threads joinable aborts.
+  EXPECT_TRUE(trained.ok()) << trained.status().ToString();
+  if (trained.ok()) EXPECT_EQ(trained->site().model_version(), "000002");
   // Keep the load on a while the new model serves.
-  EXPECT_TRUE(testing::WaitFor([&] { return ok.load() >= ok_at_swap + 100; }, std::chrono::seconds(120)));
+  EXPECT_TRUE(testing::WaitFor([&] { return ok.load() >= ok_at_swap + 100; }, patience));
   stop.store(true);
   for (std::thread& t : threads) t.join();
 
