@@ -9,6 +9,7 @@
 #include <utility>
 
 #include "server/grpc_status.h"
+#include "server/thread_annotations.h"
 
 namespace fabloc::server {
 namespace {
@@ -42,7 +43,14 @@ class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
         return;
       }
       // The client finished its stream.
-      if (!grant_) {
+      std::optional<TrainGrant> grant;
+      TrainingInput input;
+      {
+        MutexLock lock(&mu_);
+        grant = std::move(grant_);
+        input = std::move(input_);
+      }
+      if (!grant) {
         Status missing = Status::InvalidArgument("header: missing; a Train call needs header.site");
         service_->RecordRefused(ctx_, "Train", missing);
         Finish(ToGrpcStatus(missing));
@@ -57,20 +65,11 @@ class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
         context_->AddTrailingMetadata("x-train-queue-wait-ms", std::to_string(waited.count()));
       };
       observer.cancelled = [cancelled = cancelled_] { return cancelled->load(); };
-      service_->Train(ctx_, *grant_, std::move(input_), response_,
+      service_->Train(ctx_, *grant, std::move(input), response_,
                       [this](const Status& s) { Finish(ToGrpcStatus(s)); }, std::move(observer));
       return;
     }
-    const bool first = input_.messages() == 0;
-    Status s = input_.AddMessage(message_);
-    if (s.ok() && first) {
-      StatusOr<TrainGrant> grant = service_->AuthorizeTrain(ctx_, input_.site());
-      if (grant.ok()) {
-        grant_.emplace(std::move(*grant));
-      } else {
-        s = grant.status();
-      }
-    }
+    Status s = AddMessage();
     if (!s.ok()) {
       service_->RecordRefused(ctx_, "Train", s);
       Finish(ToGrpcStatus(s));
@@ -86,13 +85,33 @@ class TrainReactor final : public grpc::ServerReadReactor<v1::TrainRequest> {
   void OnDone() override { delete this; }
 
  private:
+  // Adds the message just read to the input; the first one (the header) authorizes the call.
+  Status AddMessage() FABLOC_EXCLUDES(mu_) {
+    MutexLock lock(&mu_);
+    const bool first = input_.messages() == 0;
+    Status s = input_.AddMessage(message_);
+    if (s.ok() && first) {
+      StatusOr<TrainGrant> grant = service_->AuthorizeTrain(ctx_, input_.site());
+      if (grant.ok()) {
+        grant_.emplace(std::move(*grant));
+      } else {
+        s = grant.status();
+      }
+    }
+    return s;
+  }
+
   LocalizerService* const service_;
   grpc::CallbackServerContext* const context_;
   const RequestContext ctx_;
   v1::TrainResponse* const response_;
   v1::TrainRequest message_;
-  TrainingInput input_;
-  std::optional<TrainGrant> grant_;
+  // Consecutive reads may complete on different gRPC threads, ordered by gRPC alone: the lock
+  // makes each read's writes visible to the next read and to the training that takes the input
+  // (and tells ThreadSanitizer so, which cannot see gRPC's ordering).
+  Mutex mu_;
+  TrainingInput input_ FABLOC_GUARDED_BY(mu_);
+  std::optional<TrainGrant> grant_ FABLOC_GUARDED_BY(mu_);
   // Shared with the training's observer, which may outlive this reactor by a moment.
   std::shared_ptr<std::atomic<bool>> cancelled_ = std::make_shared<std::atomic<bool>>(false);
 };

@@ -541,7 +541,9 @@ TEST(ServerIntegrationTest, RetrainUnderConcurrentLoadFailsNoRequest) {
   EXPECT_GT(ok_at_swap, ok_before_training) << "no request was answered while the site retrained";
   // No ASSERT while the clients run: a test that returns with their threads joinable aborts.
   EXPECT_TRUE(trained.ok()) << trained.status().ToString();
-  if (trained.ok()) EXPECT_EQ(trained->site().model_version(), "000002");
+  if (trained.ok()) {
+    EXPECT_EQ(trained->site().model_version(), "000002");
+  }
   // Keep the load on a while the new model serves.
   EXPECT_TRUE(testing::WaitFor([&] { return ok.load() >= ok_at_swap + 100; }, patience));
   stop.store(true);
