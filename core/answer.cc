@@ -308,11 +308,16 @@ void AddTopMatches(const PlaceDatabase& places, const std::vector<double>& ll, c
   const uint32_t n = places.num_places();
   const double* known = ll.data();
   const uint32_t k = std::min<uint32_t>(static_cast<uint32_t>(top_k), n);
-  std::vector<uint32_t> order(n);
-  std::iota(order.begin(), order.end(), 0u);
-  std::partial_sort(order.begin(), order.begin() + k, order.end(), [&](uint32_t a, uint32_t b) {
-    return known[a] > known[b] || (known[a] == known[b] && a < b);
-  });
+  // The k most likely places, most likely first (ties: the lower index), in one pass that keeps
+  // only k of them: no array of every place, no sort of it, for each request that asks for matches.
+  thread_local std::vector<uint32_t> order;
+  order.clear();
+  auto more_likely = [&](uint32_t a, uint32_t b) { return known[a] > known[b] || (known[a] == known[b] && a < b); };
+  for (uint32_t p = 0; p < n; ++p) {
+    if (order.size() == k && !more_likely(p, order.back())) continue;
+    order.insert(std::upper_bound(order.begin(), order.end(), p, more_likely), p);
+    if (order.size() > k) order.pop_back();
+  }
   for (uint32_t r = 0; r < k; ++r) {
     const uint32_t p = order[r];
     const double prob = known[p] > post.top - kCutoffNats ? std::exp(known[p] - post.top) / post.sum : 0.0;

@@ -41,6 +41,42 @@ void ExpectEnginesAgree(const SiteModel& model, const std::vector<Reading>& read
   }
 }
 
+// top_k asks for the k most likely places, most likely first, ties to the lower place id: the
+// first k of every place ranked by its log-likelihood, whatever k.
+TEST(InferenceTest, TopMatchesAreTheMostLikelyPlacesInOrder) {
+  testing::SyntheticSiteOptions site;
+  site.seed = 3;
+  auto scans = testing::MakeSyntheticSite(site);
+  TrainOptions options;
+  options.detector = DetectorParams{0.4, 0.002};
+  auto model = SiteModel::Train(scans, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const int places = static_cast<int>((*model)->info().places);
+  ASSERT_GT(places, 12);
+  for (size_t q = 0; q < scans.size(); q += scans.size() / 7) {
+    LocalizeOptions every;
+    every.answer = AnswerMode::kTop1;
+    every.top_k = places;
+    auto all = (*model)->Localize(scans[q].readings, every);
+    ASSERT_TRUE(all.ok()) << all.status().ToString();
+    std::vector<PlaceMatch> ranked = all->matches;
+    ASSERT_EQ(ranked.size(), static_cast<size_t>(places));
+    std::sort(ranked.begin(), ranked.end(), [](const PlaceMatch& a, const PlaceMatch& b) {
+      return a.log_likelihood > b.log_likelihood || (a.log_likelihood == b.log_likelihood && a.place_id < b.place_id);
+    });
+    for (int k : {1, 3, 12, places + 5}) {
+      LocalizeOptions some = every;
+      some.top_k = k;
+      auto top = (*model)->Localize(scans[q].readings, some);
+      ASSERT_TRUE(top.ok()) << top.status().ToString();
+      ASSERT_EQ(top->matches.size(), static_cast<size_t>(std::min(k, places))) << "k " << k;
+      for (size_t r = 0; r < top->matches.size(); ++r) {
+        EXPECT_EQ(top->matches[r].place_id, ranked[r].place_id) << "scan " << q << ", k " << k << ", rank " << r;
+      }
+    }
+  }
+}
+
 TEST(InferenceTest, FastEqualsReferenceOnRandomModels) {
   for (uint64_t seed = 1; seed <= 4; ++seed) {
     testing::SyntheticSiteOptions site;
