@@ -530,7 +530,9 @@ components:
         modelVersion: {type: string}
         location: {$ref: "#/components/schemas/Location"}
         confidence: {type: number}
-        newPlaceProbability: {type: number}
+        newPlaceProbability:
+          type: number
+          description: Probability that the scan was taken where the site was not surveyed (an unmapped floor or area), fitted per site at training on held-out scans of a floor left out of a trial model.
         matches:
           type: array
           items: {$ref: "#/components/schemas/PlaceMatch"}
