@@ -529,7 +529,8 @@ TEST(ServerIntegrationTest, RetrainUnderConcurrentLoadFailsNoRequest) {
     stop.store(true);
     for (std::thread& t : threads) t.join();
     FAIL() << "50 answers did not come in " << patience.count() << " s: " << ok.load() << " answered, "
-           << failed.load() << " failed (first: " << first_failure << ")";
+           << failed.load() << " failed (first: " << first_failure << ")\nserver log:\n"
+           << server->Log();
   }
   auto trainer = GrpcClientFor(*server);
   client::TrainCall call;
