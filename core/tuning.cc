@@ -224,6 +224,15 @@ std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, con
   return metrics;
 }
 
+// The first of `scored` with the least mean 2D error (the earlier candidate wins a tie).
+size_t LeastMeanError(const std::vector<EvalMetrics>& scored) {
+  size_t best = 0;
+  for (size_t o = 1; o < scored.size(); ++o) {
+    if (scored[o].mean_error_m < scored[best].mean_error_m) best = o;
+  }
+  return best;
+}
+
 // Fits the posterior answer to the site, at a fixed detector setting, in two stages scored on the
 // held-out scans of `folds`: first the building-and-floor decision (the fingerprint weight and the
 // temperature; building-and-floor accuracy first, then the mean 2D error), then the position at that
@@ -261,10 +270,7 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
     }
   }
   scored = ScoreAnswers(folds, positions, threads);
-  best = 0;
-  for (size_t o = 1; o < positions.size(); ++o) {
-    if (scored[o].mean_error_m < scored[best].mean_error_m) best = o;
-  }
+  best = LeastMeanError(scored);
   // The share of the voters' kNN position in the answer's (answer.h), at that position setting.
   std::vector<AnswerOptions> blends{positions[best]};
   for (double share : {0.25, 0.5, 0.75}) {
@@ -273,10 +279,7 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
     blends.push_back(o);
   }
   scored = ScoreAnswers(folds, blends, threads);
-  best = 0;
-  for (size_t o = 1; o < blends.size(); ++o) {
-    if (scored[o].mean_error_m < scored[best].mean_error_m) best = o;
-  }
+  best = LeastMeanError(scored);
   *metrics = scored[best];
   return blends[best];
 }
