@@ -1,5 +1,7 @@
 // `fabloc bench --site S [--connections N] [--in-flight M] [--duration SEC | --requests N]
-// [--scans FILE] [--call localize|health]`: drives Localize in a closed loop with scans from a CSV and prints the figures.
+// [--rate R] [--scans FILE] [--call localize|health|batch [--batch-size B]]`: drives Localize
+// (or Health/Check, or LocalizeBatch) with scans from a CSV, in a closed loop or at a fixed rate
+// (open loop), and prints the figures.
 #include "client/bench_command.h"
 
 #include <unistd.h>
@@ -33,6 +35,8 @@ struct BenchFlags {
   size_t scan_count = 1000;
   int top_k = 0;
   std::string call = "localize";
+  double rate = 0;
+  int batch_size = 100;
 };
 
 // The bundled UJIIndoorLoc training file: $FABLOC_DATA, the source tree it was built from, or
@@ -59,7 +63,12 @@ void PrintHuman(const LoadResult& result, const client::Client& probe, const std
               result.connections, result.in_flight, result.seconds);
   std::printf("requests    %llu ok, %llu failed\n", static_cast<unsigned long long>(l.ok),
               static_cast<unsigned long long>(l.errors));
-  std::printf("throughput  %.0f requests/s\n", result.requests_per_second);
+  std::printf("throughput  %.0f requests/s", result.requests_per_second);
+  if (result.scans_per_second != result.requests_per_second) {
+    std::printf(", %.0f scans/s", result.scans_per_second);
+  }
+  if (result.offered_rate > 0) std::printf(" (open loop at %.0f requests/s)", result.offered_rate);
+  std::printf("\n");
   std::printf("latency ms  mean %.3f  p50 %.3f  p90 %.3f  p99 %.3f  p99.9 %.3f  max %.3f\n",
               l.mean_ms, l.p50_ms, l.p90_ms, l.p99_ms, l.p999_ms, l.max_ms);
   for (const auto& [code, count] : l.errors_by_code) {
@@ -83,6 +92,8 @@ nlohmann::json ToJsonObject(const LoadResult& result, const client::Client& prob
       {"requests_ok", l.ok},
       {"requests_failed", l.errors},
       {"requests_per_second", result.requests_per_second},
+      {"scans_per_second", result.scans_per_second},
+      {"offered_rate", result.offered_rate},
       {"latency_ms",
        {{"mean", l.mean_ms}, {"p50", l.p50_ms}, {"p90", l.p90_ms}, {"p99", l.p99_ms},
         {"p999", l.p999_ms}, {"max", l.max_ms}}},
@@ -109,7 +120,11 @@ int Run(const GlobalOptions& global, const BenchFlags& flags) {
   load.duration = std::chrono::milliseconds(static_cast<int64_t>(flags.duration_seconds * 1000));
   load.warmup = std::chrono::milliseconds(static_cast<int64_t>(flags.warmup_seconds * 1000));
   load.max_requests = flags.requests;
-  load.call = flags.call == "health" ? LoadCall::kHealthCheck : LoadCall::kLocalize;
+  load.call = flags.call == "health"  ? LoadCall::kHealthCheck
+              : flags.call == "batch" ? LoadCall::kLocalizeBatch
+                                      : LoadCall::kLocalize;
+  load.rate = flags.rate;
+  load.batch_size = flags.batch_size;
   // A scan that heard nothing is a request the server must refuse: not load to measure.
   std::erase_if(*scans, [](const LabelledScan& scan) { return scan.readings.empty(); });
   if (scans->empty()) return UsageError("scan file " + file + " holds no scan with a reading");
@@ -150,13 +165,16 @@ int Run(const GlobalOptions& global, const BenchFlags& flags) {
 void RegisterBenchCommand(CLI::App& app, const GlobalOptions& global, int& exit_code) {
   auto flags = std::make_shared<BenchFlags>();
   CLI::App* command = app.add_subcommand(
-      "bench", "Closed-loop Localize load over gRPC or HTTP: requests/s and latency percentiles");
+      "bench",
+      "Localize load over gRPC or HTTP, closed loop or at a fixed rate: requests/s and latency "
+      "percentiles");
   command->add_option("--site", flags->site, "Site to localize in")->required();
   command->add_option("--connections,-c", flags->connections,
                       "Connections (gRPC channels, or HTTP threads with one connection each)")
       ->check(CLI::Range(1, 1024));
   command->add_option("--in-flight", flags->in_flight,
-                      "gRPC calls in flight in all (default 8 per connection)")
+                      "gRPC calls in flight in all (default 8 per connection; with --rate, the "
+                      "most outstanding, default 10000)")
       ->check(CLI::Range(0, 65536));
   command->add_option("--duration,-d", flags->duration_seconds, "Seconds to measure")
       ->check(CLI::PositiveNumber);
@@ -171,9 +189,16 @@ void RegisterBenchCommand(CLI::App& app, const GlobalOptions& global, int& exit_
   command->add_option("--top-k", flags->top_k, "top_k of each request")
       ->check(CLI::NonNegativeNumber);
   command->add_option("--call", flags->call,
-                      "What to send: localize, or health (gRPC Health/Check: the gRPC stack's "
-                      "ceiling on this server)")
-      ->check(CLI::IsMember({"localize", "health"}));
+                      "What to send: localize, health (gRPC Health/Check: the gRPC stack's "
+                      "ceiling on this server), or batch (LocalizeBatch of --batch-size scans)")
+      ->check(CLI::IsMember({"localize", "health", "batch"}));
+  command->add_option("--batch-size", flags->batch_size,
+                      "Scans per LocalizeBatch call of --call batch (at most the server's 1000)")
+      ->check(CLI::Range(1, 1000));
+  command->add_option("--rate", flags->rate,
+                      "Open loop: send this many requests per second in all, each timed from "
+                      "when it was due (0: closed loop, the next request when an answer arrives)")
+      ->check(CLI::NonNegativeNumber);
   command->callback([&global, &exit_code, flags] { exit_code = Run(global, *flags); });
 }
 

@@ -180,8 +180,17 @@ StatusOr<fabloc::v1::LocalizeBatchResponse> HttpClient::LocalizeBatch(
 
 Status HttpClient::LocalizeJson(const std::string& site, const std::string& json_body,
                                 std::string* response_body) {
-  StatusOr<std::string> body = Call("POST", SitePath(site) + ":localize", json_body,
-                                    options_.timeout);
+  return PostRawJson(SitePath(site) + ":localize", json_body, response_body);
+}
+
+Status HttpClient::LocalizeBatchJson(const std::string& site, const std::string& json_body,
+                                     std::string* response_body) {
+  return PostRawJson(SitePath(site) + ":localizeBatch", json_body, response_body);
+}
+
+Status HttpClient::PostRawJson(const std::string& path, const std::string& json_body,
+                               std::string* response_body) {
+  StatusOr<std::string> body = Call("POST", path, json_body, options_.timeout);
   if (!body.ok()) return body.status();
   *response_body = std::move(body).value();
   return Status::Ok();

@@ -47,6 +47,9 @@ class HttpClient : public Client {
   // For load generators, which should not spend their time in JSON.
   Status LocalizeJson(const std::string& site, const std::string& json_body,
                       std::string* response_body);
+  // The same for LocalizeBatch (POST :localizeBatch).
+  Status LocalizeBatchJson(const std::string& site, const std::string& json_body,
+                           std::string* response_body);
 
   // GET of any path (for /healthz, /readyz, /metrics): the status code and body, or a transport
   // error (UNAVAILABLE, DEADLINE_EXCEEDED).
@@ -58,6 +61,9 @@ class HttpClient : public Client {
   // `method` is "GET", "POST" or "DELETE". Returns the body of a 2xx response.
   StatusOr<std::string> Call(const char* method, const std::string& path, const std::string& body,
                              std::chrono::milliseconds timeout);
+  // POST of a body already in JSON to `path`; the answer's body unparsed in `response_body`.
+  Status PostRawJson(const std::string& path, const std::string& json_body,
+                     std::string* response_body);
 
   const ClientOptions options_;  // constant after construction
   std::mutex mu_;                // serializes calls on http_

@@ -69,19 +69,102 @@ class Latch {
   int count_;  // guarded by mu_
 };
 
-// One gRPC caller: one call in flight at a time, the next started from the previous one's callback.
-struct GrpcCaller {
-  fabloc::v1::Localizer::Stub* stub = nullptr;
-  grpc::GenericStub* health = nullptr;  // set: send Health/Check instead of Localize
+// What the callers send: the single requests, or the batches made of them, and over HTTP their
+// JSON bodies. Made before the clock starts.
+struct Work {
   const LoadOptions* options = nullptr;
+  std::vector<fabloc::v1::LocalizeBatchRequest> batches;  // kLocalizeBatch only
+  std::vector<std::string> http_bodies;                   // HTTP only, one per request or batch
+  bool batch() const { return options->call == LoadCall::kLocalizeBatch; }
+  size_t size() const { return batch() ? batches.size() : options->requests.size(); }
+};
+
+// Groups `options.requests` into calls of batch_size consecutive scans, the last one filled up
+// from the first requests, so every scan is sent about equally often.
+std::vector<fabloc::v1::LocalizeBatchRequest> MakeBatches(const LoadOptions& options) {
+  const size_t size = static_cast<size_t>(options.batch_size);
+  std::vector<fabloc::v1::LocalizeBatchRequest> batches((options.requests.size() + size - 1) / size);
+  for (size_t b = 0; b < batches.size(); ++b) {
+    fabloc::v1::LocalizeBatchRequest& batch = batches[b];
+    batch.set_site(options.requests[b].site());
+    for (size_t i = 0; i < size; ++i) {
+      fabloc::v1::LocalizeRequest* scan = batch.add_scans();
+      *scan = options.requests[(b * size + i) % options.requests.size()];
+      scan->clear_site();  // the batch's site
+    }
+  }
+  return batches;
+}
+
+// One gRPC call of `work` item `index`; `done(status)` runs on a gRPC thread when it ends.
+// Owns what the call needs until then.
+class GrpcCall {
+ public:
+  template <typename Done>
+  static void Start(const Work& work, fabloc::v1::Localizer::Stub* stub, grpc::GenericStub* health,
+                    size_t index, std::unique_ptr<GrpcCall>* slot, Done done) {
+    auto call = std::make_unique<GrpcCall>();
+    GrpcCall* c = call.get();
+    *slot = std::move(call);
+    client::PrepareContext(work.options->client, work.options->client.timeout, &c->context_);
+    auto finished = [done = std::move(done)](grpc::Status status) mutable { done(status); };
+    if (health != nullptr) {
+      static const grpc::Slice empty;
+      c->health_request_ = grpc::ByteBuffer(&empty, 1);  // HealthCheckRequest{service: ""}: no bytes
+      health->UnaryCall(&c->context_, "/grpc.health.v1.Health/Check", grpc::StubOptions(),
+                        &c->health_request_, &c->health_response_, std::move(finished));
+    } else if (work.batch()) {
+      stub->async()->LocalizeBatch(&c->context_, &work.batches[index % work.batches.size()],
+                                   &c->batch_response_, std::move(finished));
+    } else {
+      const auto& requests = work.options->requests;
+      stub->async()->Localize(&c->context_, &requests[index % requests.size()], &c->response_,
+                              std::move(finished));
+    }
+  }
+
+ private:
+  grpc::ClientContext context_;
+  fabloc::v1::LocalizeResponse response_;
+  fabloc::v1::LocalizeBatchResponse batch_response_;
+  grpc::ByteBuffer health_request_;
+  grpc::ByteBuffer health_response_;
+};
+
+// The gRPC stubs of one run, one pair per channel.
+struct GrpcStubs {
+  std::vector<std::shared_ptr<grpc::Channel>> channels;
+  std::vector<std::unique_ptr<fabloc::v1::Localizer::Stub>> stubs;
+  std::vector<std::unique_ptr<grpc::GenericStub>> health;
+
+  static StatusOr<GrpcStubs> Connect(const LoadOptions& options) {
+    GrpcStubs out;
+    for (int i = 0; i < options.connections; ++i) {
+      StatusOr<std::shared_ptr<grpc::Channel>> channel = client::NewGrpcChannel(options.client, i);
+      if (!channel.ok()) return channel.status();
+      out.channels.push_back(*channel);
+      out.stubs.push_back(fabloc::v1::Localizer::NewStub(*channel));
+      out.health.push_back(std::make_unique<grpc::GenericStub>(*channel));
+    }
+    return out;
+  }
+  fabloc::v1::Localizer::Stub* stub(size_t i) const { return stubs[i % stubs.size()].get(); }
+  grpc::GenericStub* health_stub(const LoadOptions& options, size_t i) const {
+    return options.call == LoadCall::kHealthCheck ? health[i % health.size()].get() : nullptr;
+  }
+};
+
+// One closed-loop gRPC caller: one call in flight at a time, the next started from the previous
+// one's callback.
+struct GrpcCaller {
+  const Work* work = nullptr;
+  const GrpcStubs* stubs = nullptr;
+  size_t channel = 0;
   StopRule* stop = nullptr;
   Latch* latch = nullptr;
   LatencyRecorder recorder;
   size_t next = 0;
-  std::unique_ptr<grpc::ClientContext> context;
-  fabloc::v1::LocalizeResponse response;
-  grpc::ByteBuffer health_request;  // HealthCheckRequest{service: ""}: no bytes
-  grpc::ByteBuffer health_response;
+  std::unique_ptr<GrpcCall> call;
   Clock::time_point started;
 
   void Issue() {
@@ -89,18 +172,9 @@ struct GrpcCaller {
       latch->CountDown();
       return;
     }
-    const fabloc::v1::LocalizeRequest& request = options->requests[next++ % options->requests.size()];
-    context = std::make_unique<grpc::ClientContext>();
-    client::PrepareContext(options->client, options->client.timeout, context.get());
     started = Clock::now();
-    if (health != nullptr) {
-      health->UnaryCall(context.get(), "/grpc.health.v1.Health/Check", grpc::StubOptions(),
-                        &health_request, &health_response,
-                        [this](grpc::Status status) { OnDone(status); });
-      return;
-    }
-    stub->async()->Localize(context.get(), &request, &response,
-                            [this](grpc::Status status) { OnDone(status); });
+    GrpcCall::Start(*work, stubs->stub(channel), stubs->health_stub(*work->options, channel), next++,
+                    &call, [this](const grpc::Status& status) { OnDone(status); });
   }
 
   void OnDone(const grpc::Status& status) {
@@ -109,43 +183,31 @@ struct GrpcCaller {
       if (status.ok()) {
         recorder.RecordOk(now - started);
       } else {
-        recorder.RecordError(client::FromGrpcStatus(status, options->client.address));
+        recorder.RecordError(client::FromGrpcStatus(status, work->options->client.address));
       }
     }
     Issue();
   }
 };
 
-StatusOr<std::vector<LatencyRecorder>> RunGrpc(const LoadOptions& options, int in_flight,
-                                               StopRule* stop, Clock::time_point end) {
-  std::vector<std::shared_ptr<grpc::Channel>> channels;
-  std::vector<std::unique_ptr<fabloc::v1::Localizer::Stub>> stubs;
-  std::vector<std::unique_ptr<grpc::GenericStub>> generic_stubs;
-  for (int i = 0; i < options.connections; ++i) {
-    StatusOr<std::shared_ptr<grpc::Channel>> channel = client::NewGrpcChannel(options.client, i);
-    if (!channel.ok()) return channel.status();
-    channels.push_back(*channel);
-    stubs.push_back(fabloc::v1::Localizer::NewStub(*channel));
-    generic_stubs.push_back(std::make_unique<grpc::GenericStub>(*channel));
-  }
-  const grpc::Slice empty_slice;
+StatusOr<std::vector<LatencyRecorder>> RunGrpc(const Work& work, int in_flight, StopRule* stop,
+                                               Clock::time_point end) {
+  StatusOr<GrpcStubs> stubs = GrpcStubs::Connect(*work.options);
+  if (!stubs.ok()) return stubs.status();
   Latch latch(in_flight);
   std::vector<std::unique_ptr<GrpcCaller>> callers;
   for (int i = 0; i < in_flight; ++i) {
     auto caller = std::make_unique<GrpcCaller>();
-    caller->stub = stubs[i % stubs.size()].get();
-    if (options.call == LoadCall::kHealthCheck) {
-      caller->health = generic_stubs[i % generic_stubs.size()].get();
-      caller->health_request = grpc::ByteBuffer(&empty_slice, 1);
-    }
-    caller->options = &options;
+    caller->work = &work;
+    caller->stubs = &*stubs;
+    caller->channel = static_cast<size_t>(i);
     caller->stop = stop;
     caller->latch = &latch;
     caller->next = static_cast<size_t>(i) * 7919;
     callers.push_back(std::move(caller));
   }
   for (auto& caller : callers) caller->Issue();
-  if (options.max_requests == 0) {
+  if (work.options->max_requests == 0) {
     latch.WaitUntil(end);
     stop->Stop();
   }
@@ -155,32 +217,107 @@ StatusOr<std::vector<LatencyRecorder>> RunGrpc(const LoadOptions& options, int i
   return recorders;
 }
 
-StatusOr<std::vector<LatencyRecorder>> RunHttp(const LoadOptions& options, StopRule* stop,
-                                               Clock::time_point end) {
-  std::vector<std::string> bodies;
-  bodies.reserve(options.requests.size());
-  for (const fabloc::v1::LocalizeRequest& request : options.requests) {
-    std::string body;
-    (void)google::protobuf::util::MessageToJsonString(request, &body);
-    bodies.push_back(std::move(body));
+// When the k-th request of an open loop is due.
+Clock::time_point DueTime(Clock::time_point start, double rate, uint64_t k) {
+  return start + std::chrono::duration_cast<Clock::duration>(
+                     std::chrono::duration<double>(static_cast<double>(k) / rate));
+}
+
+// Open loop over gRPC: one thread sends each request when it is due; answers are recorded from
+// gRPC's threads, latency from the due time. A finished call is destroyed by the sending thread,
+// never inside its own callback.
+StatusOr<std::vector<LatencyRecorder>> RunGrpcOpen(const Work& work, int max_outstanding,
+                                                   StopRule* stop, Clock::time_point start,
+                                                   Clock::time_point end) {
+  StatusOr<GrpcStubs> stubs = GrpcStubs::Connect(*work.options);
+  if (!stubs.ok()) return stubs.status();
+  struct Shared {
+    std::mutex mu;
+    std::condition_variable changed;
+    int outstanding = 0;                              // guarded by mu
+    LatencyRecorder recorder;                         // guarded by mu
+    std::vector<std::unique_ptr<GrpcCall>> finished;  // guarded by mu
+  };
+  Shared shared;
+  const LoadOptions& options = *work.options;
+  std::vector<std::unique_ptr<GrpcCall>> to_free;
+  for (uint64_t k = 0;; ++k) {
+    const Clock::time_point due = DueTime(start, options.rate, k);
+    if (options.max_requests == 0 && due >= end) break;
+    if (!stop->TakeOne()) break;
+    std::this_thread::sleep_until(due);
+    {
+      std::unique_lock<std::mutex> lock(shared.mu);
+      shared.changed.wait(lock, [&] { return shared.outstanding < max_outstanding; });
+      ++shared.outstanding;
+      to_free.swap(shared.finished);
+    }
+    to_free.clear();
+    auto slot = std::make_shared<std::unique_ptr<GrpcCall>>();
+    const bool counts = stop->Counts(due);
+    GrpcCall::Start(work, stubs->stub(k), stubs->health_stub(options, k), k * 7919, slot.get(),
+                    [&shared, &options, slot, due, counts](const grpc::Status& status) {
+                      const Clock::time_point now = Clock::now();
+                      std::lock_guard<std::mutex> lock(shared.mu);
+                      if (counts) {
+                        if (status.ok()) {
+                          shared.recorder.RecordOk(now - due);
+                        } else {
+                          shared.recorder.RecordError(
+                              client::FromGrpcStatus(status, options.client.address));
+                        }
+                      }
+                      shared.finished.push_back(std::move(*slot));
+                      --shared.outstanding;
+                      shared.changed.notify_all();
+                    });
   }
+  std::unique_lock<std::mutex> lock(shared.mu);
+  shared.changed.wait(lock, [&] { return shared.outstanding == 0; });
+  shared.finished.clear();
+  std::vector<LatencyRecorder> recorders;
+  recorders.push_back(std::move(shared.recorder));
+  return recorders;
+}
+
+// Over HTTP both loops run one thread per connection. Closed: each sends its next request when
+// its answer arrives. Open (rate > 0): each takes the next due request, waits for its due time and
+// sends it; latency counts from the due time.
+StatusOr<std::vector<LatencyRecorder>> RunHttp(const Work& work, StopRule* stop,
+                                               Clock::time_point start, Clock::time_point end) {
+  const LoadOptions& options = *work.options;
+  const std::vector<std::string>& bodies = work.http_bodies;
   std::vector<std::unique_ptr<client::HttpClient>> clients;
   for (int i = 0; i < options.connections; ++i) {
     StatusOr<std::unique_ptr<client::HttpClient>> http = client::HttpClient::Create(options.client);
     if (!http.ok()) return http.status();
     clients.push_back(std::move(http).value());
   }
+  const bool open = options.rate > 0;
+  std::atomic<uint64_t> next_due{0};
   std::vector<LatencyRecorder> recorders(options.connections);
   std::vector<std::thread> threads;
   for (int i = 0; i < options.connections; ++i) {
     threads.emplace_back([&, i] {
       std::string response;
       size_t next = static_cast<size_t>(i) * 7919;
-      while (stop->TakeOne()) {
+      while (true) {
+        Clock::time_point started;
+        if (open) {
+          const uint64_t k = next_due.fetch_add(1, std::memory_order_relaxed);
+          started = DueTime(start, options.rate, k);
+          if (options.max_requests == 0 && started >= end) break;
+          if (!stop->TakeOne()) break;
+          next = k * 7919;
+          std::this_thread::sleep_until(started);
+        } else {
+          if (!stop->TakeOne()) break;
+          started = Clock::now();
+        }
         const size_t index = next++ % bodies.size();
-        const Clock::time_point started = Clock::now();
-        Status status = clients[i]->LocalizeJson(options.requests[index].site(), bodies[index],
-                                                 &response);
+        const std::string& site = work.batch() ? work.batches[index].site() : options.requests[index].site();
+        Status status = work.batch() ? clients[i]->LocalizeBatchJson(site, bodies[index], &response)
+                                     : clients[i]->LocalizeJson(site, bodies[index], &response);
         if (!stop->Counts(started)) continue;
         if (status.ok()) {
           recorders[i].RecordOk(Clock::now() - started);
@@ -190,7 +327,7 @@ StatusOr<std::vector<LatencyRecorder>> RunHttp(const LoadOptions& options, StopR
       }
     });
   }
-  if (options.max_requests == 0) {
+  if (options.max_requests == 0 && !open) {
     std::this_thread::sleep_until(end);
     stop->Stop();
   }
@@ -207,9 +344,33 @@ StatusOr<LoadResult> RunLoad(const LoadOptions& options) {
     return Status::InvalidArgument(
         "bench: --call health is gRPC's Health/Check; over HTTP, load GET /healthz with wrk");
   }
+  if (!(options.rate >= 0)) {
+    return Status::InvalidArgument("bench: rate " + std::to_string(options.rate) +
+                                   " requests/s; give a positive rate, or 0 for a closed loop");
+  }
+  if (options.call == LoadCall::kLocalizeBatch && options.batch_size <= 0) {
+    return Status::InvalidArgument("bench: a batch call needs a batch size of at least 1, not " +
+                                   std::to_string(options.batch_size));
+  }
+  const bool open = options.rate > 0;
+  constexpr int kMaxOpenLoopOutstanding = 10'000;
   int in_flight = options.protocol == client::Protocol::kHttp ? options.connections
                   : options.in_flight > 0                     ? options.in_flight
+                  : open                                      ? kMaxOpenLoopOutstanding
                                                               : 8 * options.connections;
+  Work work;
+  work.options = &options;
+  if (work.batch()) work.batches = MakeBatches(options);
+  if (options.protocol == client::Protocol::kHttp) {
+    work.http_bodies.resize(work.size());
+    for (size_t i = 0; i < work.size(); ++i) {
+      if (work.batch()) {
+        (void)google::protobuf::util::MessageToJsonString(work.batches[i], &work.http_bodies[i]);
+      } else {
+        (void)google::protobuf::util::MessageToJsonString(options.requests[i], &work.http_bodies[i]);
+      }
+    }
+  }
   const Clock::time_point start = Clock::now();
   const bool by_count = options.max_requests > 0;
   const Clock::time_point measure_from = by_count ? start : start + options.warmup;
@@ -217,8 +378,9 @@ StatusOr<LoadResult> RunLoad(const LoadOptions& options) {
   StopRule stop(measure_from, options.max_requests);
 
   StatusOr<std::vector<LatencyRecorder>> recorders =
-      options.protocol == client::Protocol::kGrpc ? RunGrpc(options, in_flight, &stop, end)
-                                                  : RunHttp(options, &stop, end);
+      options.protocol == client::Protocol::kHttp ? RunHttp(work, &stop, start, end)
+      : open                                      ? RunGrpcOpen(work, in_flight, &stop, start, end)
+                                                  : RunGrpc(work, in_flight, &stop, end);
   if (!recorders.ok()) return recorders.status();
   const Clock::time_point finished = Clock::now();
 
@@ -226,6 +388,9 @@ StatusOr<LoadResult> RunLoad(const LoadOptions& options) {
   result.latency = LatencyRecorder::Summarize(*recorders);
   result.seconds = std::chrono::duration<double>(finished - measure_from).count();
   result.requests_per_second = result.seconds > 0 ? result.latency.ok / result.seconds : 0;
+  result.scans_per_second =
+      result.requests_per_second * (work.batch() ? options.batch_size : 1);
+  result.offered_rate = options.rate;
   result.connections = options.connections;
   result.in_flight = in_flight;
   return result;

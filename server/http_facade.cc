@@ -70,7 +70,14 @@ Status WaitFor(const std::function<void(LocalizerService::Done)>& start) {
 void Reply(httplib::Response& res, const Status& status, const google::protobuf::Message* message) {
   if (status.ok()) {
     res.status = 200;
-    res.set_content(message != nullptr ? ProtoToJson(*message) : "{}", kJson);
+    // Printed straight into the response body: no second copy of the answer.
+    res.body.clear();
+    if (message != nullptr) {
+      AppendProtoJson(*message, &res.body);
+    } else {
+      res.body = "{}";
+    }
+    res.set_header("Content-Type", kJson);
     return;
   }
   res.status = HttpStatusCode(status.code());

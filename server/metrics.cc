@@ -41,10 +41,21 @@ std::string Num(double v) {
 void Metrics::Record(std::string_view protocol, std::string_view method, std::string_view site,
                      StatusCode code, double seconds) {
   size_t bucket = std::lower_bound(kBuckets.begin(), kBuckets.end(), seconds) - kBuckets.begin();
+  const auto count_key = std::make_tuple(protocol, method, site, code);
+  const auto series_key = std::make_tuple(protocol, method, site);
   MutexLock lock(&mu_);
-  ++counts_[{std::string(protocol), std::string(method), std::string(site), code}];
-  auto key = std::make_tuple(std::string(protocol), std::string(method), std::string(site));
-  Histogram& h = latency_[key];
+  auto count = counts_.find(count_key);
+  if (count == counts_.end()) {
+    count = counts_.emplace(std::make_tuple(std::string(protocol), std::string(method),
+                                            std::string(site), code), 0).first;
+  }
+  ++count->second;
+  auto series = latency_.find(series_key);
+  if (series == latency_.end()) {
+    series = latency_.emplace(std::make_tuple(std::string(protocol), std::string(method),
+                                              std::string(site)), Histogram{}).first;
+  }
+  Histogram& h = series->second;
   if (bucket < kBuckets.size()) ++h.buckets[bucket];
   ++h.count;
   h.sum += seconds;

@@ -57,7 +57,8 @@ class Metrics {
   using SeriesKey = std::tuple<std::string, std::string, std::string>;  // protocol, method, site
 
   mutable Mutex mu_;
-  std::map<std::tuple<std::string, std::string, std::string, StatusCode>, uint64_t> counts_
+  // Looked up by string_views (std::less<>), so a series seen before costs no allocation.
+  std::map<std::tuple<std::string, std::string, std::string, StatusCode>, uint64_t, std::less<>> counts_
       FABLOC_GUARDED_BY(mu_);
   std::map<SeriesKey, Histogram, std::less<>> latency_ FABLOC_GUARDED_BY(mu_);
 };

@@ -259,6 +259,46 @@ TEST_F(CliTest, BenchSendsExactlyTheRequestsAskedForOverBothProtocols) {
   }
 }
 
+TEST_F(CliTest, BenchAtAFixedRateSendsOnScheduleOverBothProtocols) {
+  Train("tiny", "--grpc");
+  for (const auto& [flag, address] :
+       {std::pair{std::string("--grpc"), server_->grpc_target()},
+        std::pair{std::string("--http"), HttpAddress()}}) {
+    CommandResult bench = Fabloc({"bench", flag, address, "--site", "tiny", "--scans", csv_,
+                                  "--requests", "60", "--rate", "200", "--connections", "2",
+                                  "--json"});
+    ASSERT_EQ(bench.exit_code, 0) << bench;
+    const nlohmann::json figures = nlohmann::json::parse(bench.out, nullptr, false);
+    ASSERT_TRUE(figures.is_object()) << bench.out;
+    EXPECT_EQ(figures["requests_ok"], 60);
+    EXPECT_EQ(figures["requests_failed"], 0);
+    EXPECT_EQ(figures["offered_rate"], 200.0);
+    // The 60th request is due 59/200 s after the first: an open loop cannot finish sooner.
+    EXPECT_GE(figures["seconds"].get<double>(), 59.0 / 200);
+  }
+}
+
+TEST_F(CliTest, BenchOfBatchesCountsScansOverBothProtocols) {
+  Train("tiny", "--grpc");
+  for (const auto& [flag, address] :
+       {std::pair{std::string("--grpc"), server_->grpc_target()},
+        std::pair{std::string("--http"), HttpAddress()}}) {
+    CommandResult bench = Fabloc({"bench", flag, address, "--site", "tiny", "--scans", csv_,
+                                  "--requests", "20", "--call", "batch", "--batch-size", "5",
+                                  "--connections", "2", "--json"});
+    ASSERT_EQ(bench.exit_code, 0) << bench;
+    const nlohmann::json figures = nlohmann::json::parse(bench.out, nullptr, false);
+    ASSERT_TRUE(figures.is_object()) << bench.out;
+    EXPECT_EQ(figures["requests_ok"], 20);
+    EXPECT_EQ(figures["requests_failed"], 0);
+    EXPECT_DOUBLE_EQ(figures["scans_per_second"].get<double>(),
+                     5 * figures["requests_per_second"].get<double>());
+  }
+  // A batch larger than the server takes is refused before any load is sent.
+  EXPECT_NE(Fabloc({"bench", "--grpc", server_->grpc_target(), "--site", "tiny", "--scans", csv_,
+                    "--requests", "1", "--call", "batch", "--batch-size", "1001"}).exit_code, 0);
+}
+
 TEST_F(CliTest, UnknownSiteExitsThree) {
   CommandResult grpc = Fabloc({"localize", "--grpc", server_->grpc_target(), "--site", "nowhere",
                                "WAP001=-60"});

@@ -6,6 +6,12 @@
 #   gRPC localize    Localize with the same scans (`fabloc bench`)
 #   gRPC health      grpc.health.v1.Health/Check (`fabloc bench --call health`): fabloc's gRPC
 #                    stack alone
+#   HTTP / gRPC localize at 80 %
+#                    open loop (`fabloc bench --rate`): a fixed rate of 80 % of the closed-loop
+#                    localize rows' requests/s of this run, each request timed from when it was
+#                    due, so p99 is what a client sees at that load (the target: under 5 ms)
+#   HTTP / gRPC batch LocalizeBatch of 100 scans a call (`fabloc bench --call batch`), in scans/s
+#                    and server CPU per scan, against the single calls above
 # then the ratios HTTP localize / healthz and gRPC localize / health, and the server's resident
 # memory. Each fabloc row also gives the server's CPU time per request (user + system, from
 # /proc/PID/stat over the run): on a shared machine requests/s follow whatever else runs, while CPU
@@ -16,6 +22,8 @@
 #   e.g. ... build /tmp/models 10 16 --default-site-pzge 0.57 --default-site-pzgne 0.0032
 #   (fixed detector parameters skip the tuning of the first start)
 # FABLOC_CLI: the `fabloc` binary that drives gRPC (default BUILD_DIR/bin/fabloc).
+# FABLOC_SERVER: the `fabloc-server` binary measured (default BUILD_DIR/bin/fabloc-server), e.g.
+# one built before a change, for paired runs with the same load generator.
 # FABLOC_MEASURE_PROFILE=1: also samples the server with `perf record` during the HTTP and gRPC
 # localize rows and prints where its CPU went: the engine (core's fabloc:: functions and libm),
 # the kernel (network, scheduling), and the rest of user space (HTTP/gRPC stacks, JSON, malloc),
@@ -28,6 +36,7 @@ seconds=${3:-10}
 connections=${4:-16}
 shift $(( $# < 4 ? $# : 4 ))
 cli=${FABLOC_CLI:-$build/bin/fabloc}
+server=${FABLOC_SERVER:-$build/bin/fabloc-server}
 work=$(mktemp -d /tmp/fabloc-measure-XXXXXX)
 pids=()
 cleanup() {
@@ -37,7 +46,7 @@ cleanup() {
 }
 trap cleanup EXIT
 
-"$build/bin/fabloc-server" --grpc-addr 127.0.0.1:0 --http-addr 127.0.0.1:0 --model-dir "$models" \
+"$server" --grpc-addr 127.0.0.1:0 --http-addr 127.0.0.1:0 --model-dir "$models" \
   --http-threads $((connections + 8)) --ready-file "$work/ready.json" "$@" >"$work/server.log" 2>&1 &
 pid=$!
 pids+=("$pid")
@@ -96,12 +105,13 @@ bad = re.search(r"non-2xx or 3xx responses: (\d+)|non-200 answers: ([1-9]\d*)", 
 print(f"{rps:.0f} {ms('50%'):.3f} {ms('99%'):.3f}" + (" errors" if bad else ""))
 EOF
 }
+# For fabloc bench the rate is scans/s (= requests/s but for batches).
 bench_figures() {
   python3 - "$1" <<'EOF'
 import json, sys
 r = json.load(open(sys.argv[1]))
 l = r["latency_ms"]
-print(f"{r['requests_per_second']:.0f} {l['p50']:.3f} {l['p99']:.3f}" + (" errors" if r["requests_failed"] else ""))
+print(f"{r['scans_per_second']:.0f} {l['p50']:.3f} {l['p99']:.3f}" + (" errors" if r["requests_failed"] else ""))
 EOF
 }
 
@@ -134,21 +144,26 @@ run_wrk() {  # name url [lua script [script args...]]
   total=$(sed -n 's/^ *\([0-9]*\) requests in .*/\1/p' "$work/$name.txt")
   [ "$name" = nginx ] || cpu_us[$name]=$(cpu_per_request "$before" "$after" "${total:-0}")
 }
-run_bench() {  # name [bench flags...]
+run_bench() {  # name [bench flags...]: over gRPC unless the flags say --http; -c 4 unless given
   local name=$1
   shift
-  echo "== $name: fabloc bench -c 4 -d $seconds $*"
+  local target=(--grpc "127.0.0.1:$grpc")
+  case " $* " in *" --http "*) target=() ;; esac
+  local count=(-c 4)
+  case " $* " in *" -c "*) count=() ;; esac
+  echo "== $name: fabloc bench ${count[*]} -d $seconds $*"
   local before
   before=$(server_ticks)
   start_profile "$name"
-  "$cli" --json --grpc "127.0.0.1:$grpc" bench --site ujiindoorloc -c 4 -d "$seconds" "$@" \
+  "$cli" --json "${target[@]}" bench --site ujiindoorloc "${count[@]}" -d "$seconds" "$@" \
     >"$work/$name.json"
   local after
   after=$(server_ticks)
   stop_profile
   figures[$name]=$(bench_figures "$work/$name.json")
+  # CPU per scan: each scan of a batch call counts.
   local total
-  total=$(python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(r['requests_ok'] + r['requests_failed'])" "$work/$name.json")
+  total=$(python3 -c "import json,sys; r=json.load(open(sys.argv[1])); print(round(r['scans_per_second'] * r['seconds']) + r['requests_failed'])" "$work/$name.json")
   cpu_us[$name]=$(cpu_per_request "$before" "$after" "$total")
 }
 
@@ -209,23 +224,45 @@ rss "after HTTP load"
 run_bench grpc_localize
 run_bench grpc_health --call health
 rss "after gRPC load"
+# Open loop at 80 % of what the closed loops reached in this run: the p99 a client sees there.
+eighty() { python3 -c "import sys; print(max(1, round(0.8 * float(sys.argv[1]))))" "$1"; }
+read -r http_rps _ <<<"${figures[http_localize]}"
+read -r grpc_rps _ <<<"${figures[grpc_localize]}"
+http_rate=$(eighty "$http_rps")
+grpc_rate=$(eighty "$grpc_rps")
+run_bench http_open --http "127.0.0.1:$http" -c "$connections" --rate "$http_rate"
+run_bench grpc_open --rate "$grpc_rate"
+# Batches of 100 scans, a few calls in flight: scans/s against the single calls' requests/s.
+run_bench http_batch --http "127.0.0.1:$http" -c 4 --call batch --batch-size 100
+run_bench grpc_batch --call batch --batch-size 100 --in-flight 8
+rss "after batches"
 
 echo
 printf '%-16s %12s %9s %9s %18s\n' "what" "requests/s" "p50 ms" "p99 ms" "server CPU us/req"
-for name in nginx healthz http_localize grpc_localize grpc_health; do
+for name in nginx healthz http_localize grpc_localize grpc_health http_open grpc_open http_batch grpc_batch; do
   read -r rps p50 p99 note <<<"${figures[$name]}"
+  case $name in
+    http_open) note="open loop at $http_rate/s ${note:-}" ;;
+    grpc_open) note="open loop at $grpc_rate/s ${note:-}" ;;
+    *_batch) note="scans/s and CPU per scan, 100 scans a call ${note:-}" ;;
+  esac
   printf '%-16s %12s %9s %9s %18s %s\n' "$name" "$rps" "$p50" "$p99" "${cpu_us[$name]:--}" "${note:-}"
 done
 ratio() { python3 -c "import sys; print(f'{float(sys.argv[1]) / float(sys.argv[2]):.2f}')" "$1" "$2"; }
 read -r nginx_rps _ <<<"${figures[nginx]}"
 read -r healthz_rps _ <<<"${figures[healthz]}"
-read -r http_rps _ <<<"${figures[http_localize]}"
-read -r grpc_rps _ <<<"${figures[grpc_localize]}"
 read -r health_rps _ <<<"${figures[grpc_health]}"
+read -r _ _ http_open_p99 _ <<<"${figures[http_open]}"
+read -r _ _ grpc_open_p99 _ <<<"${figures[grpc_open]}"
+read -r http_batch_sps _ <<<"${figures[http_batch]}"
+read -r grpc_batch_sps _ <<<"${figures[grpc_batch]}"
 echo "ratio HTTP localize / healthz:     $(ratio "$http_rps" "$healthz_rps")"
 echo "ratio gRPC localize / gRPC health: $(ratio "$grpc_rps" "$health_rps")"
 echo "ratio healthz / nginx:             $(ratio "$healthz_rps" "$nginx_rps")"
 echo "server CPU per request, localize / stack alone: HTTP $(ratio "${cpu_us[http_localize]}" "${cpu_us[healthz]}"), gRPC $(ratio "${cpu_us[grpc_localize]}" "${cpu_us[grpc_health]}")"
+echo "p99 at 80 % of the closed-loop load (open loop): HTTP $http_open_p99 ms at $http_rate/s, gRPC $grpc_open_p99 ms at $grpc_rate/s"
+echo "batch scans/s / single localize requests/s: HTTP $(ratio "$http_batch_sps" "$http_rps"), gRPC $(ratio "$grpc_batch_sps" "$grpc_rps"); server CPU per scan, batch / single: HTTP $(ratio "${cpu_us[http_batch]}" "${cpu_us[http_localize]}"), gRPC $(ratio "${cpu_us[grpc_batch]}" "${cpu_us[grpc_localize]}")"
+echo "load average: $(cut -d' ' -f1-3 /proc/loadavg)"
 for name in "${profiled[@]}"; do
   echo "profile of the server during $name (perf, user + kernel samples): $(profile_summary "$work/$name.perf" "${cpu_us[$name]}")"
 done
