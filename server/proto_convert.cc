@@ -38,12 +38,12 @@ StatusOr<std::vector<Reading>> ReadingsFromProto(
     const google::protobuf::RepeatedPtrField<v1::Reading>& readings, std::string_view path,
     bool allow_empty) {
   const size_t n = static_cast<size_t>(readings.size());
-  std::string field = path.empty() ? "readings" : std::string(path) + ".readings";
+  auto field = [&] { return path.empty() ? std::string("readings") : std::string(path) + ".readings"; };
   if (n == 0 && !allow_empty) {
-    return Status::InvalidArgument(field + ": empty; a scan needs at least one reading");
+    return Status::InvalidArgument(field() + ": empty; a scan needs at least one reading");
   }
   if (n > kMaxReadingsPerScan) {
-    return Status::InvalidArgument(field + ": " + std::to_string(n) +
+    return Status::InvalidArgument(field() + ": " + std::to_string(n) +
                                    " readings; at most 4096 are allowed in one scan");
   }
   std::vector<Reading> out;
@@ -54,8 +54,9 @@ StatusOr<std::vector<Reading>> ReadingsFromProto(
       return Status::InvalidArgument(Indexed(path, "readings", i) +
                                      ".rssi_dbm: missing; every reading needs its RSSI in dBm");
     }
-    if (Status s = ValidateReading(r.bssid(), r.rssi_dbm(), Indexed(path, "readings", i)); !s.ok()) {
-      return s;
+    // The reading's path is spelled out only for the message of an invalid one.
+    if (!ValidateReading(r.bssid(), r.rssi_dbm(), "").ok()) {
+      return ValidateReading(r.bssid(), r.rssi_dbm(), Indexed(path, "readings", i));
     }
     out.push_back(Reading{r.bssid(), r.rssi_dbm()});
   }
