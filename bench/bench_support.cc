@@ -85,4 +85,32 @@ const SiteModel& BundledModel() {
   return *model;
 }
 
+const SiteModel& ServedModel() {
+  static const std::shared_ptr<const SiteModel> model = [] {
+    const char* path = std::getenv("FABLOC_BENCH_MODEL");
+    if (path != nullptr && *path != '\0' && std::ifstream(path).good()) {
+      auto loaded = LoadModelFile(path);
+      if (!loaded.ok()) {
+        std::fprintf(stderr, "loading FABLOC_BENCH_MODEL=%s: %s\n", path, loaded.status().ToString().c_str());
+        std::exit(1);
+      }
+      return *loaded;
+    }
+    TrainOptions options;  // as the server's default site: 5 dBm bins, everything tuned
+    auto trained = SiteModel::Train(UjiScans(), options);
+    if (!trained.ok()) {
+      std::fprintf(stderr, "training the served model: %s\n", trained.status().ToString().c_str());
+      std::exit(1);
+    }
+    if (path != nullptr && *path != '\0') {
+      if (Status saved = SaveModelFile(**trained, path); !saved.ok()) {
+        std::fprintf(stderr, "storing FABLOC_BENCH_MODEL=%s: %s\n", path, saved.ToString().c_str());
+        std::exit(1);
+      }
+    }
+    return *trained;
+  }();
+  return *model;
+}
+
 }  // namespace fabloc::bench

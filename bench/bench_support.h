@@ -22,6 +22,13 @@ const std::vector<LabelledScan>& UjiScans();
 // 5 dBm bins, no tuning; exits the program if training fails.
 const SiteModel& BundledModel();
 
+// The model the server serves for its default site: the model file named by FABLOC_BENCH_MODEL
+// when that file exists (e.g. a site's stored version, DIR/<site>/<version>.fabloc), else trained on
+// UjiScans() the way the server trains its default site (detector and answer tuned on held-out
+// users), then stored at FABLOC_BENCH_MODEL when that is set, so the next run loads it. Exits the
+// program on failure.
+const SiteModel& ServedModel();
+
 // Peak resident memory added by a step: Start() returns freed heap to the system and resets the
 // kernel's high-water mark (/proc/self/clear_refs), Stop() reads it back. When the reset is not
 // permitted, falls back to getrusage's lifetime peak, which under-reports a step that does not set

@@ -1,6 +1,7 @@
 // Query benchmarks on one model of the full UJIIndoorLoc training set (all 19,937 scans, 5 dBm
 // bins): per-query latency of the fast engine (p50/p99 counters, and each query's least over a few
-// rounds, default answer beside top-1), the reference engine on the same
+// rounds, default answer beside top-1, on this model and on the one the server serves for its
+// default site), the reference engine on the same
 // queries with the speed ratio and a check that both give the same log-likelihoods and answers, and
 // the model's resident and file size.
 #include <benchmark/benchmark.h>
@@ -45,6 +46,17 @@ void Prepare(const benchmark::State&) {
   Queries();
 }
 
+// range(1) of the benchmarks that take it: 0 = the bundled model (the paper's detector, fixed), 1 =
+// the model the server serves for its default site (ServedModel: tuned, or FABLOC_BENCH_MODEL).
+const SiteModel& ModelOf(const benchmark::State& state) {
+  return state.range(1) == 0 ? BundledModel() : ServedModel();
+}
+
+void PrepareBoth(const benchmark::State& state) {
+  ModelOf(state);
+  Queries();
+}
+
 double Microseconds(std::chrono::steady_clock::time_point since) {
   return std::chrono::duration<double, std::micro>(std::chrono::steady_clock::now() - since).count();
 }
@@ -82,7 +94,7 @@ void BM_Localize(benchmark::State& state) {
 // of a few rounds is the engine's own cost, which a single run's quantiles mix with the
 // scheduler's; the ratio of the two answers compares them in the same conditions.
 void BM_LeastOfRounds(benchmark::State& state) {
-  const SiteModel& model = BundledModel();
+  const SiteModel& model = ModelOf(state);
   const auto& queries = Queries();
   LocalizeOptions posterior, top1;
   top1.answer = AnswerMode::kTop1;
@@ -123,7 +135,7 @@ void BM_LeastOfRounds(benchmark::State& state) {
 // ratio, the largest relative log-likelihood difference over every place, and how many answers
 // (building, floor, position) differ.
 void BM_FastVersusReference(benchmark::State& state) {
-  const SiteModel& model = BundledModel();
+  const SiteModel& model = ModelOf(state);
   const auto& queries = Queries();
   const size_t count = static_cast<size_t>(state.range(0));
   LocalizeOptions fast, reference;
@@ -187,8 +199,10 @@ BENCHMARK(BM_Localize)->Setup(Prepare)->ArgNames({"top1", "reference"})
     ->Args({0, 0})->Args({1, 0})->Iterations(3000)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_Localize)->Setup(Prepare)->ArgNames({"top1", "reference"})
     ->Args({0, 1})->Iterations(10)->Unit(benchmark::kMicrosecond)->UseRealTime();
-BENCHMARK(BM_LeastOfRounds)->Setup(Prepare)->Arg(8)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_FastVersusReference)->Setup(Prepare)->Arg(12)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_LeastOfRounds)->Setup(PrepareBoth)->ArgNames({"rounds", "served"})
+    ->Args({8, 0})->Args({8, 1})->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_FastVersusReference)->Setup(PrepareBoth)->ArgNames({"queries", "served"})
+    ->Args({12, 0})->Args({12, 1})->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_ModelMemory)->Setup(Prepare)->Iterations(3)->Unit(benchmark::kMillisecond);
 
 }  // namespace

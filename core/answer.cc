@@ -161,8 +161,10 @@ double NewPlaceLogLikelihood(const PlaceDatabase& places, const std::vector<doub
   return LogMeanExp(keep, keep + count);
 }
 
+// The best place and, when `with_sum` (top-1's confidence, the top matches' probabilities and
+// FAB-MAP's new-place hypothesis need it), the posterior's sum and FAB-MAP's new-place probability.
 KnownPosterior PosteriorOverKnown(const PlaceDatabase& places, const std::vector<double>& ll,
-                                  const AnswerOptions& options, LocalizeResult* result) {
+                                  const AnswerOptions& options, bool with_sum, LocalizeResult* result) {
   const uint32_t n = places.num_places();
   KnownPosterior post;
   const double* known = ll.data();
@@ -170,6 +172,7 @@ KnownPosterior PosteriorOverKnown(const PlaceDatabase& places, const std::vector
   post.best = FirstLargest(known, n, &block_max);
   post.top = known[post.best];
   post.block_max = &block_max;
+  if (!with_sum) return post;
   // The few places near the best first, without a branch per place, then their terms in order.
   thread_local std::vector<uint32_t> near;
   near.resize(n);
@@ -331,13 +334,15 @@ void AddTopMatches(const PlaceDatabase& places, const std::vector<double>& ll, c
 struct Evidence {
   const uint32_t* place = nullptr;
   const double* distance = nullptr;
+  const double* ll = nullptr;  // the log-likelihood of place[i]
   size_t count = 0;
   bool complete = false;
 };
 
-// Every place with its distance: `distances` when it has one per place, else the listed ones and
-// the others at 1.
-Evidence CompleteEvidence(uint32_t n, const Evidence& listed, const std::vector<double>* distances) {
+// Every place with its distance and log-likelihood (`ll`, one per place): `distances` when it has
+// one per place, else the listed ones and the others at 1.
+Evidence CompleteEvidence(uint32_t n, const Evidence& listed, const std::vector<double>* distances,
+                          const double* ll) {
   thread_local std::vector<uint32_t> identity;
   thread_local std::vector<double> dense;
   if (identity.size() < n) {
@@ -351,27 +356,96 @@ Evidence CompleteEvidence(uint32_t n, const Evidence& listed, const std::vector<
     for (size_t i = 0; i < listed.count; ++i) dense[listed.place[i]] = listed.distance[i];
     distance = dense.data();
   }
-  return Evidence{identity.data(), distance, n, true};
+  return Evidence{identity.data(), distance, ll, n, true};
 }
 
-// Calls visit(p) for every place not in `evidence` whose log-likelihood is at least `threshold`, in
-// increasing order; the blocks whose largest log-likelihood stays below it are skipped whole.
-template <typename Visit>
-void ForUnlisted(const double* ll, uint32_t n, const KnownPosterior& post, const Evidence& evidence,
-                 double threshold, Visit visit) {
-  const std::vector<double>& block_max = *post.block_max;
-  size_t i = 0;
-  for (uint32_t b = 0; b < block_max.size(); ++b) {
-    if (!(block_max[b] >= threshold)) continue;
-    const uint32_t end = std::min(n, (b + 1) * kBlock);
-    for (uint32_t p = b * kBlock; p < end; ++p) {
-      if (!(ll[p] >= threshold)) continue;
-      while (i < evidence.count && evidence.place[i] < p) ++i;
-      if (i < evidence.count && evidence.place[i] == p) continue;
-      visit(p);
+// The area a step of the answer weighs places in: a building, or one floor (its index in
+// PlaceDatabase::floors). Its visitor filters by it; the sparse enumeration reaches only its places.
+struct UnlistedScope {
+  bool whole_building = false;
+  int32_t building = 0;
+  uint32_t floor_index = 0;
+};
+
+// The places the fingerprint evidence does not list, over a dense array of every place's
+// log-likelihood (one answer tail for both engines: this is what MakeAnswer and MakeFastAnswer give
+// it; SparseUnlisted below is the sparse engine's).
+class DenseUnlisted {
+ public:
+  DenseUnlisted(const double* ll, uint32_t n, const KnownPosterior& post) : ll_(ll), n_(n), post_(post) {}
+
+  // Calls visit(p, log-likelihood) for every place not in `evidence` whose log-likelihood is at
+  // least `threshold`, in increasing order; the blocks whose largest log-likelihood stays below it
+  // are skipped whole.
+  template <typename Visit>
+  void ForEach(const Evidence& evidence, double threshold, const UnlistedScope&, Visit visit) const {
+    const std::vector<double>& block_max = *post_.block_max;
+    size_t i = 0;
+    for (uint32_t b = 0; b < block_max.size(); ++b) {
+      if (!(block_max[b] >= threshold)) continue;
+      const uint32_t end = std::min(n_, (b + 1) * kBlock);
+      for (uint32_t p = b * kBlock; p < end; ++p) {
+        if (!(ll_[p] >= threshold)) continue;
+        while (i < evidence.count && evidence.place[i] < p) ++i;
+        if (i < evidence.count && evidence.place[i] == p) continue;
+        visit(p, ll_[p]);
+      }
     }
   }
-}
+  // Every place, the unlisted ones at distance 1.
+  Evidence Complete(const Evidence& listed) const { return CompleteEvidence(n_, listed, nullptr, ll_); }
+
+ private:
+  const double* ll_;
+  uint32_t n_;
+  const KnownPosterior& post_;
+};
+
+// The places the sparse engine's evidence does not list: the other touched places and the
+// untouched ones (sparse_likelihoods.h). A step reaches them through its area's places, and only
+// when the heaviest of them all reaches its threshold.
+class SparseUnlisted {
+ public:
+  explicit SparseUnlisted(const SparseLikelihoods& ll) : ll_(ll) {}
+
+  template <typename Visit>
+  void ForEach(const Evidence& evidence, double threshold, const UnlistedScope& scope, Visit visit) const {
+    if (!AnyReaches(threshold)) return;
+    const auto [first, last] = scope.whole_building ? ll_.areas->OfBuilding(scope.building)
+                                                    : ll_.areas->OfFloor(scope.floor_index);
+    size_t i = 0;
+    for (const uint32_t* at = first; at != last; ++at) {
+      const uint32_t p = *at;
+      const double lp = ll_.ll(p);
+      if (!(lp >= threshold)) continue;
+      while (i < evidence.count && evidence.place[i] < p) ++i;
+      if (i < evidence.count && evidence.place[i] == p) continue;
+      visit(p, lp);
+    }
+  }
+  // Every place, the unlisted ones at distance 1: a pass over every place, for the rare answers
+  // whose bounds cannot exclude the unlisted ones (a non-finite best likelihood or temperature).
+  Evidence Complete(const Evidence& listed) const {
+    thread_local std::vector<double> every;
+    every.resize(ll_.num_places);
+    for (uint32_t p = 0; p < ll_.num_places; ++p) every[p] = ll_.ll(p);
+    return CompleteEvidence(ll_.num_places, listed, nullptr, every.data());
+  }
+
+ private:
+  // Whether any place outside the matched ones has a log-likelihood of at least `threshold`.
+  bool AnyReaches(double threshold) const {
+    for (double x : ll_.others_ll) {
+      if (x >= threshold) return true;
+    }
+    for (uint32_t r = 0; r < ll_.num_places; ++r) {
+      if (!ll_.touched(ll_.by_base[r])) return ll_.untouched_ll(ll_.by_base[r]) >= threshold;
+    }
+    return false;
+  }
+
+  const SparseLikelihoods& ll_;
+};
 
 // The log-likelihood above which an unlisted place (distance 1) may reach log-weight `floor` at
 // temperature `t`: t * (ll - top) - lambda >= floor. Lowered by a margin far above the rounding of
@@ -384,13 +458,13 @@ double UnlistedThreshold(double top, double floor, double lambda, double t) {
 // The posterior answer's log-weights t * (ll - top) - lambda * distance of the listed places into
 // `out` (-inf outside the building, whose floors `in_building` marks), and the largest of them
 // (-inf when none is listed).
-double ListedLogWeights(const double* ll, double top, double t, const Evidence& evidence, double lambda,
+double ListedLogWeights(double top, double t, const Evidence& evidence, double lambda,
                         const uint32_t* floor_of_place, const uint8_t* in_building, double* out) {
   constexpr double kNone = -std::numeric_limits<double>::infinity();
   if (evidence.count == 0) return kNone;
   for (size_t i = 0; i < evidence.count; ++i) {
     const uint32_t p = evidence.place[i];
-    const double lw = t * (ll[p] - top) - lambda * evidence.distance[i];
+    const double lw = t * (evidence.ll[i] - top) - lambda * evidence.distance[i];
     out[i] = in_building[floor_of_place[p]] ? lw : kNone;
   }
   return Largest(out, evidence.count);
@@ -528,19 +602,16 @@ void FabMapPosterior(const PlaceDatabase& places, const std::vector<double>& ll,
 // join a step only when the listed ones do not prove them too light for it, and then only those
 // whose log-likelihood can reach it. The unlisted places of every step's sum are in its list, in
 // place order, so the sums are term for term those over every place.
-void FingerprintPosterior(const PlaceDatabase& places, const std::vector<double>& ll, const KnownPosterior& post,
-                          Evidence evidence, const AnswerOptions& options, LocalizeResult* result,
-                          double* spread_m) {
-  const uint32_t n = places.num_places();
-  const double* known = ll.data();
-  const double top = post.top;
+// `unlisted` enumerates the places the evidence does not list (DenseUnlisted, SparseUnlisted); `top`
+// is the largest log-likelihood of any place.
+template <typename Unlisted>
+void FingerprintPosterior(const PlaceDatabase& places, double top, const Unlisted& unlisted, Evidence evidence,
+                          const AnswerOptions& options, LocalizeResult* result, double* spread_m) {
   const double t = options.temperature, tp = options.position_temperature, lambda = options.fingerprint_weight;
   const uint32_t* floor_of_place = places.floor_of_place();
   const std::vector<std::pair<int32_t, int32_t>>& floors = places.floors();
   // The bounds on unlisted places need positive temperatures and a finite best place.
-  if (!evidence.complete && !(t > 0.0 && tp > 0.0 && std::isfinite(top))) {
-    evidence = CompleteEvidence(n, evidence, nullptr);
-  }
+  if (!evidence.complete && !(t > 0.0 && tp > 0.0 && std::isfinite(top))) evidence = unlisted.Complete(evidence);
 
   // The building is the kNN baseline's vote among the places nearest in fingerprint distance: a low
   // temperature spreads the weight over many places, and a big building's many weak matches must
@@ -554,35 +625,37 @@ void FingerprintPosterior(const PlaceDatabase& places, const std::vector<double>
 
   thread_local std::vector<double> log_weights;
   log_weights.resize(evidence.count);
-  double heaviest =
-      ListedLogWeights(known, top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data());
+  double heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data());
   if (!evidence.complete && !(-lambda <= heaviest - kTemperedCutoff)) {
     // Unlisted places of the building may carry weight: list them with the others.
     const double threshold = UnlistedThreshold(top, heaviest - kTemperedCutoff, lambda, t);
     if (std::isnan(threshold)) {
-      evidence = CompleteEvidence(n, evidence, nullptr);
+      evidence = unlisted.Complete(evidence);
     } else {
       thread_local std::vector<uint32_t> merged_place;
-      thread_local std::vector<double> merged_distance;
+      thread_local std::vector<double> merged_distance, merged_ll;
       merged_place.clear();
       merged_distance.clear();
+      merged_ll.clear();
       size_t i = 0;
-      ForUnlisted(known, n, post, evidence, threshold, [&](uint32_t p) {
+      unlisted.ForEach(evidence, threshold, UnlistedScope{true, building, 0}, [&](uint32_t p, double lp) {
         if (!in_building[floor_of_place[p]]) return;
         for (; i < evidence.count && evidence.place[i] < p; ++i) {
           merged_place.push_back(evidence.place[i]);
           merged_distance.push_back(evidence.distance[i]);
+          merged_ll.push_back(evidence.ll[i]);
         }
         merged_place.push_back(p);
         merged_distance.push_back(1.0);
+        merged_ll.push_back(lp);
       });
       merged_place.insert(merged_place.end(), evidence.place + i, evidence.place + evidence.count);
       merged_distance.insert(merged_distance.end(), evidence.distance + i, evidence.distance + evidence.count);
-      evidence = Evidence{merged_place.data(), merged_distance.data(), merged_place.size(), false};
+      merged_ll.insert(merged_ll.end(), evidence.ll + i, evidence.ll + evidence.count);
+      evidence = Evidence{merged_place.data(), merged_distance.data(), merged_ll.data(), merged_place.size(), false};
     }
     log_weights.resize(evidence.count);
-    heaviest =
-        ListedLogWeights(known, top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data());
+    heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data());
   }
   const double* log_weight = log_weights.data();
 
@@ -613,19 +686,25 @@ void FingerprintPosterior(const PlaceDatabase& places, const std::vector<double>
   Nearest nearest(static_cast<size_t>(std::max(1, options.position_places)));
   for (size_t i = 0; i < evidence.count; ++i) {
     const uint32_t p = evidence.place[i];
-    if (floor_of_place[p] == floor_index) nearest.Consider(tp * (known[p] - top) - lambda * evidence.distance[i], p);
+    if (floor_of_place[p] == floor_index) nearest.Consider(tp * (evidence.ll[i] - top) - lambda * evidence.distance[i], p);
   }
   if (!evidence.complete && (!nearest.full() || !(nearest.last() > -lambda))) {
     // Unlisted places of the floor may enter: those that can reach the last kept weight (ties go to
     // the smaller place, so reaching it is enough), or all of them while fewer than `keep` are kept.
     const double threshold = nearest.full() ? UnlistedThreshold(top, nearest.last(), lambda, tp)
                                             : -std::numeric_limits<double>::infinity();
-    ForUnlisted(known, n, post, evidence, threshold, [&](uint32_t p) {
-      if (floor_of_place[p] == floor_index) nearest.Consider(tp * (known[p] - top) - lambda * 1.0, p);
+    unlisted.ForEach(evidence, threshold, UnlistedScope{false, 0, floor_index}, [&](uint32_t p, double lp) {
+      if (floor_of_place[p] == floor_index) nearest.Consider(tp * (lp - top) - lambda * 1.0, p);
     });
   }
   SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
   if (options.position_knn_blend > 0.0) BlendVotersPosition(places, voters, floor_index, options, result);
+}
+
+// Whether the new-place probability is the fitted one on the fingerprint distance (answer.h), which
+// then takes the place of FAB-MAP's own.
+bool FittedNewPlace(const AnswerOptions& options) {
+  return options.new_place_slope > 0.0 && options.new_place_prior > 0.0;
 }
 
 // The new-place probability from the nearest place's fingerprint distance (answer.h); unlisted
@@ -644,17 +723,18 @@ LocalizeResult Answer(const PlaceDatabase& places, const std::vector<double>& ll
                       AnswerMode mode, const AnswerOptions& options, int top_k, double* spread_m) {
   LocalizeResult result;
   if (places.num_places() == 0) return result;
-  const KnownPosterior post = PosteriorOverKnown(places, ll, options, &result);
-  if (evidence && options.new_place_slope > 0.0 && options.new_place_prior > 0.0) {
-    result.new_place_probability = FingerprintNewPlace(*evidence, options);
-  }
+  const bool fitted_new_place = evidence && FittedNewPlace(options);
+  const bool with_sum = mode == AnswerMode::kTop1 || top_k > 0 || !fitted_new_place;
+  const KnownPosterior post = PosteriorOverKnown(places, ll, options, with_sum, &result);
+  if (fitted_new_place) result.new_place_probability = FingerprintNewPlace(*evidence, options);
   if (mode == AnswerMode::kTop1) {
     result.location = places.location(post.best);
     result.confidence = 1.0 / post.sum;
     result.accuracy_m = options.top1_accuracy.Radius(0.0);
     if (spread_m) *spread_m = 0.0;
   } else if (evidence) {
-    FingerprintPosterior(places, ll, post, *evidence, options, &result, spread_m);
+    FingerprintPosterior(places, post.top, DenseUnlisted(ll.data(), places.num_places(), post), *evidence, options,
+                         &result, spread_m);
   } else {
     FabMapPosterior(places, ll, post, options, &result, spread_m);
   }
@@ -669,7 +749,7 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
                           int top_k, double* spread_m) {
   const uint32_t n = places.num_places();
   if (mode == AnswerMode::kPosterior && distances.size() == n && n > 0 && options.fingerprint_weight > 0.0) {
-    const Evidence every = CompleteEvidence(n, Evidence{}, &distances);
+    const Evidence every = CompleteEvidence(n, Evidence{}, &distances, ll.data());
     return Answer(places, ll, &every, mode, options, top_k, spread_m);
   }
   return Answer(places, ll, nullptr, mode, options, top_k, spread_m);
@@ -679,10 +759,41 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
                               const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
                               int top_k, double* spread_m) {
   if (mode == AnswerMode::kPosterior && matches != nullptr && options.fingerprint_weight > 0.0) {
-    const Evidence visited{matches->places.data(), matches->distances.data(), matches->places.size(), false};
+    thread_local std::vector<double> visited_ll;
+    visited_ll.resize(matches->places.size());
+    for (size_t i = 0; i < visited_ll.size(); ++i) visited_ll[i] = ll[matches->places[i]];
+    const Evidence visited{matches->places.data(), matches->distances.data(), visited_ll.data(),
+                           matches->places.size(), false};
     return Answer(places, ll, &visited, mode, options, top_k, spread_m);
   }
   return Answer(places, ll, nullptr, mode, options, top_k, spread_m);
+}
+
+bool SparseAnswerApplies(AnswerMode mode, const AnswerOptions& options, int top_k) {
+  return mode == AnswerMode::kPosterior && options.fingerprint_weight > 0.0 && FittedNewPlace(options) &&
+         top_k <= 0;
+}
+
+LocalizeResult MakeSparseAnswer(const PlaceDatabase& places, const SparseLikelihoods& ll, const AnswerOptions& options,
+                                double* spread_m) {
+  LocalizeResult result;
+  if (places.num_places() == 0) return result;
+  // The largest log-likelihood: the touched places', or the heaviest untouched place's (the first
+  // untouched one by base).
+  double top = -std::numeric_limits<double>::infinity();
+  if (!ll.matched_ll.empty()) top = std::max(top, Largest(ll.matched_ll.data(), ll.matched_ll.size()));
+  if (!ll.others_ll.empty()) top = std::max(top, Largest(ll.others_ll.data(), ll.others_ll.size()));
+  for (uint32_t r = 0; r < ll.num_places; ++r) {
+    if (ll.touched(ll.by_base[r])) continue;
+    const double x = ll.untouched_ll(ll.by_base[r]);
+    top = x > top ? x : top;
+    break;
+  }
+  const Evidence matched{ll.matched.places.data(), ll.matched.distances.data(), ll.matched_ll.data(),
+                         ll.matched.places.size(), false};
+  result.new_place_probability = FingerprintNewPlace(matched, options);
+  FingerprintPosterior(places, top, SparseUnlisted(ll), matched, options, &result, spread_m);
+  return result;
 }
 
 // The position weights of the posterior answer: tp * (ll - top) - lambda * distance, where every

@@ -29,6 +29,7 @@
 #include "core/fingerprint_distance.h"
 #include "core/place_database.h"
 #include "core/site_model.h"
+#include "core/sparse_likelihoods.h"
 
 namespace fabloc {
 
@@ -71,6 +72,16 @@ LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>
 LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<double>& log_likelihoods,
                               const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
                               int top_k, double* spread_m = nullptr);
+
+// Whether MakeSparseAnswer gives the answer of `mode`, `options` and `top_k`: the default answer
+// (posterior, fingerprint evidence, the fitted new-place probability), without top matches.
+bool SparseAnswerApplies(AnswerMode mode, const AnswerOptions& options, int top_k);
+
+// That answer, MakeFastAnswer's bit for bit, from the sparse engine's likelihoods
+// (sparse_likelihoods.h): the same answer tail, which reaches the places the engine did not touch
+// through their bound instead of a pass over every place, so its work does not grow with the site.
+LocalizeResult MakeSparseAnswer(const PlaceDatabase& places, const SparseLikelihoods& log_likelihoods,
+                                const AnswerOptions& options, double* spread_m = nullptr);
 
 // One place's evidence from a query, as a log-weight (larger is more likely; only differences count).
 struct PlaceEvidence {

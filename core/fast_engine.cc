@@ -14,6 +14,7 @@
 #endif
 
 #include "core/site_model_impl.h"
+#include "core/sparse_likelihoods.h"
 
 namespace fabloc {
 namespace {
@@ -32,6 +33,12 @@ struct Scratch {
   std::vector<double> level_pair;      // (prefix, overlap term) per place level, for one heard access point
   std::vector<uint32_t> visited;       // places with an overlap, and their overlaps
   std::vector<double> visited_overlap;
+  // The sparse pass's touched places: stamps, the list in increasing order, and a bitmap with a
+  // summary word per 64 words (zero between queries).
+  std::vector<uint32_t> place_stamp;
+  std::vector<uint32_t> first_touch;
+  std::vector<uint64_t> touched_bits;
+  std::vector<uint64_t> touched_words;
   uint32_t generation = 0;
 };
 
@@ -102,20 +109,20 @@ size_t FinishPairs(const double* pair, uint32_t n, double constant, double* scor
   return count;
 }
 
-}  // namespace
-
-void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out,
-                        FingerprintMatches* matches) {
+// Touches the query's features and their tree children: fills s.touched_aps (the query's own access
+// points first, `*heard` of them), the per-bin deltas of each touched access point and
+// s.query_level; returns the query constant (likelihood_tables.h).
+double PrepareQuery(const SiteModel::Impl& model, const EncodedScan& query, Scratch& s, size_t* heard) {
   const uint32_t k = static_cast<uint32_t>(model.encoder.bins_per_ap());
   const uint32_t aps = static_cast<uint32_t>(model.encoder.vocabulary().size());
   const uint32_t m = aps * k;
-  Scratch& s = scratch;
   if (s.feature_stamp.size() < m) s.feature_stamp.assign(m, 0), s.bin_delta.assign(m, 0.0);
   if (s.ap_stamp.size() < aps) s.ap_stamp.assign(aps, 0), s.query_level.assign(aps, 0);
   if (s.prefix.size() < k + 1) s.prefix.assign(k + 1, 0.0);
   if (++s.generation == 0) {
     std::fill(s.feature_stamp.begin(), s.feature_stamp.end(), 0);
     std::fill(s.ap_stamp.begin(), s.ap_stamp.end(), 0);
+    std::fill(s.place_stamp.begin(), s.place_stamp.end(), 0);
     s.generation = 1;
   }
   const uint32_t gen = s.generation;
@@ -139,7 +146,7 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
     s.query_level[l.ap] = l.level;
     touch_ap(l.ap);
   }
-  const size_t heard = s.touched_aps.size();
+  *heard = s.touched_aps.size();
   for (const ApLevel& l : query.levels) {
     const uint32_t first = l.ap * k;
     for (uint32_t f = first; f < first + l.level; ++f) {
@@ -159,23 +166,47 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
     touch_ap(ap);
     s.bin_delta[f] += t.place_delta(f, v, u);
   }
+  return constant;
+}
 
+// prefix[b] = the sum of the first b bin deltas of `ap` (a place at level b gains prefix[b]).
+void FillPrefix(const Scratch& s, uint32_t ap, uint32_t k, double* prefix) {
+  prefix[0] = 0.0;
+  for (uint32_t b = 0; b < k; ++b) prefix[b + 1] = prefix[b] + s.bin_delta[ap * k + b];
+}
+
+// (prefix, overlap term) per place level of a heard access point at `query_level`: one add sums both.
+void FillLevelPairs(const SiteModel::Impl& model, uint8_t query_level, const double* prefix, uint32_t k,
+                    Scratch& s) {
+  s.level_pair.resize(2 * static_cast<size_t>(model.fingerprints.levels()));
+  s.overlap_term.resize(model.fingerprints.levels());
+  model.fingerprints.OverlapTerms(query_level, s.overlap_term.data());
+  for (size_t b = 0; b < s.overlap_term.size(); ++b) {
+    s.level_pair[2 * b] = b <= k ? prefix[b] : 0.0;  // levels above the bins (none in a valid model) add nothing
+    s.level_pair[2 * b + 1] = s.overlap_term[b];
+  }
+}
+
+}  // namespace
+
+void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out,
+                        FingerprintMatches* matches) {
+  Scratch& s = scratch;
+  size_t heard = 0;
+  const double constant = PrepareQuery(model, query, s, &heard);
+  const uint32_t k = static_cast<uint32_t>(model.encoder.bins_per_ap());
   const PlaceDatabase& db = model.places;
   const uint32_t* entry = db.posting_entry();
   const uint8_t* level = db.posting_level();
   double* prefix = s.prefix.data();
-  auto fill_prefix = [&](uint32_t ap) {
-    prefix[0] = 0.0;
-    for (uint32_t b = 0; b < k; ++b) prefix[b + 1] = prefix[b] + s.bin_delta[ap * k + b];
-  };
-  const std::vector<double>& base = t.entry_base();
+  const std::vector<double>& base = model.tables.entry_base();
   const uint32_t entries = static_cast<uint32_t>(base.size());
   const uint32_t n = db.num_places();
   if (!matches) {
     out->assign(base.begin(), base.end());
     double* score = out->data();
     for (uint32_t ap : s.touched_aps) {
-      fill_prefix(ap);
+      FillPrefix(s, ap, k, prefix);
       const uint32_t end = db.posting_end(ap);
       for (uint32_t j = db.posting_begin(ap); j < end; ++j) score[entry[j]] += prefix[level[j]];
     }
@@ -187,26 +218,19 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
     double* score = out->data();
     std::copy(base.begin() + n, base.end(), score + n);
     s.pair.resize(2 * static_cast<size_t>(n));
-    s.level_pair.resize(2 * static_cast<size_t>(model.fingerprints.levels()));
-    s.overlap_term.resize(model.fingerprints.levels());
     if (s.visited.size() < n) s.visited.resize(n), s.visited_overlap.resize(n);
     double* pair = s.pair.data();
-    double* level_pair = s.level_pair.data();
     StartPairs(base.data(), n, pair);
     for (size_t a = 0; a < s.touched_aps.size(); ++a) {
       const uint32_t ap = s.touched_aps[a];
-      fill_prefix(ap);
+      FillPrefix(s, ap, k, prefix);
       uint32_t j = db.posting_begin(ap);
       const uint32_t end = db.posting_end(ap);
       // The places' postings first, then the samples'.
       const uint32_t places_end = db.posting_places_end(ap);
       if (a < heard) {
-        model.fingerprints.OverlapTerms(s.query_level[ap], s.overlap_term.data());
-        for (size_t b = 0; b < s.overlap_term.size(); ++b) {
-          level_pair[2 * b] = b <= k ? prefix[b] : 0.0;  // levels above the bins (none in a valid model) add nothing
-          level_pair[2 * b + 1] = s.overlap_term[b];
-        }
-        AddPairs(entry, level, j, places_end, level_pair, pair);
+        FillLevelPairs(model, s.query_level[ap], prefix, k, s);
+        AddPairs(entry, level, j, places_end, s.level_pair.data(), pair);
       } else {
         for (; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
       }
@@ -221,6 +245,109 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
     model.fingerprints.FinishDistances(model.fingerprints.QuerySum(query), s.visited.data(),
                                        s.visited_overlap.data(), count, matches->distances.data());
   }
+  for (const ApLevel& l : query.levels) s.query_level[l.ap] = 0;
+}
+
+void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, SparseLikelihoods* out) {
+  Scratch& s = scratch;
+  const PlaceDatabase& db = model.places;
+  const uint32_t n = db.num_places();
+  const uint32_t words = (n + 63) / 64, summary_words = (words + 63) / 64;
+  // The bitmap is all zero between queries (each query clears what it set), whatever model the
+  // thread served before.
+  if (s.touched_bits.size() < words) s.touched_bits.resize(words, 0);
+  if (s.touched_words.size() < summary_words) s.touched_words.resize(summary_words, 0);
+  if (s.place_stamp.size() < n) s.place_stamp.resize(n, 0);
+  if (s.first_touch.size() < n) s.first_touch.resize(n);
+  s.pair.resize(2 * static_cast<size_t>(n));
+
+  size_t heard = 0;
+  const double constant = PrepareQuery(model, query, s, &heard);
+  const uint32_t gen = s.generation;
+  const uint32_t k = static_cast<uint32_t>(model.encoder.bins_per_ap());
+  const uint32_t* entry = db.posting_entry();
+  const uint8_t* level = db.posting_level();
+  const double* base = model.tables.entry_base().data();
+  double* prefix = s.prefix.data();
+  double* pair = s.pair.data();
+  uint32_t* stamp = s.place_stamp.data();
+
+  // The touched places: the union of the touched access points' place words, then each of them,
+  // in increasing order, started from its base as the dense pass starts every place (so that the
+  // sums are FastLogLikelihoods' bit for bit), stamped, and listed.
+  uint64_t* bits = s.touched_bits.data();
+  uint64_t* summary = s.touched_words.data();
+  const uint32_t* word_index = model.ap_places.word_index();
+  const uint64_t* word_bits = model.ap_places.word_bits();
+  for (uint32_t ap : s.touched_aps) {
+    const uint32_t end = model.ap_places.end(ap);
+    for (uint32_t w = model.ap_places.begin(ap); w < end; ++w) {
+      bits[word_index[w]] |= word_bits[w];
+      summary[word_index[w] >> 6] |= uint64_t{1} << (word_index[w] & 63);
+    }
+  }
+  uint32_t* touched = s.first_touch.data();
+  size_t count = 0;
+  for (uint32_t sw = 0; sw < summary_words; ++sw) {
+    for (uint64_t word_set = summary[sw]; word_set != 0; word_set &= word_set - 1) {
+      const uint32_t w = sw * 64 + static_cast<uint32_t>(__builtin_ctzll(word_set));
+      for (uint64_t set = bits[w]; set != 0; set &= set - 1) {
+        const uint32_t e = w * 64 + static_cast<uint32_t>(__builtin_ctzll(set));
+        pair[2 * static_cast<size_t>(e)] = base[e];
+        pair[2 * static_cast<size_t>(e) + 1] = 0.0;
+        stamp[e] = gen;
+        touched[count++] = e;
+      }
+      bits[w] = 0;
+    }
+    summary[sw] = 0;
+  }
+
+  // The places' postings only: the samples serve FAB-MAP's own new-place hypothesis, which the
+  // sparse answer does not use.
+  for (size_t a = 0; a < s.touched_aps.size(); ++a) {
+    const uint32_t ap = s.touched_aps[a];
+    FillPrefix(s, ap, k, prefix);
+    uint32_t j = db.posting_begin(ap);
+    const uint32_t places_end = db.posting_places_end(ap);
+    if (a < heard) {
+      FillLevelPairs(model, s.query_level[ap], prefix, k, s);
+      AddPairs(entry, level, j, places_end, s.level_pair.data(), pair);
+    } else {
+      for (; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
+    }
+  }
+
+  // As FinishPairs: the places with an overlap are those sharing an access point with the query.
+  out->matched.places.clear();
+  out->matched_ll.clear();
+  out->others.clear();
+  out->others_ll.clear();
+  s.visited_overlap.clear();
+  for (size_t i = 0; i < count; ++i) {
+    const uint32_t e = touched[i];
+    const double* at = pair + 2 * static_cast<size_t>(e);
+    if (at[1] != 0.0) {
+      out->matched.places.push_back(e);
+      out->matched_ll.push_back(at[0] + constant);
+      s.visited_overlap.push_back(at[1]);
+    } else {
+      out->others.push_back(e);
+      out->others_ll.push_back(at[0] + constant);
+    }
+  }
+  const size_t matched = out->matched.places.size();
+  out->matched.distances.resize(matched);
+  model.fingerprints.FinishDistances(model.fingerprints.QuerySum(query), out->matched.places.data(),
+                                     s.visited_overlap.data(), matched, out->matched.distances.data());
+  out->base = base;
+  out->sums = pair;
+  out->areas = &model.areas;
+  out->by_base = model.tables.places_by_base().data();
+  out->constant = constant;
+  out->num_places = n;
+  out->stamp = stamp;
+  out->generation = gen;
   for (const ApLevel& l : query.levels) s.query_level[l.ap] = 0;
 }
 

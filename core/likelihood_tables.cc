@@ -1,7 +1,9 @@
 // The FAB-MAP observation model turned into per-feature tables; see likelihood_tables.h.
 #include "core/likelihood_tables.h"
 
+#include <algorithm>
 #include <cmath>
+#include <numeric>
 
 namespace fabloc {
 namespace {
@@ -71,11 +73,17 @@ LikelihoodTables::LikelihoodTables(const ChowLiuTree& tree, const DetectorParams
     }
     entry_base_[e] = base;
   }
+  places_by_base_.resize(places.num_places());
+  std::iota(places_by_base_.begin(), places_by_base_.end(), 0u);
+  std::sort(places_by_base_.begin(), places_by_base_.end(), [&](uint32_t a, uint32_t b) {
+    return entry_base_[a] > entry_base_[b] || (entry_base_[a] == entry_base_[b] && a < b);
+  });
 }
 
 size_t LikelihoodTables::MemoryBytes() const {
   return (terms_.capacity() + query_delta_.capacity() + place_delta_.capacity() + entry_base_.capacity()) *
-         sizeof(double);
+         sizeof(double) +
+         places_by_base_.capacity() * sizeof(uint32_t);
 }
 
 }  // namespace fabloc

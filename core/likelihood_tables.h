@@ -31,6 +31,10 @@ class LikelihoodTables {
   double empty_constant() const { return empty_constant_; }
   // For a place entry e: the sum over the features it sets of term(i,0,0,1) - term(i,0,0,0).
   const std::vector<double>& entry_base() const { return entry_base_; }
+  // The places [0, num_places) ordered by entry_base, largest first (ties: the smaller place). A
+  // place no query posting touches has log-likelihood entry_base + the query constant, so this order
+  // lets an answer reach the untouched places it needs, heaviest first, without a pass over all.
+  const std::vector<uint32_t>& places_by_base() const { return places_by_base_; }
   // For a touched feature (v, u) != (0, 0): the query-constant change, and the change for places
   // that set the feature.
   double query_delta(uint32_t i, int v, int u) const { return query_delta_[i * 4 + v * 2 + u]; }
@@ -43,6 +47,7 @@ class LikelihoodTables {
   std::vector<double> query_delta_;
   std::vector<double> place_delta_;
   std::vector<double> entry_base_;
+  std::vector<uint32_t> places_by_base_;
   double empty_constant_ = 0.0;
 };
 

@@ -40,7 +40,11 @@ void SiteModel::Impl::BuildTables() {
   tables = LikelihoodTables(tree, detector, places, encoder.bins_per_ap());
 }
 
-void SiteModel::Impl::BuildFingerprints() { fingerprints = PlaceFingerprints(places, encoder.bins()); }
+void SiteModel::Impl::BuildFingerprints() {
+  fingerprints = PlaceFingerprints(places, encoder.bins());
+  ap_places = AccessPointPlaces(places);
+  areas = PlacesByArea(places);
+}
 
 void SiteModel::Impl::AnswerDistances(const EncodedScan& query, AnswerMode mode, const AnswerOptions& options,
                                       std::vector<double>* out) const {
@@ -203,12 +207,17 @@ StatusOr<LocalizeResult> SiteModel::Localize(const std::vector<Reading>& reading
   thread_local std::vector<double> log_likelihoods;
   LocalizeResult result;
   // The reference engine answers with the plain MakeAnswer over every place, the fast one with its
-  // sparse twin: two independent paths that tests and benchmarks hold to the same answers.
+  // sparse twin: two independent paths that tests and benchmarks hold to the same answers. The
+  // default answer takes the sparse engine's likelihoods, whose cost does not grow with the site.
   if (options.engine == EngineKind::kReference) {
     thread_local std::vector<double> distances;
     ReferenceLogLikelihoods(*impl_, *query, &log_likelihoods);
     impl_->AnswerDistances(*query, options.answer, impl_->answer, &distances);
     result = MakeAnswer(impl_->places, log_likelihoods, distances, options.answer, impl_->answer, options.top_k);
+  } else if (SparseAnswerApplies(options.answer, impl_->answer, options.top_k)) {
+    thread_local SparseLikelihoods sparse;
+    FastSparseLikelihoods(*impl_, *query, &sparse);
+    result = MakeSparseAnswer(impl_->places, sparse, impl_->answer);
   } else {
     thread_local FingerprintMatches matches;
     const FingerprintMatches* used = impl_->FastEvidence(*query, options.answer, impl_->answer, &log_likelihoods, &matches);
@@ -229,7 +238,8 @@ std::shared_ptr<const SiteModel> SiteModel::WithDetector(const DetectorParams& d
 
 size_t SiteModel::MemoryBytes() const {
   const Impl& m = *impl_;
-  size_t bytes = sizeof(Impl) + m.places.MemoryBytes() + m.tables.MemoryBytes() + m.fingerprints.MemoryBytes();
+  size_t bytes = sizeof(Impl) + m.places.MemoryBytes() + m.tables.MemoryBytes() + m.fingerprints.MemoryBytes() +
+                  m.ap_places.MemoryBytes() + m.areas.MemoryBytes();
   bytes += (m.tree.parent.capacity() * sizeof(int32_t)) +
            (m.tree.marginal.capacity() + m.tree.given_parent_off.capacity() + m.tree.given_parent_on.capacity()) *
                sizeof(double);

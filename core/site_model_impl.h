@@ -6,13 +6,16 @@
 #include <string>
 #include <vector>
 
+#include "core/access_point_places.h"
 #include "core/answer.h"
 #include "core/chow_liu.h"
 #include "core/features.h"
 #include "core/fingerprint_distance.h"
 #include "core/likelihood_tables.h"
 #include "core/place_database.h"
+#include "core/places_by_area.h"
 #include "core/site_model.h"
+#include "core/sparse_likelihoods.h"
 #include "core/track_filter.h"
 
 namespace fabloc {
@@ -27,6 +30,8 @@ struct SiteModel::Impl {
   AnswerOptions answer;
   LikelihoodTables tables;
   PlaceFingerprints fingerprints;
+  AccessPointPlaces ap_places;  // the places of each access point's postings, as bitmap words
+  PlacesByArea areas;
   ModelInfo info;
   TrackParams track;      // the tracking filter's parameters (track_fitting.h)
   std::string track_key;  // the MAC key of this model's track tokens: a digest of its file bytes
@@ -35,7 +40,7 @@ struct SiteModel::Impl {
   void BuildChildren();
   // Recomputes `tables` for `detector`.
   void BuildTables();
-  // Recomputes `fingerprints` from `places` (independent of the detector).
+  // Recomputes `fingerprints`, `ap_places` and `areas` from `places` (independent of the detector).
   void BuildFingerprints();
   // The fingerprint distances the posterior answer needs for `query`, or nothing (an empty `out`)
   // when `mode` and `options` do not use them.
@@ -55,6 +60,10 @@ void ReferenceLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& qu
 // bit), summed in the same pass over the postings; the likelihoods are the same either way.
 void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out,
                         FingerprintMatches* matches = nullptr);
+// The same likelihoods of the places (not the samples) in sparse form (sparse_likelihoods.h), with
+// the fingerprint matches: `out->matched` is what FastLogLikelihoods gives as `matches`, and every
+// log-likelihood it holds or implies is FastLogLikelihoods' bit for bit.
+void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, SparseLikelihoods* out);
 
 }  // namespace fabloc
 

@@ -9,6 +9,7 @@
 #include <cmath>
 #include <cstdint>
 #include <fstream>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
@@ -71,6 +72,34 @@ void ExpectSameResult(const LocalizeResult& a, const LocalizeResult& b) {
   }
 }
 
+// The sparse engine (FastSparseLikelihoods) against the dense one's likelihoods `ll` and matches, bit
+// for bit, every place's likelihood included, and MakeSparseAnswer against MakeFastAnswer and
+// MakeAnswer for each of `options` it applies to.
+void ExpectSparseAnswersEqualFast(const SiteModel::Impl& impl, const EncodedScan& query, const std::vector<double>& ll,
+                                  const FingerprintMatches& matches, const std::vector<double>& distances,
+                                  const std::vector<AnswerOptions>& options) {
+  const PlaceDatabase& places = impl.places;
+  SparseLikelihoods sparse;
+  FastSparseLikelihoods(impl, query, &sparse);
+  ASSERT_EQ(sparse.matched.places, matches.places);
+  ASSERT_EQ(sparse.matched.distances, matches.distances);
+  ASSERT_EQ(sparse.matched_ll.size(), matches.places.size());
+  for (size_t i = 0; i < matches.places.size(); ++i) ASSERT_EQ(sparse.matched_ll[i], ll[matches.places[i]]);
+  for (size_t i = 0; i < sparse.others.size(); ++i) {
+    ASSERT_EQ(sparse.others_ll[i], ll[sparse.others[i]]);
+    if (i > 0) {
+      ASSERT_LT(sparse.others[i - 1], sparse.others[i]);
+    }
+  }
+  for (uint32_t p = 0; p < places.num_places(); ++p) ASSERT_EQ(sparse.ll(p), ll[p]) << "place " << p;
+  for (const AnswerOptions& o : options) {
+    if (!SparseAnswerApplies(AnswerMode::kPosterior, o, 0)) continue;
+    const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, o, 0);
+    ExpectSameResult(MakeSparseAnswer(places, sparse, o), fast);
+    ExpectSameResult(MakeAnswer(places, ll, distances, AnswerMode::kPosterior, o, 0), fast);
+  }
+}
+
 // MakeFastAnswer over the sparse matches the engine sums with the likelihoods against MakeAnswer
 // over brute-force dense distances, on the same log-likelihoods, for every query (with the site's
 // own answer settings and with the defaults); and the public Localize of both engines within
@@ -111,6 +140,7 @@ void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<s
       const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 3);
       ExpectSameResult(plain, fast);
     }
+    ExpectSparseAnswersEqualFast(impl, *query, ll, matches, distances, {impl.answer, blended});
 
     if (q % reference_every != 0) continue;  // the reference engine is slow by design
     LocalizeOptions fast_engine, reference_engine;
@@ -416,6 +446,68 @@ TEST(AnswerTest, FittedNewPlaceProbabilityFollowsTheNearestFingerprintDistance) 
   options.new_place_slope = 0.0;
   EXPECT_EQ(fabmap.new_place_probability,
             MakeAnswer(site.places, site.ll, {}, AnswerMode::kPosterior, options, 0).new_place_probability);
+}
+
+// A site of several campuses, each building hearing only its own access points: the sparse engine
+// touches the places the query's access points (and their tree children's) reach, not the site's,
+// and its answers equal the dense engine's bit for bit, through the public Localize too. The
+// thread's scratch serves every model, so queries alternate between this site and a small one.
+TEST(AnswerTest, SparseAnswerEqualsDenseOnASiteOfSeveralCampuses) {
+  testing::SyntheticSiteOptions campus;
+  campus.buildings = 6;
+  campus.floors = 3;
+  campus.aps_per_floor = 5;
+  campus.locations_per_floor = 10;
+  campus.scans_per_location = 3;
+  campus.seed = 9;
+  const std::vector<LabelledScan> scans = testing::MakeSyntheticSite(campus);
+  const std::vector<LabelledScan> small_scans = testing::MakeSyntheticSite({});
+  TrainOptions options;
+  options.detector = DetectorParams{0.61, 0.003};
+  auto trained = SiteModel::Train(scans, options);
+  auto small = SiteModel::Train(small_scans, options);
+  ASSERT_TRUE(trained.ok() && small.ok());
+  // The fitted new-place probability, which the default answer has once a site is tuned.
+  auto impl = std::make_shared<SiteModel::Impl>((*trained)->impl());
+  impl->answer.new_place_offset = -3.0;
+  impl->answer.new_place_slope = 8.0;
+  const SiteModel model(impl);
+  ASSERT_TRUE(SparseAnswerApplies(AnswerMode::kPosterior, impl->answer, 0));
+  AnswerOptions small_options = (*small)->impl().answer;
+  small_options.new_place_offset = -3.0;
+  small_options.new_place_slope = 8.0;
+
+  std::mt19937_64 rng(9);
+  std::vector<double> ll, distances;
+  FingerprintMatches matches;
+  SparseLikelihoods sparse;
+  size_t touched = 0, queries = 0;
+  for (size_t i = 0; i < scans.size(); i += 4) {
+    std::vector<Reading> readings = Jitter(scans[i].readings, &rng);
+    if (i % 12 == 8) readings.resize(std::min<size_t>(readings.size(), 2));  // a weak scan
+    auto query = impl->encoder.Encode(readings);
+    ASSERT_TRUE(query.ok());
+    FastLogLikelihoods(*impl, *query, &ll, &matches);
+    impl->fingerprints.Distances(impl->places, *query, &distances);
+    SCOPED_TRACE("scan " + std::to_string(i));
+    ExpectSparseAnswersEqualFast(*impl, *query, ll, matches, distances, {impl->answer});
+    FastSparseLikelihoods(*impl, *query, &sparse);
+    touched += sparse.matched.places.size() + sparse.others.size();
+    ++queries;
+
+    auto served = model.Localize(readings, LocalizeOptions{});
+    ASSERT_TRUE(served.ok());
+    ExpectSameResult(*served, MakeFastAnswer(impl->places, ll, &matches, AnswerMode::kPosterior, impl->answer, 0));
+
+    const LabelledScan& other = small_scans[i % small_scans.size()];
+    auto small_query = (*small)->impl().encoder.Encode(Jitter(other.readings, &rng));
+    ASSERT_TRUE(small_query.ok());
+    FastLogLikelihoods((*small)->impl(), *small_query, &ll, &matches);
+    (*small)->impl().fingerprints.Distances((*small)->impl().places, *small_query, &distances);
+    ExpectSparseAnswersEqualFast((*small)->impl(), *small_query, ll, matches, distances, {small_options});
+  }
+  // Each campus holds a sixth of the places: a query touches well under half of the site's.
+  EXPECT_LT(touched, queries * impl->places.num_places() / 2);
 }
 
 }  // namespace
