@@ -11,6 +11,10 @@
 //   /usr/bin/time -v build/bin/fabloc eval --train dir/scale5-train.csv --test dir/scale5-test.csv \
 //     --pzge 0.3135 --pzgne 0.0004
 // The CSV layout has a column per access point, so a file of k copies is k^2 times the campus's.
+//
+// FABLOC_SCALE_MODEL_DIR=dir keeps each size's trained model there (scale<k>.fabloc) and, when the
+// file is already there, serves it without training (train_s and train_peak_MB then read 0): the
+// localize figures of two engines on the very same models, without training each time.
 #include <benchmark/benchmark.h>
 
 #include <unistd.h>
@@ -53,13 +57,18 @@ void BM_ScaledSite(benchmark::State& state) {
   TrainOptions options;
   options.detector = DetectorParams{0.3135, 0.0004};
   options.threads = 2;
-  const std::string model_path = std::filesystem::temp_directory_path() /
-                                 ("fabloc-scale-bench-" + std::to_string(::getpid()) + ".fabloc");
+  const char* model_dir = std::getenv("FABLOC_SCALE_MODEL_DIR");
+  const bool keep_model = model_dir != nullptr && *model_dir != '\0';
+  const std::string model_path =
+      keep_model ? std::string(model_dir) + "/scale" + std::to_string(copies) + ".fabloc"
+                 : std::string(std::filesystem::temp_directory_path() /
+                               ("fabloc-scale-bench-" + std::to_string(::getpid()) + ".fabloc"));
+  const bool trained_before = keep_model && std::filesystem::exists(model_path);
   double train_seconds = 0, p50_us = 0, p99_us = 0;
   size_t train_peak = 0, serve_peak = 0, model_bytes = 0, file_bytes = 0;
   ModelInfo info;
   for (auto _ : state) {
-    {
+    if (!trained_before) {
       PeakMemoryMeter meter;
       meter.Start();
       const Clock::time_point start = Clock::now();
@@ -86,6 +95,11 @@ void BM_ScaledSite(benchmark::State& state) {
       state.SkipWithError(served.status().ToString().c_str());
       return;
     }
+    if (trained_before) {
+      info = (*served)->info();
+      model_bytes = (*served)->MemoryBytes();
+      file_bytes = std::filesystem::file_size(model_path);
+    }
     LocalizeOptions localize;
     std::vector<double> latency_us;
     latency_us.reserve(kQueries);
@@ -101,7 +115,7 @@ void BM_ScaledSite(benchmark::State& state) {
     p50_us = Quantile(latency_us, 0.50);
     p99_us = Quantile(latency_us, 0.99);
   }
-  std::filesystem::remove(model_path);
+  if (!keep_model) std::filesystem::remove(model_path);
   state.counters["copies"] = copies;
   state.counters["scans"] = static_cast<double>(site.size());
   state.counters["aps"] = info.access_points;

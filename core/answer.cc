@@ -406,7 +406,9 @@ class DenseUnlisted {
 // when the heaviest of them all reaches its threshold.
 class SparseUnlisted {
  public:
-  explicit SparseUnlisted(const SparseLikelihoods& ll) : ll_(ll) {}
+  // `heaviest_untouched`: the largest log-likelihood of an untouched place (or a bound on it).
+  SparseUnlisted(const SparseLikelihoods& ll, double heaviest_untouched)
+      : ll_(ll), heaviest_untouched_(heaviest_untouched) {}
 
   template <typename Visit>
   void ForEach(const Evidence& evidence, double threshold, const UnlistedScope& scope, Visit visit) const {
@@ -435,16 +437,15 @@ class SparseUnlisted {
  private:
   // Whether any place outside the matched ones has a log-likelihood of at least `threshold`.
   bool AnyReaches(double threshold) const {
+    if (heaviest_untouched_ >= threshold) return true;
     for (double x : ll_.others_ll) {
       if (x >= threshold) return true;
-    }
-    for (uint32_t r = 0; r < ll_.num_places; ++r) {
-      if (!ll_.touched(ll_.by_base[r])) return ll_.untouched_ll(ll_.by_base[r]) >= threshold;
     }
     return false;
   }
 
   const SparseLikelihoods& ll_;
+  double heaviest_untouched_;
 };
 
 // The log-likelihood above which an unlisted place (distance 1) may reach log-weight `floor` at
@@ -779,20 +780,25 @@ LocalizeResult MakeSparseAnswer(const PlaceDatabase& places, const SparseLikelih
   LocalizeResult result;
   if (places.num_places() == 0) return result;
   // The largest log-likelihood: the touched places', or the heaviest untouched place's (the first
-  // untouched one by base).
+  // untouched one by base). The heaviest place of all bounds the untouched ones: when that bound
+  // cannot beat the touched places, the walk to the first untouched place is not needed.
   double top = -std::numeric_limits<double>::infinity();
   if (!ll.matched_ll.empty()) top = std::max(top, Largest(ll.matched_ll.data(), ll.matched_ll.size()));
   if (!ll.others_ll.empty()) top = std::max(top, Largest(ll.others_ll.data(), ll.others_ll.size()));
-  for (uint32_t r = 0; r < ll.num_places; ++r) {
-    if (ll.touched(ll.by_base[r])) continue;
-    const double x = ll.untouched_ll(ll.by_base[r]);
-    top = x > top ? x : top;
-    break;
+  double heaviest_untouched = ll.untouched_ll(ll.by_base[0]);
+  if (heaviest_untouched > top || !std::isfinite(top)) {
+    heaviest_untouched = -std::numeric_limits<double>::infinity();
+    for (uint32_t r = 0; r < ll.num_places; ++r) {
+      if (ll.touched(ll.by_base[r])) continue;
+      heaviest_untouched = ll.untouched_ll(ll.by_base[r]);
+      break;
+    }
+    top = heaviest_untouched > top ? heaviest_untouched : top;
   }
   const Evidence matched{ll.matched.places.data(), ll.matched.distances.data(), ll.matched_ll.data(),
                          ll.matched.places.size(), false};
   result.new_place_probability = FingerprintNewPlace(matched, options);
-  FingerprintPosterior(places, top, SparseUnlisted(ll), matched, options, &result, spread_m);
+  FingerprintPosterior(places, top, SparseUnlisted(ll, heaviest_untouched), matched, options, &result, spread_m);
   return result;
 }
 

@@ -319,24 +319,32 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
   }
 
   // As FinishPairs: the places with an overlap are those sharing an access point with the query.
-  out->matched.places.clear();
-  out->matched_ll.clear();
-  out->others.clear();
-  out->others_ll.clear();
-  s.visited_overlap.clear();
+  out->matched.places.resize(count);
+  out->matched_ll.resize(count);
+  out->others.resize(count);
+  out->others_ll.resize(count);
+  if (s.visited_overlap.size() < count) s.visited_overlap.resize(count);
+  uint32_t* matched_place = out->matched.places.data();
+  double* matched_ll = out->matched_ll.data();
+  double* overlap = s.visited_overlap.data();
+  uint32_t* other_place = out->others.data();
+  double* other_ll = out->others_ll.data();
+  size_t matched = 0, others = 0;
   for (size_t i = 0; i < count; ++i) {
     const uint32_t e = touched[i];
     const double* at = pair + 2 * static_cast<size_t>(e);
-    if (at[1] != 0.0) {
-      out->matched.places.push_back(e);
-      out->matched_ll.push_back(at[0] + constant);
-      s.visited_overlap.push_back(at[1]);
-    } else {
-      out->others.push_back(e);
-      out->others_ll.push_back(at[0] + constant);
-    }
+    const double ll = at[0] + constant;
+    // Both slots written, one of them kept: no branch on the overlap.
+    matched_place[matched] = e, matched_ll[matched] = ll, overlap[matched] = at[1];
+    other_place[others] = e, other_ll[others] = ll;
+    const bool is_matched = at[1] != 0.0;
+    matched += is_matched ? 1 : 0;
+    others += is_matched ? 0 : 1;
   }
-  const size_t matched = out->matched.places.size();
+  out->matched.places.resize(matched);
+  out->matched_ll.resize(matched);
+  out->others.resize(others);
+  out->others_ll.resize(others);
   out->matched.distances.resize(matched);
   model.fingerprints.FinishDistances(model.fingerprints.QuerySum(query), out->matched.places.data(),
                                      s.visited_overlap.data(), matched, out->matched.distances.data());

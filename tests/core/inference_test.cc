@@ -10,6 +10,7 @@
 #include "core/csv_dataset.h"
 #include "core/likelihood_tables.h"
 #include "core/site_model.h"
+#include "core/site_model_impl.h"
 #include "core/training_split.h"
 #include "tests/testing/synthetic_site.h"
 
@@ -97,6 +98,28 @@ TEST(InferenceTest, FastEqualsReferenceOnRandomModels) {
       ExpectEnginesAgree(**model, readings);
     }
     ExpectEnginesAgree(**model, {});  // the empty scan is a valid query too
+  }
+}
+
+// places_by_base lists every place once, by entry_base from the largest (ties: the smaller place):
+// the sparse answer's bound on the places a query does not touch rests on that order.
+TEST(InferenceTest, PlacesByBaseOrderEveryPlaceByItsBase) {
+  testing::SyntheticSiteOptions site;
+  site.buildings = 3;
+  TrainOptions options;
+  options.detector = DetectorParams{0.61, 0.003};
+  auto model = SiteModel::Train(testing::MakeSyntheticSite(site), options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const SiteModel::Impl& impl = (*model)->impl();
+  const std::vector<uint32_t>& order = impl.tables.places_by_base();
+  const std::vector<double>& base = impl.tables.entry_base();
+  ASSERT_EQ(order.size(), impl.places.num_places());
+  std::vector<uint32_t> sorted = order;
+  std::sort(sorted.begin(), sorted.end());
+  for (uint32_t p = 0; p < sorted.size(); ++p) ASSERT_EQ(sorted[p], p);
+  for (size_t r = 1; r < order.size(); ++r) {
+    const uint32_t a = order[r - 1], b = order[r];
+    EXPECT_TRUE(base[a] > base[b] || (base[a] == base[b] && a < b)) << "rank " << r;
   }
 }
 

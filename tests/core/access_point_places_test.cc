@@ -1,0 +1,47 @@
+// Tests of AccessPointPlaces (core/access_point_places.h): each access point's bitmap words hold
+// exactly the places of its postings, against a plain set built from the postings.
+#include "core/access_point_places.h"
+
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "core/site_model.h"
+#include "core/site_model_impl.h"
+#include "tests/testing/synthetic_site.h"
+
+namespace fabloc {
+namespace {
+
+TEST(AccessPointPlacesTest, WordsHoldExactlyEachAccessPointsPlaces) {
+  testing::SyntheticSiteOptions site;
+  site.buildings = 3;
+  site.locations_per_floor = 30;  // more than 64 places per building: words of several places
+  TrainOptions options;
+  options.detector = DetectorParams{0.61, 0.003};
+  auto model = SiteModel::Train(testing::MakeSyntheticSite(site), options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const PlaceDatabase& places = (*model)->impl().places;
+  const AccessPointPlaces words(places);
+  ASSERT_GT(places.num_places(), 128u);
+  for (uint32_t ap = 0; ap < places.num_aps(); ++ap) {
+    std::set<uint32_t> expected;
+    for (uint32_t j = places.posting_begin(ap); j < places.posting_end(ap); ++j) {
+      if (places.posting_entry()[j] < places.num_places()) expected.insert(places.posting_entry()[j]);
+    }
+    std::set<uint32_t> got;
+    for (uint32_t w = words.begin(ap); w < words.end(ap); ++w) {
+      if (w > words.begin(ap)) {
+        EXPECT_LT(words.word_index()[w - 1], words.word_index()[w]) << "ap " << ap;
+      }
+      EXPECT_NE(words.word_bits()[w], 0u);
+      for (uint32_t b = 0; b < 64; ++b) {
+        if (words.word_bits()[w] >> b & 1) got.insert(words.word_index()[w] * 64 + b);
+      }
+    }
+    EXPECT_EQ(got, expected) << "ap " << ap;
+  }
+}
+
+}  // namespace
+}  // namespace fabloc
