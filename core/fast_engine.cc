@@ -187,6 +187,24 @@ void FillLevelPairs(const SiteModel::Impl& model, uint8_t query_level, const dou
   }
 }
 
+// Adds touched access point `ap`'s place postings to the (likelihood, overlap) sums `pair`: both
+// for a heard access point, the likelihood alone for another. Leaves the ap's prefix in s.prefix.
+void AddPlacePostings(const SiteModel::Impl& model, uint32_t ap, bool heard, Scratch& s, double* pair) {
+  const PlaceDatabase& db = model.places;
+  const uint32_t k = static_cast<uint32_t>(model.encoder.bins_per_ap());
+  const uint32_t* entry = db.posting_entry();
+  const uint8_t* level = db.posting_level();
+  double* prefix = s.prefix.data();
+  FillPrefix(s, ap, k, prefix);
+  const uint32_t begin = db.posting_begin(ap), places_end = db.posting_places_end(ap);
+  if (heard) {
+    FillLevelPairs(model, s.query_level[ap], prefix, k, s);
+    AddPairs(entry, level, begin, places_end, s.level_pair.data(), pair);
+  } else {
+    for (uint32_t j = begin; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
+  }
+}
+
 }  // namespace
 
 void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out,
@@ -223,18 +241,10 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
     StartPairs(base.data(), n, pair);
     for (size_t a = 0; a < s.touched_aps.size(); ++a) {
       const uint32_t ap = s.touched_aps[a];
-      FillPrefix(s, ap, k, prefix);
-      uint32_t j = db.posting_begin(ap);
+      AddPlacePostings(model, ap, a < heard, s, pair);
+      // Then the samples' postings (the places' come first), with the same prefix.
       const uint32_t end = db.posting_end(ap);
-      // The places' postings first, then the samples'.
-      const uint32_t places_end = db.posting_places_end(ap);
-      if (a < heard) {
-        FillLevelPairs(model, s.query_level[ap], prefix, k, s);
-        AddPairs(entry, level, j, places_end, s.level_pair.data(), pair);
-      } else {
-        for (; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
-      }
-      for (j = places_end; j < end; ++j) score[entry[j]] += prefix[level[j]];
+      for (uint32_t j = db.posting_places_end(ap); j < end; ++j) score[entry[j]] += prefix[level[j]];
     }
     for (uint32_t e = n; e < entries; ++e) score[e] += constant;
     // Every overlap term of a heard level is negative (fingerprint_distance.h), so the places with an
@@ -264,11 +274,7 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
   size_t heard = 0;
   const double constant = PrepareQuery(model, query, s, &heard);
   const uint32_t gen = s.generation;
-  const uint32_t k = static_cast<uint32_t>(model.encoder.bins_per_ap());
-  const uint32_t* entry = db.posting_entry();
-  const uint8_t* level = db.posting_level();
   const double* base = model.tables.entry_base().data();
-  double* prefix = s.prefix.data();
   double* pair = s.pair.data();
   uint32_t* stamp = s.place_stamp.data();
 
@@ -305,18 +311,7 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
 
   // The places' postings only: the samples serve FAB-MAP's own new-place hypothesis, which the
   // sparse answer does not use.
-  for (size_t a = 0; a < s.touched_aps.size(); ++a) {
-    const uint32_t ap = s.touched_aps[a];
-    FillPrefix(s, ap, k, prefix);
-    uint32_t j = db.posting_begin(ap);
-    const uint32_t places_end = db.posting_places_end(ap);
-    if (a < heard) {
-      FillLevelPairs(model, s.query_level[ap], prefix, k, s);
-      AddPairs(entry, level, j, places_end, s.level_pair.data(), pair);
-    } else {
-      for (; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
-    }
-  }
+  for (size_t a = 0; a < s.touched_aps.size(); ++a) AddPlacePostings(model, s.touched_aps[a], a < heard, s, pair);
 
   // As FinishPairs: the places with an overlap are those sharing an access point with the query.
   out->matched.places.resize(count);
