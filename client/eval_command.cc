@@ -165,6 +165,8 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
       model = std::move(refit).value();
       track_fit = {{"fitted", fit.fitted},
                    {"enabled", fit.params.enabled},
+                   {"smooth", fit.params.smooth},
+                   {"single_share", fit.params.single_share},
                    {"held_out_steps", fit.held_out_steps},
                    {"single_scan_mean_error_m", fit.single_mean_error_m},
                    {"single_scan_score", fit.single_score},

@@ -219,6 +219,14 @@ bool SmoothTowards(const Location& at, double dt, const TrackParams& params, Tra
   return true;
 }
 
+// Moves a tracked answer `share` of the way to the scan's own answer `single` when both stand on the
+// same building and floor; an answer the track moved to another floor keeps the track's position.
+void BlendTowardsSingle(const Location& single, double share, Location* at) {
+  if (share <= 0.0 || single.building != at->building || single.floor != at->floor) return;
+  at->x += share * (single.x - at->x);
+  at->y += share * (single.y - at->y);
+}
+
 }  // namespace
 
 Status TrackParams::Validate() const {
@@ -238,6 +246,9 @@ Status TrackParams::Validate() const {
   if (!Positive(accel_sigma)) return Status::InvalidArgument("track accel_sigma must be positive");
   if (!Positive(measurement_sigma_m)) return Status::InvalidArgument("track measurement_sigma_m must be positive");
   if (!Positive(gate)) return Status::InvalidArgument("track gate must be positive");
+  if (!(single_share >= 0.0 && single_share <= 1.0)) {
+    return Status::InvalidArgument("track single_share must be in [0, 1]");
+  }
   return Status::Ok();
 }
 
@@ -261,7 +272,9 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
     if (calibration == nullptr || averaged.empty()) return;
     answer->accuracy_m = calibration->Radius(AveragedSpread(locations, averaged, answer->location));
   };
+  // An answer that is the scan's own (a fresh or restarted track, the filter off) is left as it is.
   if (!params.enabled || !params.smooth) {
+    BlendTowardsSingle(single.location, params.single_share, &answer->location);
     calibrate();
     return restarted;
   }
@@ -292,6 +305,7 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
   }
   next->has_motion = true;
   next->motion = motion;
+  BlendTowardsSingle(single.location, params.single_share, &answer->location);
   calibrate();
   return restarted;
 }

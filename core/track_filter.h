@@ -38,6 +38,11 @@ struct TrackParams {
   double accel_sigma = 0.3;         // m/s^2
   double measurement_sigma_m = 6.0;
   double gate = 3.0;
+  // The share of the way the tracked position moves to the scan's own single-scan answer when both
+  // are on the same floor (0: the filter's alone). The single-scan answer carries what the filter's
+  // place average does not (the voters' kNN position share, answer.h); the blend is of the answers
+  // only, so what the track carries to the next scan is the filter's and the smoother's.
+  double single_share = 0.0;
   Status Validate() const;
 };
 

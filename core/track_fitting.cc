@@ -150,6 +150,14 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
         candidate.gate = gate;
         consider(candidate);
       }
+  // Last, the answer's share of the scan's own single-scan position: it changes no carried state,
+  // so it is fitted on the chosen filter alone.
+  const TrackParams filtered = chosen;
+  for (double share : {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8}) {
+    TrackParams candidate = filtered;
+    candidate.single_share = share;
+    consider(candidate);
+  }
   if (!(best.mean_error_m <= single.mean_error_m * (1.0 - kRequiredGain)) || best.score + 1e-12 < single.score) {
     chosen = off, best = single;
   }

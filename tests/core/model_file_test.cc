@@ -17,6 +17,7 @@
 
 #include "core/site_model.h"
 #include "core/site_model_impl.h"
+#include "core/track_filter.h"
 #include "tests/testing/synthetic_site.h"
 
 namespace fabloc {
@@ -30,6 +31,8 @@ constexpr size_t kTrailerBytes = 4;  // CRC-32
 constexpr size_t kTrackSectionBytes = 2 + 10 * sizeof(double);
 // Version 5's kNN position share, new-place offset and slope at the end of the payload.
 constexpr size_t kVersionFiveBytes = 3 * sizeof(double);
+// Version 7's tracked answer's single-scan share after them.
+constexpr size_t kVersionSevenBytes = sizeof(double);
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
 constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
 // Where version 3 put the new-place exclusion radius and the accuracy radii: after the position
@@ -243,9 +246,19 @@ TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
 
 // The bytes version 3 added: the exclusion radius and the accuracy radii in the options block, and
 // the sample locations after the place locations. Removing them gives the version 2 layout.
-// The model's file as version 4 wrote it: without the kNN share and new-place fit (resealed).
-std::string AsVersionFour(const SiteModel& model) {
+// The model's file as version 5 wrote it: without the tracked single-scan share (resealed).
+std::string AsVersionFive(const SiteModel& model) {
   std::string bytes = model.Serialize();
+  bytes.erase(bytes.size() - kTrailerBytes - kVersionSevenBytes, kVersionSevenBytes);
+  const uint32_t version = 5;
+  std::memcpy(bytes.data() + 8, &version, sizeof(version));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// The model's file as version 4 wrote it: without the kNN share and new-place fit either (resealed).
+std::string AsVersionFour(const SiteModel& model) {
+  std::string bytes = AsVersionFive(model);
   bytes.erase(bytes.size() - kTrailerBytes - kVersionFiveBytes, kVersionFiveBytes);
   const uint32_t version = 4;
   std::memcpy(bytes.data() + 8, &version, sizeof(version));
@@ -305,13 +318,13 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 5u);
+  EXPECT_EQ(version, 7u);
 }
 
 // The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
 std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
   std::string bytes = model.Serialize();
-  const size_t at = bytes.size() - kTrailerBytes - kVersionFiveBytes;
+  const size_t at = bytes.size() - kTrailerBytes - kVersionSevenBytes - kVersionFiveBytes;
   const double fields[3] = {share, offset, slope};
   std::memcpy(bytes.data() + at, fields, sizeof(fields));
   Reseal(&bytes);
@@ -320,7 +333,7 @@ std::string WithVersionFiveFields(const SiteModel& model, double share, double o
 
 // Version 4 files (before the kNN position share and the new-place fit) load with share 0 and
 // slope 0: the places' mean and FAB-MAP's own new-place hypothesis, as they answered; the fields
-// round-trip through a version 5 file.
+// round-trip through a version 7 file.
 TEST(ModelFileTest, VersionFourFileLoadsAnsweringAsBefore) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
@@ -370,6 +383,49 @@ TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
   }
 }
 
+// The model's file with its tracked single-scan share rewritten (resealed).
+std::string WithSingleScanShare(const SiteModel& model, double share) {
+  std::string bytes = model.Serialize();
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionSevenBytes, &share, sizeof(share));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// Version 5 files (before the tracked answer's single-scan share) load with share 0 and answer a
+// track as a share-0 file does; the share round-trips through a version 7 file, and one outside
+// [0, 1] is refused.
+TEST(ModelFileTest, VersionFiveFileLoadsWithNoSingleScanShare) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  auto shared = SiteModel::Deserialize(WithSingleScanShare(*model, 0.4), "v7.fabloc");
+  ASSERT_TRUE(shared.ok()) << shared.status().ToString();
+  EXPECT_EQ((*shared)->impl().track.single_share, 0.4);
+  EXPECT_EQ((*shared)->Serialize(), WithSingleScanShare(*model, 0.4)) << "the share round-trips";
+  auto five = SiteModel::Deserialize(AsVersionFive(**shared), "v5.fabloc");
+  ASSERT_TRUE(five.ok()) << five.status().ToString();
+  EXPECT_EQ((*five)->impl().track.single_share, 0.0);
+  auto unshared = SiteModel::Deserialize(WithSingleScanShare(*model, 0.0), "v7.fabloc");
+  ASSERT_TRUE(unshared.ok()) << unshared.status().ToString();
+  LocalizeOptions posterior;
+  auto scans = testing::MakeSyntheticSite({});
+  TrackState a_state, b_state;
+  for (size_t i = 0; i < scans.size() && i < 60; i += 3) {
+    auto a = LocalizeTracked(**five, scans[i].readings, posterior, a_state, 5.0, static_cast<int64_t>(i) * 5000);
+    auto b = LocalizeTracked(**unshared, scans[i].readings, posterior, b_state, 5.0, static_cast<int64_t>(i) * 5000);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->result.location.x, b->result.location.x);
+    EXPECT_EQ(a->result.location.y, b->result.location.y);
+    a_state = a->state;
+    b_state = b->state;
+  }
+  for (double share : {-0.1, 1.5, std::numeric_limits<double>::quiet_NaN()}) {
+    auto loaded = SiteModel::Deserialize(WithSingleScanShare(*model, share), "share.fabloc");
+    EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss) << share;
+    EXPECT_THAT(loaded.status().message(), HasSubstr("share.fabloc"));
+    EXPECT_THAT(loaded.status().message(), HasSubstr("out of"));
+  }
+}
+
 // Version 3 files (before the tracking filter) load with the filter off and answer single scans
 // exactly as before.
 TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
@@ -397,7 +453,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 5u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 7u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -407,7 +463,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 5u);
+  EXPECT_EQ(version, 7u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
@@ -239,6 +240,61 @@ TEST(TrackFilterTest, TrackedAccuracyIsTheCalibratedRadiusOfTheAveragedPlaces) {
   EXPECT_EQ(fresh.accuracy_m, 42.0);
 }
 
+// A walk whose place evidence trails the walker by 3 m (the fingerprint of where the scan's
+// readings were gathered) while the scan's own answer, placed by more than the evidence (the kNN
+// share of a real answer), is unbiased but noisier. Returns the tracked mean error with `share`.
+double TrailingWalkError(double share, int single_floor, double* single_error) {
+  const std::vector<Location> places = Corridor();
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> noise(0.0, 5.0), answer_noise(0.0, 8.0);
+  TrackParams params = WalkParams();
+  params.single_share = share;
+  TrackState state;
+  double tracked = 0.0, single = 0.0;
+  int steps = 0;
+  for (double t = 0.0; t < 150.0; t += 2.0, ++steps) {
+    const double truth = 20.0 + 1.0 * t;
+    const std::vector<PlaceEvidence> evidence = EvidenceAround(places, truth - 3.0 + noise(rng), 0);
+    LocalizeResult answer;
+    answer.location = Location{0, single_floor, std::clamp(truth + answer_noise(rng), 0.0, 200.0), 0.0};
+    answer.confidence = 0.2;  // unsure of its floor: the track's floor 0 stands
+    single += std::abs(answer.location.x - truth);
+    TrackState next;
+    AdvanceTrack(places, evidence, state, steps == 0 ? 0.0 : 2.0, static_cast<int64_t>(t * 1000), params, 4,
+                 &answer, &next);
+    if (steps > 0) {
+      EXPECT_EQ(answer.location.floor, 0) << "at " << t << " s";
+    }
+    tracked += std::abs(answer.location.x - truth);
+    state = next;
+  }
+  if (single_error != nullptr) *single_error = single / steps;
+  return tracked / steps;
+}
+
+TEST(TrackFilterTest, ASingleScanShareCorrectsAFilterThatTrailsTheWalk) {
+  double single = 0.0;
+  const double filter_alone = TrailingWalkError(0.0, 0, &single);
+  const double blended = TrailingWalkError(0.5, 0, nullptr);
+  EXPECT_LT(blended, 0.8 * filter_alone) << "single " << single << " m";
+  EXPECT_LT(blended, single) << "filter alone " << filter_alone << " m";
+}
+
+TEST(TrackFilterTest, TheSingleScanShareLeavesAnAnswerOnAnotherFloorAndAFreshTrackAlone) {
+  // The scans' answers are on floor 1 while the track stays on floor 0: nothing to blend with.
+  EXPECT_EQ(TrailingWalkError(0.5, 1, nullptr), TrailingWalkError(0.0, 1, nullptr));
+  // A fresh track answers the scan's own answer, share or not.
+  const std::vector<Location> places = Corridor();
+  const std::vector<PlaceEvidence> evidence = EvidenceAround(places, 50.0, 0);
+  TrackParams params = WalkParams();
+  params.single_share = 0.5;
+  LocalizeResult answer;
+  answer.location = Location{0, 0, 57.0, 0.0};
+  TrackState next;
+  EXPECT_FALSE(AdvanceTrack(places, evidence, TrackState(), 0.0, 0, params, 4, &answer, &next));
+  EXPECT_EQ(answer.location.x, 57.0);
+}
+
 TEST(TrackFilterTest, ValidateRefusesOutOfRangeParameters) {
   EXPECT_TRUE(TrackParams{}.Validate().ok());
   TrackParams p;
@@ -247,6 +303,11 @@ TEST(TrackFilterTest, ValidateRefusesOutOfRangeParameters) {
   p = TrackParams{};
   p.speed_mps = std::nan("");
   EXPECT_FALSE(p.Validate().ok());
+  for (double share : {-0.1, 1.1, std::nan("")}) {
+    p = TrackParams{};
+    p.single_share = share;
+    EXPECT_FALSE(p.Validate().ok()) << share;
+  }
 }
 
 }  // namespace
