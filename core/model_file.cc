@@ -204,6 +204,8 @@ std::string SiteModel::Serialize() const {
   w.Put(m.answer.new_place_offset);
   w.Put(m.answer.new_place_slope);
   w.Put(m.track.single_share);
+  w.Put(m.track.heading_weight);
+  w.PutArray(m.place_headings);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -326,12 +328,25 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     answer.new_place_slope = 0.0;
   }
   if (version >= 7) {
-    if (!r.Get(&impl->track.single_share)) return r.error();
+    if (!r.Get(&impl->track.single_share) || !r.Get(&impl->track.heading_weight) ||
+        !r.GetArray(&impl->place_headings, bytes.size())) {
+      return r.error();
+    }
     if (!impl->track.Validate().ok()) {
-      return Status::DataLoss(name + ": corrupt model file: tracked single-scan share out of [0, 1]");
+      return Status::DataLoss(name + ": corrupt model file: tracked single-scan share or heading weight out of range");
+    }
+    if (!impl->place_headings.empty() && impl->place_headings.size() != num_places) {
+      return Status::DataLoss(name + ": corrupt model file: " + std::to_string(impl->place_headings.size()) +
+                              " place headings for " + std::to_string(num_places) + " places");
+    }
+    for (float h : impl->place_headings) {
+      if (!std::isnan(h) && !(std::abs(h) <= 3.2f)) {
+        return Status::DataLoss(name + ": corrupt model file: a place heading out of [-pi, pi]");
+      }
     }
   } else {
     impl->track.single_share = 0.0;
+    impl->track.heading_weight = 0.0;
   }
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");

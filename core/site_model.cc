@@ -2,11 +2,13 @@
 // format in model_file.cc.
 #include "core/site_model.h"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 
 #include "core/site_model_impl.h"
 #include "core/track_fitting.h"
+#include "core/track_headings.h"
 #include "core/track_token.h"
 #include "core/tuning.h"
 
@@ -119,10 +121,13 @@ StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<Labe
 
   std::vector<EncodedScan> place_scans;
   std::vector<Location> locations;
+  const std::vector<float> headings = ScanHeadings(scans);
   for (size_t i : split.places) {
     place_scans.push_back((*encoded)[i]);
     locations.push_back(scans[i].location);
+    impl->place_headings.push_back(headings[i]);
   }
+  if (std::none_of(impl->place_headings.begin(), impl->place_headings.end(), HasHeading)) impl->place_headings.clear();
   impl->places = PlaceDatabase::Build(place_scans, std::move(locations), samples,
                                       static_cast<uint32_t>(impl->encoder.vocabulary().size()),
                                       std::move(sample_locations));

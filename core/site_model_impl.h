@@ -29,6 +29,9 @@ struct SiteModel::Impl {
   PlaceFingerprints fingerprints;
   ModelInfo info;
   TrackParams track;      // the tracking filter's parameters (track_fitting.h)
+  // Each place's walking direction when it was surveyed (track_headings.h), or empty (not walked,
+  // or an older model file).
+  std::vector<float> place_headings;
   std::string track_key;  // the MAC key of this model's track tokens: a digest of its file bytes
 
   // Fills child_offsets/children from tree.parent.

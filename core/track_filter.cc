@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "core/site_model_impl.h"
+#include "core/track_headings.h"
 
 namespace fabloc {
 namespace {
@@ -16,6 +17,9 @@ namespace {
 constexpr size_t kEvidencePlaces = 64;
 
 bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
+
+// A smoother slower than this (m/s) is standing, or unsure which way it goes: no heading.
+constexpr double kMinHeadingSpeed = 0.3;
 
 // How much the transition lets a phone at `from` be at `to` after the spread `sigma`: a Gaussian of
 // the distance, times the floor and building penalties. At most 1.
@@ -27,17 +31,68 @@ double Reach(const Location& from, const Location& to, double inverse_two_sigma2
   return std::exp(log_reach);
 }
 
+// The track's heading, where its smoother moves: the places surveyed walking the other way weigh
+// less (track_headings.h).
+struct Heading {
+  const std::vector<float>* place_headings = nullptr;  // null: no heading, no penalty
+  double x = 0.0, y = 0.0, weight = 0.0;
+  // Nats off `place`'s evidence.
+  double Penalty(uint32_t place) const {
+    if (place_headings == nullptr || !HasHeading((*place_headings)[place])) return 0.0;
+    const double h = (*place_headings)[place];
+    return weight * (1.0 - (x * std::cos(h) + y * std::sin(h)));
+  }
+};
+
+Heading TrackHeading(const std::vector<Location>& locations, const TrackState& previous, const TrackParams& params,
+                     const std::vector<float>* place_headings) {
+  Heading heading;
+  const double speed = std::hypot(previous.motion.vx, previous.motion.vy);
+  if (!params.enabled || !(params.heading_weight > 0.0) || place_headings == nullptr ||
+      place_headings->size() != locations.size() || !previous.has_motion || speed < kMinHeadingSpeed) {
+    return heading;
+  }
+  heading.place_headings = place_headings;
+  heading.x = previous.motion.vx / speed;
+  heading.y = previous.motion.vy / speed;
+  heading.weight = params.heading_weight;
+  return heading;
+}
+
+// Where the scan's own answer moves when its evidence is weighed by the track's heading: the shift
+// of the mean of the evidence's places on the answer's floor (weights as the filter's, before the
+// prediction). The single-scan answer is placed by more than these places (answer.h), so it is
+// shifted, not replaced.
+void ShiftByHeading(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
+                    const Heading& heading, const TrackParams& params, Location* at) {
+  if (heading.place_headings == nullptr || evidence.empty()) return;
+  const double best = evidence.front().log_weight;
+  double x0 = 0.0, y0 = 0.0, w0 = 0.0, x1 = 0.0, y1 = 0.0, w1 = 0.0;
+  for (const PlaceEvidence& e : evidence) {
+    const Location& l = locations[e.place];
+    if (l.building != at->building || l.floor != at->floor) continue;
+    const double w = std::exp(params.evidence_scale * (e.log_weight - best));
+    const double v = w * std::exp(-heading.Penalty(e.place));
+    x0 += w * l.x, y0 += w * l.y, w0 += w;
+    x1 += v * l.x, y1 += v * l.y, w1 += v;
+  }
+  if (!(w0 > 0.0) || !(w1 > 0.0)) return;
+  at->x += x1 / w1 - x0 / w0;
+  at->y += y1 / w1 - y0 / w0;
+}
+
 // The posterior over the evidence's places after one step, into `posterior`; true when the
 // prediction supported too little of the evidence and the posterior is the evidence alone.
 bool FilterStep(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
                 const TrackState& previous, double elapsed_s, const TrackParams& params,
-                std::vector<TrackPlace>* posterior) {
+                const std::vector<float>* place_headings, std::vector<TrackPlace>* posterior) {
   posterior->clear();
   if (evidence.empty()) return false;
   const double best = evidence.front().log_weight;
+  const Heading heading = TrackHeading(locations, previous, params, place_headings);
   double total = 0.0;
   for (const PlaceEvidence& e : evidence) {
-    const double w = std::exp(params.evidence_scale * (e.log_weight - best));
+    const double w = std::exp(params.evidence_scale * (e.log_weight - best) - heading.Penalty(e.place));
     posterior->push_back(TrackPlace{e.place, w});
     total += w;
   }
@@ -249,22 +304,30 @@ Status TrackParams::Validate() const {
   if (!(single_share >= 0.0 && single_share <= 1.0)) {
     return Status::InvalidArgument("track single_share must be in [0, 1]");
   }
+  if (!(heading_weight >= 0.0) || !std::isfinite(heading_weight)) {
+    return Status::InvalidArgument("track heading_weight must be finite and not negative");
+  }
   return Status::Ok();
 }
 
 bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
                   int position_places, LocalizeResult* answer, TrackState* next,
-                  const AccuracyCalibration* calibration) {
+                  const AccuracyCalibration* calibration, const std::vector<float>* place_headings) {
   thread_local std::vector<TrackPlace> posterior, averaged;
   averaged.clear();
   const LocalizeResult single = *answer;
-  bool restarted = FilterStep(locations, evidence, previous, elapsed_s, params, &posterior);
+  bool restarted = FilterStep(locations, evidence, previous, elapsed_s, params, place_headings, &posterior);
   *next = CarriedState(posterior, timestamp_ms);
   const bool continues = params.enabled && !previous.empty();
   // mix = 1 leaves the places' weights to the scan alone (the smoother may still follow the answers).
   if (continues && !restarted && !posterior.empty() && params.mix < 1.0) {
     TrackedEstimate(locations, posterior, position_places, answer, &averaged);
+  }
+  // With the places' weights the scan's alone, the track's heading still moves the scan's answer.
+  if (continues && !restarted && averaged.empty()) {
+    ShiftByHeading(locations, evidence, TrackHeading(locations, previous, params, place_headings), params,
+                   &answer->location);
   }
   // Looked up by the places the answer averaged, from where it ended: the tracked answer's radius
   // on the site's own calibrated scale. A restarted or fresh track keeps the single-scan radius.
@@ -287,7 +350,7 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
     // Outside the gate: the scan is beyond where the walk could be. Restart from the scan alone.
     restarted = true;
     *answer = single;
-    FilterStep(locations, evidence, TrackState(), 0.0, params, &posterior);
+    FilterStep(locations, evidence, TrackState(), 0.0, params, nullptr, &posterior);
     *next = CarriedState(posterior, timestamp_ms);
     averaged.clear();
   }
@@ -332,7 +395,8 @@ StatusOr<TrackedAnswer> LocalizeTracked(const SiteModel& model, const std::vecto
   const AccuracyCalibration& calibration =
       options.answer == AnswerMode::kTop1 ? impl.answer.top1_accuracy : impl.answer.accuracy;
   answer.motion_reset = AdvanceTrack(impl.places.locations(), evidence, previous, elapsed_s, timestamp_ms, impl.track,
-                                     impl.answer.position_places, &answer.result, &answer.state, &calibration);
+                                     impl.answer.position_places, &answer.result, &answer.state, &calibration,
+                                     &impl.place_headings);
   return answer;
 }
 

@@ -43,6 +43,10 @@ struct TrackParams {
   // place average does not (the voters' kNN position share, answer.h); the blend is of the answers
   // only, so what the track carries to the next scan is the filter's and the smoother's.
   double single_share = 0.0;
+  // Nats taken from a place's evidence per unit of (1 - cos) between the track's heading (its
+  // smoother's velocity) and the heading the place was surveyed walking (track_headings.h): a
+  // fingerprint depends on which way the walker faced. 0: headings ignored.
+  double heading_weight = 0.0;
   Status Validate() const;
 };
 
@@ -77,12 +81,15 @@ struct TrackState {
 // then stay; the position averaged over that floor's `position_places` heaviest places), and with `smooth` the position is then the smoother's. With a `calibration` (the site's
 // accuracy radii, answer.h) a tracked answer's accuracy_m is its radius for the weighted RMS distance
 // of the places it averaged from where the answer ended; without one it is the posterior's RMS
-// spread (the smoother's, when it moved the answer). `next` receives the state to carry. Returns
+// spread (the smoother's, when it moved the answer). With `place_headings` (one per place, NaN for
+// none) and a heading_weight, a track whose smoother moves weighs each place's evidence by how well
+// the place's heading agrees with its own. `next` receives the state to carry. Returns
 // true when the prediction did not support the evidence and the track restarted from this scan.
 bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
                   int position_places, LocalizeResult* answer, TrackState* next,
-                  const AccuracyCalibration* calibration = nullptr);
+                  const AccuracyCalibration* calibration = nullptr,
+                  const std::vector<float>* place_headings = nullptr);
 
 struct TrackedAnswer {
   LocalizeResult result;

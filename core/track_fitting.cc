@@ -6,7 +6,9 @@
 
 #include "core/evaluation.h"
 #include "core/site_model_impl.h"
+#include "core/track_headings.h"
 #include "core/track_sequences.h"
+#include "core/training_split.h"
 #include "core/track_token.h"
 
 namespace fabloc {
@@ -32,7 +34,7 @@ struct Score {
 };
 
 Score ReplayTracks(const std::vector<std::vector<Replay>>& tracks, const std::vector<Location>& locations,
-                   const TrackParams& params, int position_places) {
+                   const std::vector<float>& place_headings, const TrackParams& params, int position_places) {
   MetricsAccumulator metrics;
   for (const std::vector<Replay>& track : tracks) {
     TrackState state;
@@ -42,7 +44,7 @@ Score ReplayTracks(const std::vector<std::vector<Replay>>& tracks, const std::ve
       const double elapsed = k == 0 ? 0.0 : static_cast<double>(r.timestamp_s - track[k - 1].timestamp_s);
       TrackState next;
       AdvanceTrack(locations, r.evidence, state, elapsed, r.timestamp_s * 1000, params, position_places, &answer,
-                   &next);
+                   &next, nullptr, &place_headings);
       state = std::move(next);
       metrics.Add(r.truth, answer.location);
     }
@@ -124,7 +126,7 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
   const std::vector<Location>& locations = impl.places.locations();
   TrackParams off;
   off.enabled = false;
-  const Score single = ReplayTracks(replays, locations, off, answer.position_places);
+  const Score single = ReplayTracks(replays, locations, impl.place_headings, off, answer.position_places);
   fit.fitted = true;
   fit.held_out_steps = steps;
   fit.single_mean_error_m = single.mean_error_m;
@@ -132,9 +134,9 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
   // The place filter first (mix = 1 leaves it out), then the smoother on top of the best of it.
   TrackParams chosen;
   chosen.mix = 1.0;
-  Score best = ReplayTracks(replays, locations, chosen, answer.position_places);
+  Score best = ReplayTracks(replays, locations, impl.place_headings, chosen, answer.position_places);
   auto consider = [&](const TrackParams& candidate) {
-    const Score s = ReplayTracks(replays, locations, candidate, answer.position_places);
+    const Score s = ReplayTracks(replays, locations, impl.place_headings, candidate, answer.position_places);
     if (s.score + 1e-12 < single.score) return;
     if (s.mean_error_m < best.mean_error_m) best = s, chosen = candidate;
   };
@@ -150,6 +152,15 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
         candidate.gate = gate;
         consider(candidate);
       }
+  // Then the weight of the places' headings, where the smoother gives the track one.
+  if (chosen.smooth && !impl.place_headings.empty()) {
+    const TrackParams smoothed = chosen;
+    for (double weight : {0.5, 1.0, 2.0, 4.0, 8.0}) {
+      TrackParams candidate = smoothed;
+      candidate.heading_weight = weight;
+      consider(candidate);
+    }
+  }
   // Last, the answer's share of the scan's own single-scan position: it changes no carried state,
   // so it is fitted on the chosen filter alone.
   const TrackParams filtered = chosen;
@@ -167,6 +178,32 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
   return fit;
 }
 
+namespace {
+
+// The headings of `impl`'s places, found again from the scans it was trained on (a file older than
+// version 7 stores none): the training split of its seed picks the same scans as places, which
+// their locations confirm. Empty when they do not match.
+std::vector<float> PlaceHeadingsFromTraining(const SiteModel::Impl& impl, const std::vector<LabelledScan>& scans,
+                                             const SplitOptions& split_options) {
+  const TrainingSplit split = SplitForTraining(scans, split_options);
+  const std::vector<Location>& locations = impl.places.locations();
+  if (split.places.size() != locations.size()) return {};
+  const std::vector<float> headings = ScanHeadings(scans);
+  std::vector<float> out;
+  out.reserve(split.places.size());
+  for (size_t k = 0; k < split.places.size(); ++k) {
+    const Location& a = scans[split.places[k]].location;
+    if (a.building != locations[k].building || a.floor != locations[k].floor || a.x != locations[k].x ||
+        a.y != locations[k].y) {
+      return {};
+    }
+    out.push_back(headings[split.places[k]]);
+  }
+  return out;
+}
+
+}  // namespace
+
 StatusOr<std::shared_ptr<const SiteModel>> RefitTrackFilter(const SiteModel& model,
                                                             const std::vector<LabelledScan>& scans, TrackFit* fit) {
   const SiteModel::Impl& impl = model.impl();
@@ -177,6 +214,7 @@ StatusOr<std::shared_ptr<const SiteModel>> RefitTrackFilter(const SiteModel& mod
   auto refit = FitTrackParams(scans, options, impl.detector, impl.answer);
   if (!refit.ok()) return refit.status().WithContext("refitting the tracking filter");
   auto changed = std::make_shared<SiteModel::Impl>(impl);
+  if (changed->place_headings.empty()) changed->place_headings = PlaceHeadingsFromTraining(impl, scans, options.split);
   changed->track = refit->params;
   changed->track_key = TrackKeyOf(SiteModel(changed).Serialize());
   if (fit != nullptr) *fit = *refit;

@@ -31,8 +31,10 @@ constexpr size_t kTrailerBytes = 4;  // CRC-32
 constexpr size_t kTrackSectionBytes = 2 + 10 * sizeof(double);
 // Version 5's kNN position share, new-place offset and slope at the end of the payload.
 constexpr size_t kVersionFiveBytes = 3 * sizeof(double);
-// Version 7's tracked answer's single-scan share after them.
-constexpr size_t kVersionSevenBytes = sizeof(double);
+// Version 7's tracked answer's single-scan share, heading weight and place headings after them.
+size_t VersionSevenBytes(const SiteModel& model) {
+  return 2 * sizeof(double) + sizeof(uint64_t) + model.impl().place_headings.size() * sizeof(float);
+}
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
 constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
 // Where version 3 put the new-place exclusion radius and the accuracy radii: after the position
@@ -249,7 +251,7 @@ TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
 // The model's file as version 5 wrote it: without the tracked single-scan share (resealed).
 std::string AsVersionFive(const SiteModel& model) {
   std::string bytes = model.Serialize();
-  bytes.erase(bytes.size() - kTrailerBytes - kVersionSevenBytes, kVersionSevenBytes);
+  bytes.erase(bytes.size() - kTrailerBytes - VersionSevenBytes(model), VersionSevenBytes(model));
   const uint32_t version = 5;
   std::memcpy(bytes.data() + 8, &version, sizeof(version));
   Reseal(&bytes);
@@ -324,7 +326,7 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
 // The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
 std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
   std::string bytes = model.Serialize();
-  const size_t at = bytes.size() - kTrailerBytes - kVersionSevenBytes - kVersionFiveBytes;
+  const size_t at = bytes.size() - kTrailerBytes - VersionSevenBytes(model) - kVersionFiveBytes;
   const double fields[3] = {share, offset, slope};
   std::memcpy(bytes.data() + at, fields, sizeof(fields));
   Reseal(&bytes);
@@ -386,7 +388,7 @@ TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
 // The model's file with its tracked single-scan share rewritten (resealed).
 std::string WithSingleScanShare(const SiteModel& model, double share) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionSevenBytes, &share, sizeof(share));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSevenBytes(model), &share, sizeof(share));
   Reseal(&bytes);
   return bytes;
 }
@@ -424,6 +426,47 @@ TEST(ModelFileTest, VersionFiveFileLoadsWithNoSingleScanShare) {
     EXPECT_THAT(loaded.status().message(), HasSubstr("share.fabloc"));
     EXPECT_THAT(loaded.status().message(), HasSubstr("out of"));
   }
+}
+
+// A model trained on walks stores its places' headings; a file whose headings are not one per
+// place, or out of [-pi, pi], behind a valid checksum, is refused.
+TEST(ModelFileTest, PlaceHeadingsRoundTripAndBadOnesAreRefused) {
+  testing::SyntheticSiteOptions site;
+  site.locations_per_floor = 6;
+  std::vector<LabelledScan> walk = testing::MakeSyntheticSite(site);
+  for (size_t i = 0; i < walk.size(); ++i) {
+    walk[i].user_id = 1;
+    walk[i].phone_id = 1;
+    walk[i].timestamp = static_cast<int64_t>(i);
+  }
+  TrainOptions options;
+  options.detector = DetectorParams{0.61, 0.003};
+  auto model = SiteModel::Train(walk, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const std::vector<float>& headings = (*model)->impl().place_headings;
+  ASSERT_EQ(headings.size(), (*model)->info().places);
+  auto loaded = SiteModel::Deserialize((*model)->Serialize(), "walked.fabloc");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_EQ((*loaded)->Serialize(), (*model)->Serialize());
+  // The last heading is the array's last element, just before the trailer.
+  std::string bytes = (*model)->Serialize();
+  const float out_of_range = 4.0f;
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - sizeof(float), &out_of_range, sizeof(float));
+  Reseal(&bytes);
+  auto bad = SiteModel::Deserialize(bytes, "heading.fabloc");
+  EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(bad.status().message(), HasSubstr("heading.fabloc"));
+  EXPECT_THAT(bad.status().message(), HasSubstr("heading out of"));
+  // One heading too few: the count says so.
+  bytes = (*model)->Serialize();
+  const size_t count_at = bytes.size() - kTrailerBytes - headings.size() * sizeof(float) - sizeof(uint64_t);
+  const uint64_t fewer = headings.size() - 1;
+  std::memcpy(bytes.data() + count_at, &fewer, sizeof(fewer));
+  bytes.erase(bytes.size() - kTrailerBytes - sizeof(float), sizeof(float));
+  Reseal(&bytes);
+  auto short_file = SiteModel::Deserialize(bytes, "count.fabloc");
+  EXPECT_EQ(short_file.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(short_file.status().message(), HasSubstr("place headings for"));
 }
 
 // Version 3 files (before the tracking filter) load with the filter off and answer single scans

@@ -295,6 +295,95 @@ TEST(TrackFilterTest, TheSingleScanShareLeavesAnAnswerOnAnotherFloorAndAFreshTra
   EXPECT_EQ(answer.location.x, 57.0);
 }
 
+// Places every metre of a 200 m corridor surveyed twice, walking +x (places 0-200, heading 0) and
+// walking -x (201-401, heading pi). A scan's readings are gathered over the metres before it, so a
+// place's fingerprint is that of `lag` metres behind it on its survey walk: a scan walking +x at t
+// matches the +x places at t and the -x places at t - 2 lag, and the evidence's mean trails it.
+struct SurveyedTwice {
+  std::vector<Location> places;
+  std::vector<float> headings;
+};
+
+SurveyedTwice CorridorWalkedBothWays() {
+  SurveyedTwice s;
+  for (int way = 0; way < 2; ++way) {
+    for (int x = 0; x <= 200; ++x) {
+      s.places.push_back(Location{0, 0, static_cast<double>(x), 0.0});
+      s.headings.push_back(way == 0 ? 0.0f : static_cast<float>(M_PI));
+    }
+  }
+  return s;
+}
+
+// The mean tracked error of a walk at `speed` m/s along +x, a scan every 2 s, through places
+// surveyed both ways with a 2 m lag. The scan's own answer is its evidence's mean.
+double LaggedWalkError(double heading_weight, double speed, const std::vector<float>* headings,
+                       double* single_error) {
+  const SurveyedTwice site = CorridorWalkedBothWays();
+  std::mt19937_64 rng(11);
+  std::normal_distribution<double> noise(0.0, 1.5);
+  TrackParams params = WalkParams();
+  params.mix = 1.0;  // the places' weights are the scan's: only the heading moves its answer
+  params.smooth = true;
+  params.accel_sigma = 0.3;
+  params.measurement_sigma_m = 2.0;
+  params.gate = 6.0;
+  params.heading_weight = heading_weight;
+  constexpr double kLag = 2.0;
+  TrackState state;
+  double tracked = 0.0, single = 0.0;
+  int steps = 0;
+  for (double t = 0.0; t < 100.0; t += 2.0, ++steps) {
+    const double truth = 50.0 + speed * t;
+    const double seen = truth + noise(rng);
+    std::vector<PlaceEvidence> evidence;
+    for (uint32_t p = 0; p < site.places.size(); ++p) {
+      const double matched = p <= 200 ? seen : seen - 2.0 * kLag;
+      const double d = site.places[p].x - matched;
+      evidence.push_back(PlaceEvidence{p, -d * d / (2.0 * 2.0 * 2.0)});
+    }
+    std::sort(evidence.begin(), evidence.end(), [](const PlaceEvidence& a, const PlaceEvidence& b) {
+      return a.log_weight > b.log_weight || (a.log_weight == b.log_weight && a.place < b.place);
+    });
+    evidence.resize(64);
+    LocalizeResult answer;
+    double wx = 0.0, wsum = 0.0;
+    for (const PlaceEvidence& e : evidence) {
+      const double w = std::exp(params.evidence_scale * (e.log_weight - evidence.front().log_weight));
+      wx += w * site.places[e.place].x;
+      wsum += w;
+    }
+    answer.location = Location{0, 0, wx / wsum, 0.0};
+    answer.confidence = 1.0;
+    single += std::abs(answer.location.x - truth);
+    TrackState next;
+    AdvanceTrack(site.places, evidence, state, steps == 0 ? 0.0 : 2.0, static_cast<int64_t>(t * 1000), params, 4,
+                 &answer, &next, nullptr, headings);
+    tracked += std::abs(answer.location.x - truth);
+    state = next;
+  }
+  if (single_error != nullptr) *single_error = single / steps;
+  return tracked / steps;
+}
+
+TEST(TrackFilterTest, TheTracksHeadingUndoesTheLagOfPlacesSurveyedTheOtherWay) {
+  const std::vector<float> headings = CorridorWalkedBothWays().headings;
+  double single = 0.0;
+  const double blind = LaggedWalkError(0.0, 1.0, &headings, &single);
+  const double headed = LaggedWalkError(2.0, 1.0, &headings, nullptr);
+  EXPECT_LT(headed, 0.8 * blind) << "single " << single << " m";
+}
+
+TEST(TrackFilterTest, TheHeadingWeightDoesNotActWithoutAHeading) {
+  const std::vector<float> headings = CorridorWalkedBothWays().headings;
+  // Heading weight 0 ignores the places' headings.
+  EXPECT_EQ(LaggedWalkError(0.0, 1.0, &headings, nullptr), LaggedWalkError(0.0, 1.0, nullptr, nullptr));
+  // A model without place headings, or whose places were not walked, leaves the answers alone.
+  EXPECT_EQ(LaggedWalkError(2.0, 1.0, nullptr, nullptr), LaggedWalkError(0.0, 1.0, nullptr, nullptr));
+  const std::vector<float> unknown(headings.size(), std::nanf(""));
+  EXPECT_EQ(LaggedWalkError(2.0, 1.0, &unknown, nullptr), LaggedWalkError(0.0, 1.0, &unknown, nullptr));
+}
+
 TEST(TrackFilterTest, ValidateRefusesOutOfRangeParameters) {
   EXPECT_TRUE(TrackParams{}.Validate().ok());
   TrackParams p;
@@ -307,6 +396,11 @@ TEST(TrackFilterTest, ValidateRefusesOutOfRangeParameters) {
     p = TrackParams{};
     p.single_share = share;
     EXPECT_FALSE(p.Validate().ok()) << share;
+  }
+  for (double weight : {-1.0, std::nan(""), HUGE_VAL}) {
+    p = TrackParams{};
+    p.heading_weight = weight;
+    EXPECT_FALSE(p.Validate().ok()) << weight;
   }
 }
 
