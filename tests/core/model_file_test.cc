@@ -248,34 +248,28 @@ TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
 
 // The bytes version 3 added: the exclusion radius and the accuracy radii in the options block, and
 // the sample locations after the place locations. Removing them gives the version 2 layout.
-// The model's file as version 5 wrote it: without the tracked single-scan share (resealed).
+// `bytes` without the `section` bytes that end its payload, marked as `version` (resealed): the
+// layout of the version before that section was added.
+std::string WithoutLastSection(std::string bytes, size_t section, uint32_t version) {
+  bytes.erase(bytes.size() - kTrailerBytes - section, section);
+  std::memcpy(bytes.data() + 8, &version, sizeof(version));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// The model's file as version 5 wrote it: without the tracked single-scan share and headings.
 std::string AsVersionFive(const SiteModel& model) {
-  std::string bytes = model.Serialize();
-  bytes.erase(bytes.size() - kTrailerBytes - VersionSevenBytes(model), VersionSevenBytes(model));
-  const uint32_t version = 5;
-  std::memcpy(bytes.data() + 8, &version, sizeof(version));
-  Reseal(&bytes);
-  return bytes;
+  return WithoutLastSection(model.Serialize(), VersionSevenBytes(model), 5);
 }
 
-// The model's file as version 4 wrote it: without the kNN share and new-place fit either (resealed).
+// The model's file as version 4 wrote it: without the kNN share and new-place fit either.
 std::string AsVersionFour(const SiteModel& model) {
-  std::string bytes = AsVersionFive(model);
-  bytes.erase(bytes.size() - kTrailerBytes - kVersionFiveBytes, kVersionFiveBytes);
-  const uint32_t version = 4;
-  std::memcpy(bytes.data() + 8, &version, sizeof(version));
-  Reseal(&bytes);
-  return bytes;
+  return WithoutLastSection(AsVersionFive(model), kVersionFiveBytes, 4);
 }
 
-// The model's file as version 3 wrote it: without the tracking parameters either (resealed).
+// The model's file as version 3 wrote it: without the tracking parameters either.
 std::string AsVersionThree(const SiteModel& model) {
-  std::string bytes = AsVersionFour(model);
-  bytes.erase(bytes.size() - kTrailerBytes - kTrackSectionBytes, kTrackSectionBytes);
-  const uint32_t version = 3;
-  std::memcpy(bytes.data() + 8, &version, sizeof(version));
-  Reseal(&bytes);
-  return bytes;
+  return WithoutLastSection(AsVersionFour(model), kTrackSectionBytes, 3);
 }
 
 std::string AsVersionTwo(const SiteModel& model) {
