@@ -17,6 +17,7 @@
 
 #include "core/site_model.h"
 #include "core/site_model_impl.h"
+#include "core/track_filter.h"
 #include "tests/testing/synthetic_site.h"
 
 namespace fabloc {
@@ -30,6 +31,10 @@ constexpr size_t kTrailerBytes = 4;  // CRC-32
 constexpr size_t kTrackSectionBytes = 2 + 10 * sizeof(double);
 // Version 5's kNN position share, new-place offset and slope at the end of the payload.
 constexpr size_t kVersionFiveBytes = 3 * sizeof(double);
+// Version 7's tracked answer's single-scan share, heading weight and place headings after them.
+size_t VersionSevenBytes(const SiteModel& model) {
+  return 2 * sizeof(double) + sizeof(uint64_t) + model.impl().place_headings.size() * sizeof(float);
+}
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
 constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
 // Where version 3 put the new-place exclusion radius and the accuracy radii: after the position
@@ -243,24 +248,28 @@ TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
 
 // The bytes version 3 added: the exclusion radius and the accuracy radii in the options block, and
 // the sample locations after the place locations. Removing them gives the version 2 layout.
-// The model's file as version 4 wrote it: without the kNN share and new-place fit (resealed).
-std::string AsVersionFour(const SiteModel& model) {
-  std::string bytes = model.Serialize();
-  bytes.erase(bytes.size() - kTrailerBytes - kVersionFiveBytes, kVersionFiveBytes);
-  const uint32_t version = 4;
+// `bytes` without the `section` bytes that end its payload, marked as `version` (resealed): the
+// layout of the version before that section was added.
+std::string WithoutLastSection(std::string bytes, size_t section, uint32_t version) {
+  bytes.erase(bytes.size() - kTrailerBytes - section, section);
   std::memcpy(bytes.data() + 8, &version, sizeof(version));
   Reseal(&bytes);
   return bytes;
 }
 
-// The model's file as version 3 wrote it: without the tracking parameters either (resealed).
+// The model's file as version 5 wrote it: without the tracked single-scan share and headings.
+std::string AsVersionFive(const SiteModel& model) {
+  return WithoutLastSection(model.Serialize(), VersionSevenBytes(model), 5);
+}
+
+// The model's file as version 4 wrote it: without the kNN share and new-place fit either.
+std::string AsVersionFour(const SiteModel& model) {
+  return WithoutLastSection(AsVersionFive(model), kVersionFiveBytes, 4);
+}
+
+// The model's file as version 3 wrote it: without the tracking parameters either.
 std::string AsVersionThree(const SiteModel& model) {
-  std::string bytes = AsVersionFour(model);
-  bytes.erase(bytes.size() - kTrailerBytes - kTrackSectionBytes, kTrackSectionBytes);
-  const uint32_t version = 3;
-  std::memcpy(bytes.data() + 8, &version, sizeof(version));
-  Reseal(&bytes);
-  return bytes;
+  return WithoutLastSection(AsVersionFour(model), kTrackSectionBytes, 3);
 }
 
 std::string AsVersionTwo(const SiteModel& model) {
@@ -305,13 +314,13 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 5u);
+  EXPECT_EQ(version, 7u);
 }
 
 // The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
 std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
   std::string bytes = model.Serialize();
-  const size_t at = bytes.size() - kTrailerBytes - kVersionFiveBytes;
+  const size_t at = bytes.size() - kTrailerBytes - VersionSevenBytes(model) - kVersionFiveBytes;
   const double fields[3] = {share, offset, slope};
   std::memcpy(bytes.data() + at, fields, sizeof(fields));
   Reseal(&bytes);
@@ -320,7 +329,7 @@ std::string WithVersionFiveFields(const SiteModel& model, double share, double o
 
 // Version 4 files (before the kNN position share and the new-place fit) load with share 0 and
 // slope 0: the places' mean and FAB-MAP's own new-place hypothesis, as they answered; the fields
-// round-trip through a version 5 file.
+// round-trip through a version 7 file.
 TEST(ModelFileTest, VersionFourFileLoadsAnsweringAsBefore) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
@@ -370,6 +379,90 @@ TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
   }
 }
 
+// The model's file with its tracked single-scan share rewritten (resealed).
+std::string WithSingleScanShare(const SiteModel& model, double share) {
+  std::string bytes = model.Serialize();
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSevenBytes(model), &share, sizeof(share));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// Version 5 files (before the tracked answer's single-scan share) load with share 0 and answer a
+// track as a share-0 file does; the share round-trips through a version 7 file, and one outside
+// [0, 1] is refused.
+TEST(ModelFileTest, VersionFiveFileLoadsWithNoSingleScanShare) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  auto shared = SiteModel::Deserialize(WithSingleScanShare(*model, 0.4), "v7.fabloc");
+  ASSERT_TRUE(shared.ok()) << shared.status().ToString();
+  EXPECT_EQ((*shared)->impl().track.single_share, 0.4);
+  EXPECT_EQ((*shared)->Serialize(), WithSingleScanShare(*model, 0.4)) << "the share round-trips";
+  auto five = SiteModel::Deserialize(AsVersionFive(**shared), "v5.fabloc");
+  ASSERT_TRUE(five.ok()) << five.status().ToString();
+  EXPECT_EQ((*five)->impl().track.single_share, 0.0);
+  auto unshared = SiteModel::Deserialize(WithSingleScanShare(*model, 0.0), "v7.fabloc");
+  ASSERT_TRUE(unshared.ok()) << unshared.status().ToString();
+  LocalizeOptions posterior;
+  auto scans = testing::MakeSyntheticSite({});
+  TrackState a_state, b_state;
+  for (size_t i = 0; i < scans.size() && i < 60; i += 3) {
+    auto a = LocalizeTracked(**five, scans[i].readings, posterior, a_state, 5.0, static_cast<int64_t>(i) * 5000);
+    auto b = LocalizeTracked(**unshared, scans[i].readings, posterior, b_state, 5.0, static_cast<int64_t>(i) * 5000);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->result.location.x, b->result.location.x);
+    EXPECT_EQ(a->result.location.y, b->result.location.y);
+    a_state = a->state;
+    b_state = b->state;
+  }
+  for (double share : {-0.1, 1.5, std::numeric_limits<double>::quiet_NaN()}) {
+    auto loaded = SiteModel::Deserialize(WithSingleScanShare(*model, share), "share.fabloc");
+    EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss) << share;
+    EXPECT_THAT(loaded.status().message(), HasSubstr("share.fabloc"));
+    EXPECT_THAT(loaded.status().message(), HasSubstr("out of"));
+  }
+}
+
+// A model trained on walks stores its places' headings; a file whose headings are not one per
+// place, or out of [-pi, pi], behind a valid checksum, is refused.
+TEST(ModelFileTest, PlaceHeadingsRoundTripAndBadOnesAreRefused) {
+  testing::SyntheticSiteOptions site;
+  site.locations_per_floor = 6;
+  std::vector<LabelledScan> walk = testing::MakeSyntheticSite(site);
+  for (size_t i = 0; i < walk.size(); ++i) {
+    walk[i].user_id = 1;
+    walk[i].phone_id = 1;
+    walk[i].timestamp = static_cast<int64_t>(i);
+  }
+  TrainOptions options;
+  options.detector = DetectorParams{0.61, 0.003};
+  auto model = SiteModel::Train(walk, options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const std::vector<float>& headings = (*model)->impl().place_headings;
+  ASSERT_EQ(headings.size(), (*model)->info().places);
+  auto loaded = SiteModel::Deserialize((*model)->Serialize(), "walked.fabloc");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_EQ((*loaded)->Serialize(), (*model)->Serialize());
+  // The last heading is the array's last element, just before the trailer.
+  std::string bytes = (*model)->Serialize();
+  const float out_of_range = 4.0f;
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - sizeof(float), &out_of_range, sizeof(float));
+  Reseal(&bytes);
+  auto bad = SiteModel::Deserialize(bytes, "heading.fabloc");
+  EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(bad.status().message(), HasSubstr("heading.fabloc"));
+  EXPECT_THAT(bad.status().message(), HasSubstr("heading out of"));
+  // One heading too few: the count says so.
+  bytes = (*model)->Serialize();
+  const size_t count_at = bytes.size() - kTrailerBytes - headings.size() * sizeof(float) - sizeof(uint64_t);
+  const uint64_t fewer = headings.size() - 1;
+  std::memcpy(bytes.data() + count_at, &fewer, sizeof(fewer));
+  bytes.erase(bytes.size() - kTrailerBytes - sizeof(float), sizeof(float));
+  Reseal(&bytes);
+  auto short_file = SiteModel::Deserialize(bytes, "count.fabloc");
+  EXPECT_EQ(short_file.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(short_file.status().message(), HasSubstr("place headings for"));
+}
+
 // Version 3 files (before the tracking filter) load with the filter off and answer single scans
 // exactly as before.
 TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
@@ -397,7 +490,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 5u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 7u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -407,7 +500,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 5u);
+  EXPECT_EQ(version, 7u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);
