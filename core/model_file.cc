@@ -27,11 +27,10 @@ constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // Version 5 added the posterior position's share of the kNN position and the new-place
 // probability's fit on the nearest fingerprint distance after the tracking parameters; older files
 // load with share 0 and slope 0, answering as before (FAB-MAP's own new-place hypothesis).
-// Version 7 added the tracked answer's share of the single-scan position after the version 5
-// fields; older files load with share 0, the filter's position alone, as they answered. Version 6
-// is another branch's (the accuracy fields); this build does not know it and refuses it.
-constexpr uint32_t kFormatVersion = 7;
-constexpr uint32_t kUnknownVersion = 6;
+// Version 6 added the tracked answer's share of the single-scan position, the heading weight and
+// the places' survey headings after the version 5 fields; older files load with share 0 and no
+// headings, the filter's position alone, as they answered.
+constexpr uint32_t kFormatVersion = 6;
 constexpr uint32_t kOldestReadableVersion = 1;
 constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
 constexpr size_t kTrailerBytes = 4;             // CRC-32 of header and payload
@@ -225,10 +224,10 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   uint64_t payload = 0;
   std::memcpy(&version, bytes.data() + 8, sizeof(version));
   std::memcpy(&payload, bytes.data() + 16, sizeof(payload));
-  if (version < kOldestReadableVersion || version > kFormatVersion || version == kUnknownVersion) {
+  if (version < kOldestReadableVersion || version > kFormatVersion) {
     return Status::DataLoss(name + ": model format version " + std::to_string(version) +
                             " is not supported (this build reads " + std::to_string(kOldestReadableVersion) + " to " +
-                            std::to_string(kUnknownVersion - 1) + " and " + std::to_string(kFormatVersion) + ")");
+                            std::to_string(kFormatVersion) + ")");
   }
   if (payload != bytes.size() - kHeaderBytes - kTrailerBytes) {
     return Status::DataLoss(name + ": truncated model file (" + std::to_string(bytes.size()) + " bytes, header says " +
@@ -327,7 +326,7 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     answer.new_place_offset = 0.0;
     answer.new_place_slope = 0.0;
   }
-  if (version >= 7) {
+  if (version >= 6) {
     if (!r.Get(&impl->track.single_share) || !r.Get(&impl->track.heading_weight) ||
         !r.GetArray(&impl->place_headings, bytes.size())) {
       return r.error();

@@ -181,7 +181,7 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
 namespace {
 
 // The headings of `impl`'s places, found again from the scans it was trained on (a file older than
-// version 7 stores none): the training split of its seed picks the same scans as places, which
+// version 6 stores none): the training split of its seed picks the same scans as places, which
 // their locations confirm. Empty when they do not match.
 std::vector<float> PlaceHeadingsFromTraining(const SiteModel::Impl& impl, const std::vector<LabelledScan>& scans,
                                              const SplitOptions& split_options) {

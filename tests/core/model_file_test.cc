@@ -31,8 +31,8 @@ constexpr size_t kTrailerBytes = 4;  // CRC-32
 constexpr size_t kTrackSectionBytes = 2 + 10 * sizeof(double);
 // Version 5's kNN position share, new-place offset and slope at the end of the payload.
 constexpr size_t kVersionFiveBytes = 3 * sizeof(double);
-// Version 7's tracked answer's single-scan share, heading weight and place headings after them.
-size_t VersionSevenBytes(const SiteModel& model) {
+// Version 6's tracked answer's single-scan share, heading weight and place headings after them.
+size_t VersionSixBytes(const SiteModel& model) {
   return 2 * sizeof(double) + sizeof(uint64_t) + model.impl().place_headings.size() * sizeof(float);
 }
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
@@ -235,7 +235,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 6u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 7u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -259,7 +259,7 @@ std::string WithoutLastSection(std::string bytes, size_t section, uint32_t versi
 
 // The model's file as version 5 wrote it: without the tracked single-scan share and headings.
 std::string AsVersionFive(const SiteModel& model) {
-  return WithoutLastSection(model.Serialize(), VersionSevenBytes(model), 5);
+  return WithoutLastSection(model.Serialize(), VersionSixBytes(model), 5);
 }
 
 // The model's file as version 4 wrote it: without the kNN share and new-place fit either.
@@ -314,13 +314,13 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 7u);
+  EXPECT_EQ(version, 6u);
 }
 
 // The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
 std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
   std::string bytes = model.Serialize();
-  const size_t at = bytes.size() - kTrailerBytes - VersionSevenBytes(model) - kVersionFiveBytes;
+  const size_t at = bytes.size() - kTrailerBytes - VersionSixBytes(model) - kVersionFiveBytes;
   const double fields[3] = {share, offset, slope};
   std::memcpy(bytes.data() + at, fields, sizeof(fields));
   Reseal(&bytes);
@@ -329,7 +329,7 @@ std::string WithVersionFiveFields(const SiteModel& model, double share, double o
 
 // Version 4 files (before the kNN position share and the new-place fit) load with share 0 and
 // slope 0: the places' mean and FAB-MAP's own new-place hypothesis, as they answered; the fields
-// round-trip through a version 7 file.
+// round-trip through a version 6 file.
 TEST(ModelFileTest, VersionFourFileLoadsAnsweringAsBefore) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
@@ -382,25 +382,25 @@ TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
 // The model's file with its tracked single-scan share rewritten (resealed).
 std::string WithSingleScanShare(const SiteModel& model, double share) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSevenBytes(model), &share, sizeof(share));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSixBytes(model), &share, sizeof(share));
   Reseal(&bytes);
   return bytes;
 }
 
 // Version 5 files (before the tracked answer's single-scan share) load with share 0 and answer a
-// track as a share-0 file does; the share round-trips through a version 7 file, and one outside
+// track as a share-0 file does; the share round-trips through a version 6 file, and one outside
 // [0, 1] is refused.
 TEST(ModelFileTest, VersionFiveFileLoadsWithNoSingleScanShare) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  auto shared = SiteModel::Deserialize(WithSingleScanShare(*model, 0.4), "v7.fabloc");
+  auto shared = SiteModel::Deserialize(WithSingleScanShare(*model, 0.4), "v6.fabloc");
   ASSERT_TRUE(shared.ok()) << shared.status().ToString();
   EXPECT_EQ((*shared)->impl().track.single_share, 0.4);
   EXPECT_EQ((*shared)->Serialize(), WithSingleScanShare(*model, 0.4)) << "the share round-trips";
   auto five = SiteModel::Deserialize(AsVersionFive(**shared), "v5.fabloc");
   ASSERT_TRUE(five.ok()) << five.status().ToString();
   EXPECT_EQ((*five)->impl().track.single_share, 0.0);
-  auto unshared = SiteModel::Deserialize(WithSingleScanShare(*model, 0.0), "v7.fabloc");
+  auto unshared = SiteModel::Deserialize(WithSingleScanShare(*model, 0.0), "v6.fabloc");
   ASSERT_TRUE(unshared.ok()) << unshared.status().ToString();
   LocalizeOptions posterior;
   auto scans = testing::MakeSyntheticSite({});
@@ -490,7 +490,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 7u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 6u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -500,7 +500,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 7u);
+  EXPECT_EQ(version, 6u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);
