@@ -55,12 +55,28 @@ class Metrics {
     double sum = 0.0;
   };
   using SeriesKey = std::tuple<std::string, std::string, std::string>;  // protocol, method, site
+  using CountKey = std::tuple<std::string, std::string, std::string, StatusCode>;
+
+  // Orders stored keys and string_view lookups by the same views, so a series seen before is found
+  // without allocating. (Comparing a tuple of strings with one of string_views directly is not
+  // accepted by every compiler's standard library.)
+  struct ViewLess {
+    using is_transparent = void;
+    template <typename A, typename B>
+    bool operator()(const A& a, const B& b) const {
+      return Views(a) < Views(b);
+    }
+    template <typename... Elements>
+    static auto Views(const std::tuple<Elements...>& key) {
+      return std::apply([](const auto&... e) { return std::make_tuple(View(e)...); }, key);
+    }
+    static std::string_view View(std::string_view s) { return s; }
+    static StatusCode View(StatusCode code) { return code; }
+  };
 
   mutable Mutex mu_;
-  // Looked up by string_views (std::less<>), so a series seen before costs no allocation.
-  std::map<std::tuple<std::string, std::string, std::string, StatusCode>, uint64_t, std::less<>> counts_
-      FABLOC_GUARDED_BY(mu_);
-  std::map<SeriesKey, Histogram, std::less<>> latency_ FABLOC_GUARDED_BY(mu_);
+  std::map<CountKey, uint64_t, ViewLess> counts_ FABLOC_GUARDED_BY(mu_);
+  std::map<SeriesKey, Histogram, ViewLess> latency_ FABLOC_GUARDED_BY(mu_);
 };
 
 }  // namespace fabloc::server
