@@ -30,7 +30,11 @@ constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // Version 6 added the tracked answer's share of the single-scan position, the heading weight and
 // the places' survey headings after the version 5 fields; older files load with share 0 and no
 // headings, the filter's position alone, as they answered.
-constexpr uint32_t kFormatVersion = 6;
+// Version 7 added the posterior position's share of the raw-RSSI kNN position and the training
+// scans' raw readings it is computed from (knn_position.h) after the version 6 fields; older files
+// load with share 0 and no kNN database, answering as before; and the unsure floor's share
+// threshold and kNN share (unsure_floor_position.h), which older files load as 0, never moving.
+constexpr uint32_t kFormatVersion = 7;
 constexpr uint32_t kOldestReadableVersion = 1;
 constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
 constexpr size_t kTrailerBytes = 4;             // CRC-32 of header and payload
@@ -205,6 +209,13 @@ std::string SiteModel::Serialize() const {
   w.Put(m.track.single_share);
   w.Put(m.track.heading_weight);
   w.PutArray(m.place_headings);
+  w.Put(m.answer.raw_knn_share);
+  w.Put(m.answer.unsure_floor_share);
+  w.Put(m.answer.unsure_floor_knn_share);
+  w.PutArray(m.knn_scans.offsets);
+  w.PutArray(m.knn_scans.aps);
+  w.PutArray(m.knn_scans.rssi_dbm);
+  w.PutArray(m.knn_scans.locations);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -346,6 +357,31 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   } else {
     impl->track.single_share = 0.0;
     impl->track.heading_weight = 0.0;
+  }
+  if (version >= 7) {
+    KnnScans& knn = impl->knn_scans;
+    if (!r.Get(&answer.raw_knn_share) || !r.Get(&answer.unsure_floor_share) ||
+        !r.Get(&answer.unsure_floor_knn_share) || !r.GetArray(&knn.offsets, bytes.size()) ||
+        !r.GetArray(&knn.aps, bytes.size()) || !r.GetArray(&knn.rssi_dbm, bytes.size()) ||
+        !r.GetArray(&knn.locations, bytes.size())) {
+      return r.error();
+    }
+    for (double share : {answer.raw_knn_share, answer.unsure_floor_share, answer.unsure_floor_knn_share}) {
+      if (!(share >= 0.0) || !(share <= 1.0)) {
+        return Status::DataLoss(name + ": corrupt model file: raw kNN share or unsure floor share out of [0, 1]");
+      }
+    }
+    Status valid = knn.Validate(vocab_size);
+    if (!valid.ok()) return Status::DataLoss(name + ": corrupt model file: " + valid.message());
+    if (knn.size() > 0) {
+      auto localizer = knn.BuildLocalizer(impl->encoder.vocabulary());
+      if (!localizer.ok()) return Status::DataLoss(name + ": corrupt model file: " + localizer.status().message());
+      impl->knn = std::move(localizer).value();
+    }
+  } else {
+    answer.raw_knn_share = 0.0;
+    answer.unsure_floor_share = 0.0;
+    answer.unsure_floor_knn_share = 1.0;
   }
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");

@@ -38,6 +38,13 @@ void SiteModel::Impl::BuildChildren() {
   }
 }
 
+void SiteModel::Impl::ApplyRawKnn(const std::vector<Reading>& readings, const AnswerOptions& options,
+                                  LocalizeResult* result) const {
+  if (!knn || !(options.raw_knn_share > 0.0)) return;
+  auto nearest = knn->Localize(readings);
+  if (nearest.ok()) BlendKnnPosition(nearest->location, options.raw_knn_share, &result->location);
+}
+
 void SiteModel::Impl::BuildTables() {
   tables = LikelihoodTables(tree, detector, places, encoder.bins_per_ap());
 }
@@ -139,6 +146,10 @@ StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<Labe
   impl->answer.new_place_prior = options.new_place_prior;
   impl->BuildTables();
   impl->BuildFingerprints();
+  impl->knn_scans = KnnScans::From(scans, impl->encoder.vocabulary());
+  auto knn = impl->knn_scans.BuildLocalizer(impl->encoder.vocabulary());
+  if (!knn.ok()) return knn.status();
+  impl->knn = std::move(knn).value();
   if (options.progress) options.progress("chow-liu", 1, 1);
 
   ModelInfo& info = impl->info;
@@ -228,6 +239,9 @@ StatusOr<LocalizeResult> SiteModel::Localize(const std::vector<Reading>& reading
     const FingerprintMatches* used = impl_->FastEvidence(*query, options.answer, impl_->answer, &log_likelihoods, &matches);
     result = MakeFastAnswer(impl_->places, log_likelihoods, used, options.answer, impl_->answer, options.top_k);
   }
+  if (options.answer == AnswerMode::kPosterior && impl_->answer.fingerprint_weight > 0.0) {
+    impl_->ApplyRawKnn(readings, impl_->answer, &result);
+  }
   result.unknown_bssids = query->unknown_bssids;
   result.known_readings = query->known_readings;
   return result;
@@ -244,7 +258,7 @@ std::shared_ptr<const SiteModel> SiteModel::WithDetector(const DetectorParams& d
 size_t SiteModel::MemoryBytes() const {
   const Impl& m = *impl_;
   size_t bytes = sizeof(Impl) + m.places.MemoryBytes() + m.tables.MemoryBytes() + m.fingerprints.MemoryBytes() +
-                  m.ap_places.MemoryBytes() + m.areas.MemoryBytes();
+                  m.ap_places.MemoryBytes() + m.areas.MemoryBytes() + 2 * m.knn_scans.MemoryBytes();
   bytes += (m.tree.parent.capacity() * sizeof(int32_t)) +
            (m.tree.marginal.capacity() + m.tree.given_parent_off.capacity() + m.tree.given_parent_on.capacity()) *
                sizeof(double);

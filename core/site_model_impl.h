@@ -10,6 +10,7 @@
 #include "core/answer.h"
 #include "core/chow_liu.h"
 #include "core/features.h"
+#include "core/knn_position.h"
 #include "core/fingerprint_distance.h"
 #include "core/likelihood_tables.h"
 #include "core/place_database.h"
@@ -37,10 +38,18 @@ struct SiteModel::Impl {
   // Each place's walking direction when it was surveyed (track_headings.h), or empty (not walked,
   // or an older model file).
   std::vector<float> place_headings;
+  // The training scans' raw readings and the kNN database over them (knn_position.h); null `knn`
+  // for files before format version 7, which answer without the kNN share.
+  KnnScans knn_scans;
+  std::shared_ptr<const KnnLocalizer> knn;
   std::string track_key;  // the MAC key of this model's track tokens: a digest of its file bytes
 
   // Fills child_offsets/children from tree.parent.
   void BuildChildren();
+  // The posterior answer `result` of `readings` moved options.raw_knn_share of the way to the kNN
+  // position (BlendKnnPosition, knn_position.h); unchanged without a kNN database, with share 0,
+  // or when kNN cannot answer the readings.
+  void ApplyRawKnn(const std::vector<Reading>& readings, const AnswerOptions& options, LocalizeResult* result) const;
   // Recomputes `tables` for `detector`.
   void BuildTables();
   // Recomputes `fingerprints`, `ap_places` and `areas` from `places` (independent of the detector).

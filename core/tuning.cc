@@ -46,6 +46,7 @@ constexpr double kPzgeLogMax = -0.01, kPzgeLogMin = -4.0, kPzgneLogMax = -2.0, k
 struct Query {
   EncodedScan scan;
   Location truth;
+  std::vector<Reading> readings;  // raw, for the kNN position (knn_position.h)
 };
 
 struct GridPoint {
@@ -187,7 +188,7 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
   for (size_t i : picked) {
     auto q = fold.model->encoder.Encode(scans[i].readings);
     if (!q.ok()) return q.status().WithContext("scans[" + std::to_string(i) + "]");
-    fold.queries.push_back({std::move(q).value(), scans[i].location});
+    fold.queries.push_back({std::move(q).value(), scans[i].location, scans[i].readings});
   }
   return fold;
 }
@@ -206,8 +207,12 @@ std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, con
       for (const Query& q : fold->queries) {
         FastLogLikelihoods(model, q.scan, &ll);
         model.fingerprints.Matches(model.places, q.scan, &matches);
+        StatusOr<KnnAnswer> knn = Status::NotFound("no kNN database");
+        if (model.knn) knn = model.knn->Localize(q.readings);
         for (size_t o = first; o < last; ++o) {
-          acc[o].Add(q.truth, MakeFastAnswer(model.places, ll, &matches, AnswerMode::kPosterior, options[o], 0).location);
+          LocalizeResult a = MakeFastAnswer(model.places, ll, &matches, AnswerMode::kPosterior, options[o], 0);
+          if (knn.ok()) BlendKnnPosition(knn->location, options[o].raw_knn_share, &a.location);
+          acc[o].Add(q.truth, a.location);
         }
       }
     }
@@ -280,8 +285,30 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   }
   scored = ScoreAnswers(folds, blends, threads);
   best = LeastMeanError(scored);
+  // The share of the raw-RSSI kNN position (knn_position.h), on top of the voters' share.
+  std::vector<AnswerOptions> raw{blends[best]};
+  for (double share : {0.25, 0.5, 0.75, 1.0}) {
+    AnswerOptions o = blends[best];
+    o.raw_knn_share = share;
+    raw.push_back(o);
+  }
+  scored = ScoreAnswers(folds, raw, threads);
+  best = LeastMeanError(scored);
+  // Where the floor decision is unsure, the share of the building's voters of every floor in the
+  // position (unsure_floor_position.h), at that position.
+  std::vector<AnswerOptions> unsure{raw[best]};
+  for (double threshold : {0.5, 0.6, 0.7, 0.8, 0.9}) {
+    for (double share : {0.5, 1.0}) {
+      AnswerOptions o = raw[best];
+      o.unsure_floor_share = threshold;
+      o.unsure_floor_knn_share = share;
+      unsure.push_back(o);
+    }
+  }
+  scored = ScoreAnswers(folds, unsure, threads);
+  best = LeastMeanError(scored);
   *metrics = scored[best];
-  return blends[best];
+  return unsure[best];
 }
 
 // Whether `places` holds a place on the floor of `truth` within kMappedRadiusM of it.
@@ -309,8 +336,9 @@ void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* ans
       FastLogLikelihoods(model, q.scan, &ll);
       const FingerprintMatches* used = model.AnswerMatches(q.scan, AnswerMode::kPosterior, *answer, &matches);
       double spread = 0.0;
-      const Location a =
-          MakeFastAnswer(model.places, ll, used, AnswerMode::kPosterior, *answer, 0, &spread).location;
+      LocalizeResult answered = MakeFastAnswer(model.places, ll, used, AnswerMode::kPosterior, *answer, 0, &spread);
+      model.ApplyRawKnn(q.readings, *answer, &answered);
+      const Location& a = answered.location;
       posterior.emplace_back(spread, std::hypot(a.x - q.truth.x, a.y - q.truth.y));
       const Location b = MakeFastAnswer(model.places, ll, nullptr, AnswerMode::kTop1, *answer, 0).location;
       top1.emplace_back(0.0, std::hypot(b.x - q.truth.x, b.y - q.truth.y));

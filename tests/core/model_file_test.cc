@@ -35,6 +35,12 @@ constexpr size_t kVersionFiveBytes = 3 * sizeof(double);
 size_t VersionSixBytes(const SiteModel& model) {
   return 2 * sizeof(double) + sizeof(uint64_t) + model.impl().place_headings.size() * sizeof(float);
 }
+// Version 7's raw kNN share, unsure floor threshold and share, and the kNN scans' four arrays.
+size_t VersionSevenBytes(const SiteModel& model) {
+  const KnnScans& knn = model.impl().knn_scans;
+  return 3 * sizeof(double) + 4 * sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) +
+         knn.aps.size() * sizeof(uint32_t) + knn.rssi_dbm.size() * sizeof(float) + knn.size() * sizeof(Location);
+}
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
 constexpr size_t kFingerprintWeightOffset = kHeaderBytes + 8 + 8 + 4 + 8 + 8 + 8 + 4 + 8;
 // Where version 3 put the new-place exclusion radius and the accuracy radii: after the position
@@ -235,7 +241,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 7u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 8u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -257,9 +263,15 @@ std::string WithoutLastSection(std::string bytes, size_t section, uint32_t versi
   return bytes;
 }
 
-// The model's file as version 5 wrote it: without the tracked single-scan share and headings.
+// The model's file as version 6 wrote it: without the raw kNN share, the unsure floor and the kNN
+// scans.
+std::string AsVersionSix(const SiteModel& model) {
+  return WithoutLastSection(model.Serialize(), VersionSevenBytes(model), 6);
+}
+
+// The model's file as version 5 wrote it: without the tracked single-scan share and headings either.
 std::string AsVersionFive(const SiteModel& model) {
-  return WithoutLastSection(model.Serialize(), VersionSixBytes(model), 5);
+  return WithoutLastSection(AsVersionSix(model), VersionSixBytes(model), 5);
 }
 
 // The model's file as version 4 wrote it: without the kNN share and new-place fit either.
@@ -314,13 +326,13 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 6u);
+  EXPECT_EQ(version, 7u);
 }
 
 // The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
 std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
   std::string bytes = model.Serialize();
-  const size_t at = bytes.size() - kTrailerBytes - VersionSixBytes(model) - kVersionFiveBytes;
+  const size_t at = bytes.size() - kTrailerBytes - VersionSevenBytes(model) - VersionSixBytes(model) - kVersionFiveBytes;
   const double fields[3] = {share, offset, slope};
   std::memcpy(bytes.data() + at, fields, sizeof(fields));
   Reseal(&bytes);
@@ -329,7 +341,7 @@ std::string WithVersionFiveFields(const SiteModel& model, double share, double o
 
 // Version 4 files (before the kNN position share and the new-place fit) load with share 0 and
 // slope 0: the places' mean and FAB-MAP's own new-place hypothesis, as they answered; the fields
-// round-trip through a version 6 file.
+// round-trip through a version 7 file.
 TEST(ModelFileTest, VersionFourFileLoadsAnsweringAsBefore) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
@@ -382,7 +394,8 @@ TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
 // The model's file with its tracked single-scan share rewritten (resealed).
 std::string WithSingleScanShare(const SiteModel& model, double share) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSixBytes(model), &share, sizeof(share));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSevenBytes(model) - VersionSixBytes(model), &share,
+              sizeof(share));
   Reseal(&bytes);
   return bytes;
 }
@@ -442,10 +455,11 @@ TEST(ModelFileTest, PlaceHeadingsRoundTripAndBadOnesAreRefused) {
   auto loaded = SiteModel::Deserialize((*model)->Serialize(), "walked.fabloc");
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   EXPECT_EQ((*loaded)->Serialize(), (*model)->Serialize());
-  // The last heading is the array's last element, just before the trailer.
+  // The last heading is the array's last element, just before version 7's fields.
   std::string bytes = (*model)->Serialize();
+  const size_t headings_end = bytes.size() - kTrailerBytes - VersionSevenBytes(**model);
   const float out_of_range = 4.0f;
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - sizeof(float), &out_of_range, sizeof(float));
+  std::memcpy(bytes.data() + headings_end - sizeof(float), &out_of_range, sizeof(float));
   Reseal(&bytes);
   auto bad = SiteModel::Deserialize(bytes, "heading.fabloc");
   EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss);
@@ -453,10 +467,10 @@ TEST(ModelFileTest, PlaceHeadingsRoundTripAndBadOnesAreRefused) {
   EXPECT_THAT(bad.status().message(), HasSubstr("heading out of"));
   // One heading too few: the count says so.
   bytes = (*model)->Serialize();
-  const size_t count_at = bytes.size() - kTrailerBytes - headings.size() * sizeof(float) - sizeof(uint64_t);
+  const size_t count_at = headings_end - headings.size() * sizeof(float) - sizeof(uint64_t);
   const uint64_t fewer = headings.size() - 1;
   std::memcpy(bytes.data() + count_at, &fewer, sizeof(fewer));
-  bytes.erase(bytes.size() - kTrailerBytes - sizeof(float), sizeof(float));
+  bytes.erase(headings_end - sizeof(float), sizeof(float));
   Reseal(&bytes);
   auto short_file = SiteModel::Deserialize(bytes, "count.fabloc");
   EXPECT_EQ(short_file.status().code(), StatusCode::kDataLoss);
@@ -482,6 +496,73 @@ TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
   }
 }
 
+// The model's file with its raw kNN share and unsure floor threshold and share rewritten (resealed).
+std::string WithVersionSevenShares(const SiteModel& model, double raw, double unsure, double unsure_share) {
+  std::string bytes = model.Serialize();
+  const double fields[3] = {raw, unsure, unsure_share};
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSevenBytes(model), fields, sizeof(fields));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// Version 6 files (before the raw kNN share, the unsure floor and the kNN scans) load without a kNN
+// database, answering as a file with both shares 0; the shares and scans round-trip through a
+// version 7 file, and shares outside [0, 1] or malformed scans are refused.
+TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
+  auto model = TrainSmallSite();
+  ASSERT_NE(model, nullptr);
+  ASSERT_GT(model->impl().knn_scans.size(), 0u);
+  auto fitted = SiteModel::Deserialize(WithVersionSevenShares(*model, 0.5, 0.8, 0.75), "v7.fabloc");
+  ASSERT_TRUE(fitted.ok()) << fitted.status().ToString();
+  EXPECT_EQ((*fitted)->impl().answer.raw_knn_share, 0.5);
+  EXPECT_EQ((*fitted)->impl().answer.unsure_floor_share, 0.8);
+  EXPECT_EQ((*fitted)->impl().answer.unsure_floor_knn_share, 0.75);
+  ASSERT_NE((*fitted)->impl().knn, nullptr);
+  EXPECT_EQ((*fitted)->impl().knn_scans.aps, model->impl().knn_scans.aps);
+  EXPECT_EQ((*fitted)->Serialize(), WithVersionSevenShares(*model, 0.5, 0.8, 0.75)) << "the fields round-trip";
+  auto six = SiteModel::Deserialize(AsVersionSix(**fitted), "v6.fabloc");
+  ASSERT_TRUE(six.ok()) << six.status().ToString();
+  EXPECT_EQ((*six)->impl().answer.raw_knn_share, 0.0);
+  EXPECT_EQ((*six)->impl().answer.unsure_floor_share, 0.0);
+  EXPECT_EQ((*six)->impl().knn, nullptr);
+  auto unfitted = SiteModel::Deserialize(WithVersionSevenShares(*model, 0.0, 0.0, 1.0), "v7.fabloc");
+  ASSERT_TRUE(unfitted.ok()) << unfitted.status().ToString();
+  LocalizeOptions posterior;
+  auto scans = testing::MakeSyntheticSite({});
+  size_t position_differs = 0;
+  for (size_t i = 0; i < scans.size(); i += 7) {
+    auto a = (*unfitted)->Localize(scans[i].readings, posterior);
+    auto b = (*six)->Localize(scans[i].readings, posterior);
+    auto c = (*fitted)->Localize(scans[i].readings, posterior);
+    ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+    EXPECT_EQ(a->location.x, b->location.x);
+    EXPECT_EQ(a->location.y, b->location.y);
+    EXPECT_EQ(b->location.floor, c->location.floor) << "the shares move the position, never the floor";
+    position_differs += b->location.x != c->location.x ? 1 : 0;
+  }
+  EXPECT_GT(position_differs, 0u);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const auto& [raw, unsure, share] : std::vector<std::array<double, 3>>{
+           {-0.1, 0.0, 1.0}, {1.5, 0.0, 1.0}, {nan, 0.0, 1.0}, {0.5, 1.2, 1.0}, {0.5, 0.5, -1.0}, {0.5, 0.5, nan}}) {
+    auto loaded = SiteModel::Deserialize(WithVersionSevenShares(*model, raw, unsure, share), "shares.fabloc");
+    EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss) << raw << " " << unsure << " " << share;
+    EXPECT_THAT(loaded.status().message(), HasSubstr("shares.fabloc"));
+    EXPECT_THAT(loaded.status().message(), HasSubstr("out of [0, 1]"));
+  }
+  // A reading's access point beyond the vocabulary, behind a valid checksum.
+  std::string bytes = model->Serialize();
+  const KnnScans& knn = model->impl().knn_scans;
+  const size_t aps_at = bytes.size() - kTrailerBytes - VersionSevenBytes(*model) + 3 * sizeof(double) +
+                        sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) + sizeof(uint64_t);
+  const uint32_t beyond = static_cast<uint32_t>(model->encoder().vocabulary().size());
+  std::memcpy(bytes.data() + aps_at, &beyond, sizeof(beyond));
+  Reseal(&bytes);
+  auto loaded = SiteModel::Deserialize(bytes, "scans.fabloc");
+  EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(loaded.status().message(), HasSubstr("scans.fabloc"));
+  EXPECT_THAT(loaded.status().message(), HasSubstr("kNN scans: reading 0"));
+}
+
 // Version 1 files (before the posterior's fingerprint weight) still load, with the weight 0 they
 // were tuned with, and are written back as the current version.
 TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
@@ -490,7 +571,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 6u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 7u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -500,7 +581,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 6u);
+  EXPECT_EQ(version, 7u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);

@@ -1,0 +1,112 @@
+// Tests of the kNN position a site model carries (core/knn_position.h): its compact training scans
+// answer as the kNN baseline over the raw scans, malformed ones are refused with what is wrong,
+// the blend moves only an answer on kNN's floor, and a model's Localize applies its fitted share.
+#include "core/knn_position.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <vector>
+
+#include "core/site_model.h"
+#include "core/site_model_impl.h"
+#include "tests/testing/synthetic_site.h"
+
+namespace fabloc {
+namespace {
+
+using ::testing::HasSubstr;
+
+TEST(KnnPositionTest, CompactScansAnswerAsTheBaselineOverTheRawScans) {
+  const auto scans = testing::MakeSyntheticSite({});
+  const Vocabulary vocabulary = VocabularyFromScans(scans);
+  const KnnScans compact = KnnScans::From(scans, vocabulary);
+  ASSERT_EQ(compact.size(), scans.size());
+  ASSERT_TRUE(compact.Validate(vocabulary.size()).ok());
+  auto from_compact = compact.BuildLocalizer(vocabulary);
+  ASSERT_TRUE(from_compact.ok()) << from_compact.status().ToString();
+  auto baseline = KnnLocalizer::Build(scans, KnnOptions());
+  ASSERT_TRUE(baseline.ok());
+  const auto queries = testing::MakeSyntheticSite({.seed = 9});
+  for (const LabelledScan& q : queries) {
+    auto a = (*from_compact)->Localize(q.readings);
+    auto b = (*baseline)->Localize(q.readings);
+    ASSERT_TRUE(a.ok() && b.ok());
+    EXPECT_EQ(a->location.building, b->location.building);
+    EXPECT_EQ(a->location.floor, b->location.floor);
+    EXPECT_DOUBLE_EQ(a->location.x, b->location.x);
+    EXPECT_DOUBLE_EQ(a->location.y, b->location.y);
+  }
+}
+
+TEST(KnnPositionTest, MalformedScansAreRefusedNamingWhatIsWrong) {
+  const auto scans = testing::MakeSyntheticSite({});
+  const Vocabulary vocabulary = VocabularyFromScans(scans);
+  const KnnScans good = KnnScans::From(scans, vocabulary);
+  KnnScans short_offsets = good;
+  short_offsets.offsets.pop_back();
+  EXPECT_THAT(short_offsets.Validate(vocabulary.size()).message(), HasSubstr("do not agree"));
+  KnnScans bad_ap = good;
+  bad_ap.aps[3] = static_cast<uint32_t>(vocabulary.size());
+  EXPECT_THAT(bad_ap.Validate(vocabulary.size()).message(), HasSubstr("reading 3"));
+  KnnScans bad_rssi = good;
+  bad_rssi.rssi_dbm[5] = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THAT(bad_rssi.Validate(vocabulary.size()).message(), HasSubstr("reading 5"));
+  KnnScans bad_position = good;
+  bad_position.locations[2].x = std::numeric_limits<double>::infinity();
+  EXPECT_THAT(bad_position.Validate(vocabulary.size()).message(), HasSubstr("scan 2"));
+  KnnScans decreasing = good;
+  std::swap(decreasing.offsets[1], decreasing.offsets[2]);
+  EXPECT_FALSE(decreasing.Validate(vocabulary.size()).ok());
+}
+
+TEST(KnnPositionTest, BlendMovesOnlyAnAnswerOnTheKnnFloor) {
+  Location answer{1, 2, 10.0, 20.0};
+  BlendKnnPosition(Location{1, 2, 20.0, 40.0}, 0.25, &answer);
+  EXPECT_DOUBLE_EQ(answer.x, 12.5);
+  EXPECT_DOUBLE_EQ(answer.y, 25.0);
+  EXPECT_EQ(answer.building, 1);
+  EXPECT_EQ(answer.floor, 2);
+  for (const Location& elsewhere : {Location{1, 3, 20.0, 40.0}, Location{0, 2, 20.0, 40.0}}) {
+    Location kept{1, 2, 10.0, 20.0};
+    BlendKnnPosition(elsewhere, 0.5, &kept);
+    EXPECT_EQ(kept.x, 10.0);
+    EXPECT_EQ(kept.y, 20.0);
+  }
+}
+
+// A model's posterior answer takes its fitted share of the kNN position; top-1 never does.
+TEST(KnnPositionTest, LocalizeAppliesTheModelsShare) {
+  const auto scans = testing::MakeSyntheticSite({});
+  TrainOptions options;
+  options.detector = DetectorParams{0.61, 0.003};
+  auto trained = SiteModel::Train(scans, options);
+  ASSERT_TRUE(trained.ok()) << trained.status().ToString();
+  ASSERT_NE((*trained)->impl().knn, nullptr) << "training keeps the kNN database";
+  auto impl = std::make_shared<SiteModel::Impl>((*trained)->impl());
+  impl->answer.raw_knn_share = 0.5;
+  const SiteModel shared(impl);
+  LocalizeOptions top1;
+  top1.answer = AnswerMode::kTop1;
+  size_t moved = 0;
+  for (const LabelledScan& q : testing::MakeSyntheticSite({.seed = 5})) {
+    auto alone = (*trained)->Localize(q.readings, LocalizeOptions());
+    auto blended = shared.Localize(q.readings, LocalizeOptions());
+    auto knn = impl->knn->Localize(q.readings);
+    ASSERT_TRUE(alone.ok() && blended.ok() && knn.ok());
+    Location expected = alone->location;
+    BlendKnnPosition(knn->location, 0.5, &expected);
+    EXPECT_EQ(blended->location.floor, alone->location.floor);
+    EXPECT_DOUBLE_EQ(blended->location.x, expected.x);
+    EXPECT_DOUBLE_EQ(blended->location.y, expected.y);
+    moved += blended->location.x != alone->location.x ? 1 : 0;
+    EXPECT_EQ(shared.Localize(q.readings, top1)->location.x, (*trained)->Localize(q.readings, top1)->location.x);
+  }
+  EXPECT_GT(moved, 0u);
+}
+
+}  // namespace
+}  // namespace fabloc
