@@ -199,6 +199,7 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
 std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, const std::vector<AnswerOptions>& options,
                                       int threads) {
   std::vector<MetricsAccumulator> acc(options.size());
+  const bool with_knn = std::any_of(options.begin(), options.end(), [](const AnswerOptions& o) { return o.raw_knn_share > 0.0; });
   auto worker = [&](size_t first, size_t last) {
     std::vector<double> ll;
     FingerprintMatches matches;
@@ -208,7 +209,7 @@ std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, con
         FastLogLikelihoods(model, q.scan, &ll);
         model.fingerprints.Matches(model.places, q.scan, &matches);
         StatusOr<KnnAnswer> knn = Status::NotFound("no kNN database");
-        if (model.knn) knn = model.knn->Localize(q.readings);
+        if (with_knn && model.knn) knn = model.knn->Localize(q.readings);
         for (size_t o = first; o < last; ++o) {
           LocalizeResult a = MakeFastAnswer(model.places, ll, &matches, AnswerMode::kPosterior, options[o], 0);
           if (knn.ok()) BlendKnnPosition(knn->location, options[o].raw_knn_share, &a.location);
@@ -285,30 +286,11 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   }
   scored = ScoreAnswers(folds, blends, threads);
   best = LeastMeanError(scored);
-  // The share of the raw-RSSI kNN position (knn_position.h), on top of the voters' share.
-  std::vector<AnswerOptions> raw{blends[best]};
-  for (double share : {0.25, 0.5, 0.75, 1.0}) {
-    AnswerOptions o = blends[best];
-    o.raw_knn_share = share;
-    raw.push_back(o);
-  }
-  scored = ScoreAnswers(folds, raw, threads);
-  best = LeastMeanError(scored);
-  // Where the floor decision is unsure, the share of the building's voters of every floor in the
-  // position (unsure_floor_position.h), at that position.
-  std::vector<AnswerOptions> unsure{raw[best]};
-  for (double threshold : {0.5, 0.6, 0.7, 0.8, 0.9}) {
-    for (double share : {0.5, 1.0}) {
-      AnswerOptions o = raw[best];
-      o.unsure_floor_share = threshold;
-      o.unsure_floor_knn_share = share;
-      unsure.push_back(o);
-    }
-  }
-  scored = ScoreAnswers(folds, unsure, threads);
-  best = LeastMeanError(scored);
+  // The raw-RSSI kNN share (knn_position.h) and the unsure floor's move (unsure_floor_position.h)
+  // are not fitted: chosen by these folds they helped four of five development splits and made
+  // UJIIndoorLoc users seed 13 worse (README "Results"), so every site keeps them at 0.
   *metrics = scored[best];
-  return unsure[best];
+  return blends[best];
 }
 
 // Whether `places` holds a place on the floor of `truth` within kMappedRadiusM of it.

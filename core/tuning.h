@@ -5,9 +5,7 @@
 // scans: building-and-floor accuracy first, then the mean error of the right answers, with FAB-MAP's
 // own answer (the posterior without fingerprint evidence, or top-1). The posterior answer's
 // decision (fingerprint weight, temperature) and position (position temperature, places averaged,
-// share of the kNN position), the share of the raw-RSSI kNN position (knn_position.h), the unsure
-// floor's move (unsure_floor_position.h) and the confidence below which the raw-RSSI kNN's floor is
-// taken are then fitted at that detector on that fold and on a second one holding out other users, and
+// share of the kNN position) are then fitted at that detector on that fold and on a second one holding out other users, and
 // the accuracy radii of both answers calibrated on those folds and two more (accuracy_calibration.h),
 // so that they follow most of the site's users; the new-place probability is fitted on a model
 // trained without one of the site's floors. On a large site the detector lattice is scored on
