@@ -212,10 +212,13 @@ std::string SiteModel::Serialize() const {
   w.Put(m.answer.raw_knn_share);
   w.Put(m.answer.unsure_floor_share);
   w.Put(m.answer.unsure_floor_knn_share);
-  w.PutArray(m.knn_scans.offsets);
-  w.PutArray(m.knn_scans.aps);
-  w.PutArray(m.knn_scans.rssi_dbm);
-  w.PutArray(m.knn_scans.locations);
+  // The kNN scans only where the answer uses them: a site with share 0 stores none.
+  const KnnScans none;
+  const KnnScans& knn = m.answer.raw_knn_share > 0.0 ? m.knn_scans : none;
+  w.PutArray(knn.offsets);
+  w.PutArray(knn.aps);
+  w.PutArray(knn.rssi_dbm);
+  w.PutArray(knn.locations);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));

@@ -196,6 +196,11 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
     answer = std::move(calibrated).value();
   }
   (*impl)->answer = answer;
+  if (!(answer.raw_knn_share > 0.0)) {
+    // An answer without the kNN share keeps no kNN database (its model file stores none either).
+    (*impl)->knn_scans = KnnScans();
+    (*impl)->knn.reset();
+  }
   (*impl)->info.tuned = tuned;
   (*impl)->info.tuning_surface = std::move(surface);
   if (options.progress) options.progress("tracking", 0, 1);

@@ -81,19 +81,19 @@ TEST(KnnPositionTest, BlendMovesOnlyAnAnswerOnTheKnnFloor) {
 // A model's posterior answer takes its fitted share of the kNN position; top-1 never does.
 TEST(KnnPositionTest, LocalizeAppliesTheModelsShare) {
   const auto scans = testing::MakeSyntheticSite({});
-  TrainOptions options;
-  options.detector = DetectorParams{0.61, 0.003};
-  auto trained = SiteModel::Train(scans, options);
-  ASSERT_TRUE(trained.ok()) << trained.status().ToString();
-  ASSERT_NE((*trained)->impl().knn, nullptr) << "training keeps the kNN database";
-  auto impl = std::make_shared<SiteModel::Impl>((*trained)->impl());
+  // Built as tuning's fold models are, which keep the kNN database to fit the share on.
+  auto built = BuildModelImpl(scans, TrainOptions(), DetectorParams{0.61, 0.003});
+  ASSERT_TRUE(built.ok()) << built.status().ToString();
+  ASSERT_NE((*built)->knn, nullptr);
+  auto trained = std::make_shared<const SiteModel>(*built);
+  auto impl = std::make_shared<SiteModel::Impl>(**built);
   impl->answer.raw_knn_share = 0.5;
   const SiteModel shared(impl);
   LocalizeOptions top1;
   top1.answer = AnswerMode::kTop1;
   size_t moved = 0;
   for (const LabelledScan& q : testing::MakeSyntheticSite({.seed = 5})) {
-    auto alone = (*trained)->Localize(q.readings, LocalizeOptions());
+    auto alone = trained->Localize(q.readings, LocalizeOptions());
     auto blended = shared.Localize(q.readings, LocalizeOptions());
     auto knn = impl->knn->Localize(q.readings);
     ASSERT_TRUE(alone.ok() && blended.ok() && knn.ok());
@@ -103,7 +103,7 @@ TEST(KnnPositionTest, LocalizeAppliesTheModelsShare) {
     EXPECT_DOUBLE_EQ(blended->location.x, expected.x);
     EXPECT_DOUBLE_EQ(blended->location.y, expected.y);
     moved += blended->location.x != alone->location.x ? 1 : 0;
-    EXPECT_EQ(shared.Localize(q.readings, top1)->location.x, (*trained)->Localize(q.readings, top1)->location.x);
+    EXPECT_EQ(shared.Localize(q.readings, top1)->location.x, trained->Localize(q.readings, top1)->location.x);
   }
   EXPECT_GT(moved, 0u);
 }

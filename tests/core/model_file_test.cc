@@ -36,8 +36,10 @@ size_t VersionSixBytes(const SiteModel& model) {
   return 2 * sizeof(double) + sizeof(uint64_t) + model.impl().place_headings.size() * sizeof(float);
 }
 // Version 7's raw kNN share, unsure floor threshold and share, and the kNN scans' four arrays.
+// A model whose raw kNN share is 0 stores no scans.
 size_t VersionSevenBytes(const SiteModel& model) {
-  const KnnScans& knn = model.impl().knn_scans;
+  const KnnScans none;
+  const KnnScans& knn = model.impl().answer.raw_knn_share > 0.0 ? model.impl().knn_scans : none;
   return 3 * sizeof(double) + 4 * sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) +
          knn.aps.size() * sizeof(uint32_t) + knn.rssi_dbm.size() * sizeof(float) + knn.size() * sizeof(Location);
 }
@@ -509,9 +511,23 @@ std::string WithVersionSevenShares(const SiteModel& model, double raw, double un
 // database, answering as a file with both shares 0; the shares and scans round-trip through a
 // version 7 file, and shares outside [0, 1] or malformed scans are refused.
 TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
-  auto model = TrainSmallSite();
-  ASSERT_NE(model, nullptr);
-  ASSERT_GT(model->impl().knn_scans.size(), 0u);
+  auto trained = TrainSmallSite();
+  ASSERT_NE(trained, nullptr);
+  EXPECT_EQ(trained->impl().knn, nullptr) << "a site with share 0 keeps no kNN database";
+  // The kNN database a fold model of the same scans builds (tuning.cc), as a fitted site keeps it.
+  auto built = BuildModelImpl(testing::MakeSyntheticSite({.locations_per_floor = 6}), TrainOptions(),
+                              DetectorParams{0.61, 0.003});
+  ASSERT_TRUE(built.ok()) << built.status().ToString();
+  ASSERT_GT((*built)->knn_scans.size(), 0u);
+  auto unshared = SiteModel::Deserialize(trained->Serialize(), "share0.fabloc");
+  ASSERT_TRUE(unshared.ok()) << unshared.status().ToString();
+  EXPECT_EQ((*unshared)->impl().knn, nullptr) << "a site with share 0 stores no kNN scans";
+  // A site whose answer uses the kNN position stores its scans.
+  auto with_share = std::make_shared<SiteModel::Impl>(trained->impl());
+  with_share->knn_scans = (*built)->knn_scans;
+  with_share->knn = (*built)->knn;
+  with_share->answer.raw_knn_share = 0.5;
+  auto model = std::make_shared<const SiteModel>(with_share);
   auto fitted = SiteModel::Deserialize(WithVersionSevenShares(*model, 0.5, 0.8, 0.75), "v7.fabloc");
   ASSERT_TRUE(fitted.ok()) << fitted.status().ToString();
   EXPECT_EQ((*fitted)->impl().answer.raw_knn_share, 0.5);
