@@ -29,7 +29,7 @@ target_link_libraries(fabloc_server_lib
   PUBLIC fabloc_core fabloc_proto gRPC::grpc++ gRPC::grpc++_reflection spdlog::spdlog
          PkgConfig::FABLOC_HTTPLIB nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto
          Threads::Threads
-  PRIVATE CLI11::CLI11)
+  PRIVATE CLI11::CLI11 absl::synchronization)
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server_main.cc)
   add_executable(fabloc-server server_main.cc)

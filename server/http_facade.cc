@@ -29,6 +29,7 @@
 #include "server/error_reason.h"
 #include "server/http_request_decoding.h"
 #include "server/http_status.h"
+#include "server/localize_scan_json.h"
 #include "server/proto_json.h"
 
 namespace fabloc::server {
@@ -239,9 +240,9 @@ void HttpFacade::Impl::Localize(const httplib::Request& req, httplib::Response& 
   RequestContext ctx = ContextOf(req, res);
   // This thread waits for its answer, so one request and response per thread can be reused: their
   // strings and readings keep their memory from one request to the next.
+  thread_local LocalizeScan scan;
   thread_local v1::LocalizeRequest request;
   thread_local v1::LocalizeResponse response;
-  request.Clear();
   response.Clear();
   bool reached_service = false;
   const bool too_large = req.body.size() > options.max_localize_body_bytes;
@@ -251,7 +252,17 @@ void HttpFacade::Impl::Localize(const httplib::Request& req, httplib::Response& 
                                      " bytes; a localize request may have at most " +
                                      std::to_string(options.max_localize_body_bytes));
     }
-    FABLOC_RETURN_IF_ERROR(DecodeLocalizeRequest(req.body, req.matches[1].str(), &request));
+    const std::string_view site(req.matches[1].first, req.matches[1].second);
+    // The common body goes straight into the engine's scan; any other one (or a refused one) is
+    // read by the general decoder, which also words its errors.
+    if (DecodeLocalizeScan(req.body, site, &scan)) {
+      reached_service = true;
+      return WaitFor([&](LocalizerService::Done done) {
+        service->Localize(ctx, &scan, &response, std::move(done));
+      });
+    }
+    request.Clear();
+    FABLOC_RETURN_IF_ERROR(DecodeLocalizeRequest(req.body, site, &request));
     reached_service = true;
     return WaitFor([&](LocalizerService::Done done) {
       service->Localize(ctx, &request, &response, std::move(done));

@@ -104,40 +104,44 @@ void LocalizerService::Finish(const RequestContext& ctx, const char* method,
   }
 }
 
-Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestContext& ctx,
-                                     const v1::LocalizeRequest& request, v1::LocalizeResponse* response,
-                                     bool track) {
-  const std::string& site = request.site();
+namespace {
+
+// The model serving `site` for a caller allowed to localize there; NOT_FOUND or UNAVAILABLE when
+// there is none.
+StatusOr<ModelHandle> ServingModel(const ServiceCore& core, const RequestContext& ctx,
+                                   const std::string& site) {
   FABLOC_RETURN_IF_ERROR(ValidateSiteName(site));
   FABLOC_RETURN_IF_ERROR(core.auth->Authorize(ctx.authorization, Scope::kLocalize, site));
   ModelHandle handle = core.registry->Find(site);
-  if (handle == nullptr) {
-    std::optional<SiteSnapshot> snap = core.registry->Get(site);
-    if (!snap) {
-      return Status::NotFound("site '" + site + "' does not exist").WithReason(reason::kSiteNotFound);
-    }
-    if (snap->state == SiteState::kTraining) {
-      return Status::Unavailable("site '" + site + "' has no model yet: its first training is running")
-          .WithReason(reason::kSiteNotServing);
-    }
-    return Status::Unavailable("site '" + site + "' has no servable model: " + snap->error)
+  if (handle != nullptr) return handle;
+  std::optional<SiteSnapshot> snap = core.registry->Get(site);
+  if (!snap) {
+    return Status::NotFound("site '" + site + "' does not exist").WithReason(reason::kSiteNotFound);
+  }
+  if (snap->state == SiteState::kTraining) {
+    return Status::Unavailable("site '" + site + "' has no model yet: its first training is running")
         .WithReason(reason::kSiteNotServing);
   }
-  response->set_site(site);  // from here on the site is a known one (a metrics label)
-  StatusOr<LocalizeOptions> options = LocalizeOptionsFromProto(request);
-  if (!options.ok()) return options.status();
-  StatusOr<std::vector<Reading>> readings = ReadingsFromProto(request.readings(), "", false);
-  if (!readings.ok()) return readings.status();
+  return Status::Unavailable("site '" + site + "' has no servable model: " + snap->error)
+      .WithReason(reason::kSiteNotServing);
+}
+
+// The answer to checked readings on a serving model: a request with a track_token or a
+// timestamp_ms, or any request with `track`, is answered in its track.
+Status AnswerScan(const ModelHandle& handle, const std::string& site,
+                  const std::vector<Reading>& readings, const LocalizeOptions& options,
+                  const std::string& track_token, int64_t timestamp_ms, bool track,
+                  v1::LocalizeResponse* response) {
   response->set_model_version(handle->version);
   // Without one known access point the posterior is the prior: any place it named would be a guess.
   auto no_known_access_point = [&] {
-    return Status::NotFound("site '" + site + "' knows none of the " + std::to_string(readings->size()) +
+    return Status::NotFound("site '" + site + "' knows none of the " + std::to_string(readings.size()) +
                             " access points of this scan (version " + handle->version +
                             " of its model); no location can be given")
         .WithReason(reason::kNoKnownAccessPoint);
   };
-  if (!track && request.track_token().empty() && request.timestamp_ms() == 0) {
-    StatusOr<LocalizeResult> result = handle->model->Localize(*readings, *options);
+  if (!track && track_token.empty() && timestamp_ms == 0) {
+    StatusOr<LocalizeResult> result = handle->model->Localize(readings, options);
     if (!result.ok()) return result.status();
     if (result->known_readings == 0) return no_known_access_point();
     LocalizeResultToProto(*result, response);
@@ -146,16 +150,42 @@ Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestConte
   TrackScan scan;
   scan.site = site;
   scan.model_version = handle->version;
-  scan.token = request.track_token();
-  scan.timestamp_ms = request.timestamp_ms();
+  scan.token = track_token;
+  scan.timestamp_ms = timestamp_ms;
   scan.now_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
                     std::chrono::system_clock::now().time_since_epoch())
                     .count();
-  StatusOr<TrackStep> step = LocalizeInTrack(*handle->model, scan, *readings, *options);
+  StatusOr<TrackStep> step = LocalizeInTrack(*handle->model, scan, readings, options);
   if (!step.ok()) return step.status();
   if (step->result.known_readings == 0) return no_known_access_point();
   TrackStepToProto(*step, response);
   return Status::Ok();
+}
+
+}  // namespace
+
+Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestContext& ctx,
+                                     const v1::LocalizeRequest& request, v1::LocalizeResponse* response,
+                                     bool track) {
+  const std::string& site = request.site();
+  StatusOr<ModelHandle> handle = ServingModel(core, ctx, site);
+  if (!handle.ok()) return handle.status();
+  response->set_site(site);  // from here on the site is a known one (a metrics label)
+  StatusOr<LocalizeOptions> options = LocalizeOptionsFromProto(request);
+  if (!options.ok()) return options.status();
+  StatusOr<std::vector<Reading>> readings = ReadingsFromProto(request.readings(), "", false);
+  if (!readings.ok()) return readings.status();
+  return AnswerScan(*handle, site, *readings, *options, request.track_token(), request.timestamp_ms(),
+                    track, response);
+}
+
+Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestContext& ctx,
+                                     const LocalizeScan& scan, v1::LocalizeResponse* response) {
+  StatusOr<ModelHandle> handle = ServingModel(core, ctx, scan.site);
+  if (!handle.ok()) return handle.status();
+  response->set_site(scan.site);
+  return AnswerScan(*handle, scan.site, scan.readings, scan.options, scan.track_token,
+                    scan.timestamp_ms, false, response);
 }
 
 Status LocalizerService::CheckBatch(const RequestContext& ctx, const v1::LocalizeBatchRequest& request) {
@@ -271,36 +301,55 @@ void LocalizerService::LocalizeBatch(const RequestContext& ctx, const v1::Locali
   }
 }
 
-void LocalizerService::Localize(const RequestContext& ctx, const v1::LocalizeRequest* request,
-                                v1::LocalizeResponse* response, Done done) {
-  auto run = [this](const RequestContext& ctx, const v1::LocalizeRequest& request,
-                    v1::LocalizeResponse* response, const Status& admission) {
-    Status s = admission.ok() ? RunLocalize(core_, ctx, request, response) : admission;
+template <typename Run>
+void LocalizerService::Dispatch(const RequestContext& ctx, v1::LocalizeResponse* response, Run run,
+                                Done done) {
+  auto answer = [this](const RequestContext& ctx, v1::LocalizeResponse* response, const Run& run,
+                       const Status& admission) {
+    Status s = admission.ok() ? run(ctx, response) : admission;
     Finish(ctx, "Localize", response->site(), s);
     return s;
   };
   // An idle pool runs the request on this thread: handing it to a pool thread only to wait for
   // it costs more than the answer. Admission and deadline are the pool's as for Submit.
   if (core_.localize_pool->TryRunHere(ctx.deadline, [&](const Status& admission) {
-        done(run(ctx, *request, response, admission));
+        done(answer(ctx, response, run, admission));
       })) {
     return;
   }
   struct Call {
     RequestContext ctx;
-    const v1::LocalizeRequest* request;
     v1::LocalizeResponse* response;
+    Run run;
     Done done;
   };
-  auto call = std::make_shared<Call>(Call{ctx, request, response, std::move(done)});
-  Status queued = core_.localize_pool->Submit(ctx.deadline, [run, call](const Status& admission) {
-    call->done(run(call->ctx, *call->request, call->response, admission));
+  auto call = std::make_shared<Call>(Call{ctx, response, std::move(run), std::move(done)});
+  Status queued = core_.localize_pool->Submit(ctx.deadline, [answer, call](const Status& admission) {
+    call->done(answer(call->ctx, call->response, call->run, admission));
   });
   if (!queued.ok()) {
     if (queued.code() == StatusCode::kResourceExhausted) queued = queued.WithReason(reason::kQueueFull);
     Finish(call->ctx, "Localize", "", queued);
     call->done(queued);
   }
+}
+
+void LocalizerService::Localize(const RequestContext& ctx, const v1::LocalizeRequest* request,
+                                v1::LocalizeResponse* response, Done done) {
+  Dispatch(ctx, response,
+           [this, request](const RequestContext& call_ctx, v1::LocalizeResponse* out) {
+             return RunLocalize(core_, call_ctx, *request, out);
+           },
+           std::move(done));
+}
+
+void LocalizerService::Localize(const RequestContext& ctx, const LocalizeScan* scan,
+                                v1::LocalizeResponse* response, Done done) {
+  Dispatch(ctx, response,
+           [this, scan](const RequestContext& call_ctx, v1::LocalizeResponse* out) {
+             return RunLocalize(core_, call_ctx, *scan, out);
+           },
+           std::move(done));
 }
 
 StatusOr<TrainGrant> LocalizerService::AuthorizeTrain(const RequestContext& ctx,

@@ -20,6 +20,7 @@
 #include <functional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "core/status.h"
 #include "fabloc/v1/localizer.pb.h"
@@ -40,6 +41,18 @@ struct RequestContext {
   const char* protocol = "grpc";  // "grpc" or "http"; a metrics label
   Dispatcher::Clock::time_point start = Dispatcher::Clock::now();
   Dispatcher::Clock::time_point deadline = Dispatcher::Clock::time_point::max();
+};
+
+// A localize request already in the engine's terms: the HTTP facade reads the common JSON body
+// straight into one (server/localize_scan_json.h), without a LocalizeRequest in between. Its
+// readings are valid (present, in range, unique, 1 to kMaxReadingsPerScan) and its options are
+// LocalizeOptionsOf's; the service still checks the site, the caller and the model.
+struct LocalizeScan {
+  std::string site;
+  std::vector<Reading> readings;
+  LocalizeOptions options;
+  std::string track_token;
+  int64_t timestamp_ms = 0;
 };
 
 // The state the RPCs work on. Owned by Server; every pointer outlives the service.
@@ -105,12 +118,19 @@ class LocalizerService {
   void Localize(const RequestContext& ctx, const v1::LocalizeRequest* request,
                 v1::LocalizeResponse* response, Done done);
 
+  // The same for a request already decoded into the engine's terms; the answer and its errors
+  // are those of the LocalizeRequest it was read from.
+  void Localize(const RequestContext& ctx, const LocalizeScan* scan, v1::LocalizeResponse* response,
+                Done done);
+
   // Localize's work on the calling thread (what a pool thread runs). A request with a track_token
   // or a timestamp_ms, or any request with `track`, is answered in its track (track_session.h)
   // and gets a track_token; INVALID_ARGUMENT names track_token when the token is refused.
   static Status RunLocalize(const ServiceCore& core, const RequestContext& ctx,
                             const v1::LocalizeRequest& request, v1::LocalizeResponse* response,
                             bool track = false);
+  static Status RunLocalize(const ServiceCore& core, const RequestContext& ctx,
+                            const LocalizeScan& scan, v1::LocalizeResponse* response);
 
   // Many scans at once on the localize pool, answered in order (see LocalizeBatchRequest): a
   // tracked batch runs as one track on one thread, an untracked one is shared over the pool. A
@@ -166,6 +186,10 @@ class LocalizerService {
   const ServiceCore& core() const { return core_; }
 
  private:
+  // Runs `run(ctx, response)` (which answers into `response` and returns its status) on the
+  // localize pool, or on this thread when the pool is idle, then Finish and `done`.
+  template <typename Run>
+  void Dispatch(const RequestContext& ctx, v1::LocalizeResponse* response, Run run, Done done);
   Status CheckBatch(const RequestContext& ctx, const v1::LocalizeBatchRequest& request);
   Status RunTraining(const RequestContext& ctx, TrainingLease* lease,
                      std::vector<LabelledScan> scans, TrainOptions options,

@@ -3,6 +3,8 @@
 
 #include <cmath>
 #include <ctime>
+#include <optional>
+#include <utility>
 #include <string_view>
 #include <unordered_map>
 
@@ -60,21 +62,29 @@ StatusOr<std::vector<Reading>> ReadingsFromProto(
     }
     out.push_back(Reading{r.bssid(), r.rssi_dbm()});
   }
+  if (std::optional<std::pair<size_t, size_t>> twice = RepeatedBssid(out)) {
+    return DuplicateError(path, twice->first, twice->second, out[twice->second].bssid);
+  }
+  return out;
+}
+
+std::optional<std::pair<size_t, size_t>> RepeatedBssid(const std::vector<Reading>& readings) {
+  const size_t n = readings.size();
   if (n <= 32) {
     for (size_t i = 1; i < n; ++i) {
       for (size_t j = 0; j < i; ++j) {
-        if (out[i].bssid == out[j].bssid) return DuplicateError(path, j, i, out[i].bssid);
+        if (readings[i].bssid == readings[j].bssid) return std::pair{j, i};
       }
     }
-  } else {
-    std::unordered_map<std::string_view, size_t> seen;
-    seen.reserve(n);
-    for (size_t i = 0; i < n; ++i) {
-      auto [it, inserted] = seen.emplace(out[i].bssid, i);
-      if (!inserted) return DuplicateError(path, it->second, i, out[i].bssid);
-    }
+    return std::nullopt;
   }
-  return out;
+  std::unordered_map<std::string_view, size_t> seen;
+  seen.reserve(n);
+  for (size_t i = 0; i < n; ++i) {
+    auto [it, inserted] = seen.emplace(readings[i].bssid, i);
+    if (!inserted) return std::pair{it->second, i};
+  }
+  return std::nullopt;
 }
 
 Status AppendScansFromProto(const google::protobuf::RepeatedPtrField<v1::LabelledScan>& scans,
@@ -138,19 +148,22 @@ StatusOr<TrainOptions> TrainOptionsFromProto(const v1::TrainOptions& p) {
 }
 
 StatusOr<LocalizeOptions> LocalizeOptionsFromProto(const v1::LocalizeRequest& request) {
+  return LocalizeOptionsOf(request.answer(), request.top_k());
+}
+
+StatusOr<LocalizeOptions> LocalizeOptionsOf(int answer, int32_t top_k) {
   LocalizeOptions o;
-  switch (request.answer()) {
+  switch (answer) {
     case v1::ANSWER_MODE_UNSPECIFIED:
     case v1::ANSWER_MODE_POSTERIOR: o.answer = AnswerMode::kPosterior; break;
     case v1::ANSWER_MODE_TOP1: o.answer = AnswerMode::kTop1; break;
     default:
-      return Status::InvalidArgument("answer: unknown value " + std::to_string(request.answer()));
+      return Status::InvalidArgument("answer: unknown value " + std::to_string(answer));
   }
-  if (request.top_k() < 0 || request.top_k() > kMaxTopK) {
-    return Status::InvalidArgument("top_k: " + std::to_string(request.top_k()) +
-                                   " is outside [0, 1000]");
+  if (top_k < 0 || top_k > kMaxTopK) {
+    return Status::InvalidArgument("top_k: " + std::to_string(top_k) + " is outside [0, 1000]");
   }
-  o.top_k = request.top_k();
+  o.top_k = top_k;
   return o;
 }
 

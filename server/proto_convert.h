@@ -5,8 +5,10 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 #include "core/site_model.h"
@@ -26,6 +28,9 @@ StatusOr<std::vector<Reading>> ReadingsFromProto(
     const google::protobuf::RepeatedPtrField<v1::Reading>& readings, std::string_view path,
     bool allow_empty);
 
+// The first pair of readings (earlier, later) with the same BSSID, if any.
+std::optional<std::pair<size_t, size_t>> RepeatedBssid(const std::vector<Reading>& readings);
+
 // Appends `scans` to `out`; field names count from `first_index` (the scans of earlier batches).
 Status AppendScansFromProto(const google::protobuf::RepeatedPtrField<v1::LabelledScan>& scans,
                             size_t first_index, std::vector<LabelledScan>* out);
@@ -36,6 +41,8 @@ StatusOr<TrainOptions> TrainOptionsFromProto(const v1::TrainOptions& options);
 
 // The answer mode and top_k of a LocalizeRequest.
 StatusOr<LocalizeOptions> LocalizeOptionsFromProto(const v1::LocalizeRequest& request);
+// The same from its two fields (`answer` a v1::AnswerMode number, maybe not one of its values).
+StatusOr<LocalizeOptions> LocalizeOptionsOf(int answer, int32_t top_k);
 
 void LocationToProto(const Location& location, v1::Location* out);
 

@@ -1,6 +1,7 @@
 // Server: construction order, listeners, ready file and the draining shutdown.
 #include "server/server.h"
 
+#include <absl/synchronization/mutex.h>
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
@@ -67,6 +68,10 @@ Status Server::StartAuth() {
 }
 
 Status Server::StartGrpc() {
+  // Debian's Abseil is built with its mutexes' deadlock detection on: every lock gRPC takes for a
+  // call then updates a global lock graph (a few percent of a Localize call's CPU in `perf`). It is
+  // a debugging aid; a release server runs without it, as an NDEBUG build of Abseil would.
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
