@@ -5,9 +5,11 @@
 // first newline, as a query string with a CSV training body. Contract: decoding never crashes; a
 // refusal is INVALID_ARGUMENT with a message; a decoded localize request that the service's checks
 // accept is answered by a real (tiny) model; accepted readings are finite, in range, present and
-// unique per scan; and what the decoder accepted prints (server/proto_json.h) to JSON that decodes
-// back to the same message.
+// unique per scan; what the decoder accepted prints (server/proto_json.h) to JSON that decodes
+// back to the same message; and the lean localize reader (server/localize_scan_json.h) takes only
+// what the general path accepts, read the same way.
 #include <cmath>
+#include <cstring>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -18,6 +20,7 @@
 
 #include "fabloc/v1/localizer.pb.h"
 #include "server/http_request_decoding.h"
+#include "server/localize_scan_json.h"
 #include "server/proto_convert.h"
 #include "server/proto_json.h"
 #include "server/request_validation.h"
@@ -70,18 +73,42 @@ void CheckSiteName(const std::string& site) {
         "an accepted site name cannot leave the model directory");
 }
 
+// The lean reader's scan is the general path's: the same readings (RSSI bit for bit), options,
+// site, track token and timestamp.
+void CheckSameScan(const fabloc::server::LocalizeScan& lean, const fabloc::v1::LocalizeRequest& request,
+                   const std::vector<fabloc::Reading>& readings, const fabloc::LocalizeOptions& options) {
+  Check(lean.site == request.site(), "lean reader: the site");
+  Check(lean.readings.size() == readings.size(), "lean reader: the readings");
+  for (size_t i = 0; i < readings.size(); ++i) {
+    Check(lean.readings[i].bssid == readings[i].bssid, "lean reader: a BSSID");
+    Check(std::memcmp(&lean.readings[i].rssi_dbm, &readings[i].rssi_dbm, sizeof(double)) == 0,
+          "lean reader: an RSSI");
+  }
+  Check(lean.options.answer == options.answer && lean.options.top_k == options.top_k,
+        "lean reader: the options");
+  Check(lean.track_token == request.track_token() && lean.timestamp_ms == request.timestamp_ms(),
+        "lean reader: the track token and timestamp");
+}
+
 void FuzzLocalize(std::string_view body) {
   static const std::shared_ptr<const fabloc::SiteModel> model = fabloc::fuzz::TrainTinySite();
+  fabloc::server::LocalizeScan lean;
+  const bool lean_took = fabloc::server::DecodeLocalizeScan(body, kSite, &lean);
+  auto refused = [&](const fabloc::Status& s) {
+    Check(!lean_took, "the lean reader refuses what the general path refuses");
+    CheckRefusal(s);
+  };
   fabloc::v1::LocalizeRequest request;
   if (fabloc::Status s = fabloc::server::DecodeLocalizeRequest(body, kSite, &request); !s.ok()) {
-    return CheckRefusal(s);
+    return refused(s);
   }
   Check(request.site() == kSite, "the path's site is the request's");
   CheckRoundTrip(request);
   auto options = fabloc::server::LocalizeOptionsFromProto(request);
-  if (!options.ok()) return CheckRefusal(options.status());
+  if (!options.ok()) return refused(options.status());
   auto readings = fabloc::server::ReadingsFromProto(request.readings(), "", false);
-  if (!readings.ok()) return CheckRefusal(readings.status());
+  if (!readings.ok()) return refused(readings.status());
+  if (lean_took) CheckSameScan(lean, request, *readings, *options);
   Check(!readings->empty(), "an accepted scan has readings");
   for (const fabloc::v1::Reading& r : request.readings()) Check(r.has_rssi_dbm(), "RSSI present");
   CheckReadings(*readings);
