@@ -12,3 +12,7 @@ foreach(bench training_bench localize_bench scale_bench track_bench)
   add_executable(${bench} ${bench}.cc)
   target_link_libraries(${bench} PRIVATE fabloc_bench_support)
 endforeach()
+
+# The HTTP localize body's decoding: the general proto3 JSON path against the lean reader.
+add_executable(protocol_bench protocol_bench.cc)
+target_link_libraries(protocol_bench PRIVATE fabloc_bench_support fabloc_server_lib)

@@ -72,10 +72,20 @@ Status CheckFirstTrackToken(const ServiceCore& core, const v1::LocalizeBatchRequ
 std::string NewRequestId() {
   static const uint32_t prefix = std::random_device{}();
   static std::atomic<uint64_t> counter{0};
-  char buf[40];
-  std::snprintf(buf, sizeof buf, "%08x-%06llx", prefix,
-                static_cast<unsigned long long>(counter.fetch_add(1, std::memory_order_relaxed)));
-  return buf;
+  static constexpr char kHex[] = "0123456789abcdef";
+  // "%08x-%06llx", written by hand: every request without an id of its own takes one.
+  uint64_t n = counter.fetch_add(1, std::memory_order_relaxed);
+  char count[16];
+  int digits = 0;
+  do {
+    count[digits++] = kHex[n & 0xf];
+    n >>= 4;
+  } while (n != 0);
+  while (digits < 6) count[digits++] = '0';
+  std::string id(9 + static_cast<size_t>(digits), '-');
+  for (int i = 0; i < 8; ++i) id[static_cast<size_t>(i)] = kHex[(prefix >> (28 - 4 * i)) & 0xf];
+  for (int i = 0; i < digits; ++i) id[9 + static_cast<size_t>(i)] = count[digits - 1 - i];
+  return id;
 }
 
 std::string RequestIdOrNew(std::string_view candidate) {
