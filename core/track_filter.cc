@@ -18,8 +18,9 @@ constexpr size_t kEvidencePlaces = 64;
 
 bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
 
-// A smoother slower than this (m/s) is standing, or unsure which way it goes: no heading.
-constexpr double kMinHeadingSpeed = 0.3;
+// The share of the anchor kept at each scan (TrackState::anchor): 0.8 averages about the last five
+// answers. Chosen on WiFine's validation walks (0.75 and 0.85 do alike, 0.6 and 0.92 worse).
+constexpr double kAnchorKept = 0.8;
 
 // How much the transition lets a phone at `from` be at `to` after the spread `sigma`: a Gaussian of
 // the distance, times the floor and building penalties. At most 1.
@@ -44,19 +45,55 @@ struct Heading {
   }
 };
 
-Heading TrackHeading(const std::vector<Location>& locations, const TrackState& previous, const TrackParams& params,
-                     const std::vector<float>* place_headings) {
+bool SameFloor(const Location& a, const Location& b) { return a.building == b.building && a.floor == b.floor; }
+
+// The track's heading at a scan whose own answer is `single`: the axis of the survey headings of
+// the scan's evidence places on its floor (a mean of doubled angles, weighted by the evidence, so
+// that a corridor walked both ways has one axis), pointed from the track's anchor towards the
+// answer, its weight the heading weight times how well the places agree on the axis (the length of
+// that mean, 0 to 1: a junction or a hall has no axis).
+Heading TrackHeading(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
+                     const TrackState& previous, const TrackParams& params, const std::vector<float>* place_headings,
+                     const Location& single) {
   Heading heading;
-  const double speed = std::hypot(previous.motion.vx, previous.motion.vy);
   if (!params.enabled || !(params.heading_weight > 0.0) || place_headings == nullptr ||
-      place_headings->size() != locations.size() || !previous.has_motion || speed < kMinHeadingSpeed) {
+      place_headings->size() != locations.size() || !previous.has_anchor || evidence.empty() ||
+      !SameFloor(previous.anchor, single)) {
     return heading;
   }
+  const double best = evidence.front().log_weight;
+  double c2 = 0.0, s2 = 0.0, total = 0.0;
+  for (const PlaceEvidence& e : evidence) {
+    const float h = (*place_headings)[e.place];
+    if (!HasHeading(h) || !SameFloor(locations[e.place], single)) continue;
+    const double w = std::exp(e.log_weight - best);
+    c2 += w * std::cos(2.0 * h);
+    s2 += w * std::sin(2.0 * h);
+    total += w;
+  }
+  if (!(total > 0.0)) return heading;
+  const double axis = 0.5 * std::atan2(s2, c2);
+  double x = std::cos(axis), y = std::sin(axis);
+  const double along = (single.x - previous.anchor.x) * x + (single.y - previous.anchor.y) * y;
+  if (!(std::abs(along) > 0.0)) return heading;  // no displacement along the axis: no way to point it
+  if (along < 0.0) x = -x, y = -y;
   heading.place_headings = place_headings;
-  heading.x = previous.motion.vx / speed;
-  heading.y = previous.motion.vy / speed;
-  heading.weight = params.heading_weight;
+  heading.x = x;
+  heading.y = y;
+  heading.weight = params.heading_weight * std::hypot(c2, s2) / total;
   return heading;
+}
+
+// The anchor `next` carries after a scan whose own answer is `single` (TrackState::anchor).
+void CarryAnchor(const TrackState& previous, const Location& single, bool restarted, const TrackParams& params,
+                 TrackState* next) {
+  next->has_anchor = false;
+  if (!params.enabled || !(params.heading_weight > 0.0)) return;
+  next->has_anchor = true;
+  next->anchor = single;
+  if (restarted || !previous.has_anchor || !SameFloor(previous.anchor, single)) return;
+  next->anchor.x = kAnchorKept * previous.anchor.x + (1.0 - kAnchorKept) * single.x;
+  next->anchor.y = kAnchorKept * previous.anchor.y + (1.0 - kAnchorKept) * single.y;
 }
 
 // Where the scan's own answer moves when its evidence is weighed by the track's heading: the shift
@@ -84,12 +121,11 @@ void ShiftByHeading(const std::vector<Location>& locations, const std::vector<Pl
 // The posterior over the evidence's places after one step, into `posterior`; true when the
 // prediction supported too little of the evidence and the posterior is the evidence alone.
 bool FilterStep(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
-                const TrackState& previous, double elapsed_s, const TrackParams& params,
-                const std::vector<float>* place_headings, std::vector<TrackPlace>* posterior) {
+                const TrackState& previous, double elapsed_s, const TrackParams& params, const Heading& heading,
+                std::vector<TrackPlace>* posterior) {
   posterior->clear();
   if (evidence.empty()) return false;
   const double best = evidence.front().log_weight;
-  const Heading heading = TrackHeading(locations, previous, params, place_headings);
   double total = 0.0;
   for (const PlaceEvidence& e : evidence) {
     const double w = std::exp(params.evidence_scale * (e.log_weight - best) - heading.Penalty(e.place));
@@ -317,7 +353,8 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
   thread_local std::vector<TrackPlace> posterior, averaged;
   averaged.clear();
   const LocalizeResult single = *answer;
-  bool restarted = FilterStep(locations, evidence, previous, elapsed_s, params, place_headings, &posterior);
+  const Heading heading = TrackHeading(locations, evidence, previous, params, place_headings, single.location);
+  bool restarted = FilterStep(locations, evidence, previous, elapsed_s, params, heading, &posterior);
   *next = CarriedState(posterior, timestamp_ms);
   const bool continues = params.enabled && !previous.empty();
   // mix = 1 leaves the places' weights to the scan alone (the smoother may still follow the answers).
@@ -326,8 +363,7 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
   }
   // With the places' weights the scan's alone, the track's heading still moves the scan's answer.
   if (continues && !restarted && averaged.empty()) {
-    ShiftByHeading(locations, evidence, TrackHeading(locations, previous, params, place_headings), params,
-                   &answer->location);
+    ShiftByHeading(locations, evidence, heading, params, &answer->location);
   }
   // Looked up by the places the answer averaged, from where it ended: the tracked answer's radius
   // on the site's own calibrated scale. A restarted or fresh track keeps the single-scan radius.
@@ -339,6 +375,7 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
   if (!params.enabled || !params.smooth) {
     BlendTowardsSingle(single.location, params.single_share, &answer->location);
     calibrate();
+    CarryAnchor(previous, single.location, restarted, params, next);
     return restarted;
   }
   // The smoother follows the answer within a building; a restart, a new building or a scan outside
@@ -350,7 +387,7 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
     // Outside the gate: the scan is beyond where the walk could be. Restart from the scan alone.
     restarted = true;
     *answer = single;
-    FilterStep(locations, evidence, TrackState(), 0.0, params, nullptr, &posterior);
+    FilterStep(locations, evidence, TrackState(), 0.0, params, Heading(), &posterior);
     *next = CarriedState(posterior, timestamp_ms);
     averaged.clear();
   }
@@ -370,6 +407,7 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
   next->motion = motion;
   BlendTowardsSingle(single.location, params.single_share, &answer->location);
   calibrate();
+  CarryAnchor(previous, single.location, restarted, params, next);
   return restarted;
 }
 

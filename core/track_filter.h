@@ -43,9 +43,12 @@ struct TrackParams {
   // place average does not (the voters' kNN position share, answer.h); the blend is of the answers
   // only, so what the track carries to the next scan is the filter's and the smoother's.
   double single_share = 0.0;
-  // Nats taken from a place's evidence per unit of (1 - cos) between the track's heading (its
-  // smoother's velocity) and the heading the place was surveyed walking (track_headings.h): a
-  // fingerprint depends on which way the walker faced. 0: headings ignored.
+  // Nats taken from a place's evidence per unit of (1 - cos) between the track's heading and the
+  // heading the place was surveyed walking (track_headings.h): a fingerprint depends on which way
+  // the walker faced. The track's heading is the axis of the survey headings of the scan's own
+  // places (a corridor is walked one way or the other), pointed the way the scan's answer moved
+  // from the track's anchor (TrackState), and weighs by how well those places agree on the axis.
+  // 0: headings ignored, and no anchor is carried.
   double heading_weight = 0.0;
   Status Validate() const;
 };
@@ -70,6 +73,13 @@ struct TrackState {
   int64_t timestamp_ms = 0;
   bool has_motion = false;  // `motion` holds the smoother's state (it was on for the last scan)
   TrackMotion motion;
+  // The anchor: a running mean of the scans' own single-scan answers since the track reached this
+  // building and floor, which trails the walker by several scans. Which way the scan's answer lies
+  // from it says which way the walk goes along its corridor: over that baseline, more surely than
+  // the smoother's velocity (answers that trail the walker by a scan or two). Carried only when
+  // the filter weighs headings.
+  bool has_anchor = false;
+  Location anchor;
   bool empty() const { return places.empty(); }
 };
 
@@ -82,8 +92,8 @@ struct TrackState {
 // accuracy radii, answer.h) a tracked answer's accuracy_m is its radius for the weighted RMS distance
 // of the places it averaged from where the answer ended; without one it is the posterior's RMS
 // spread (the smoother's, when it moved the answer). With `place_headings` (one per place, NaN for
-// none) and a heading_weight, a track whose smoother moves weighs each place's evidence by how well
-// the place's heading agrees with its own. `next` receives the state to carry. Returns
+// none) and a heading_weight, a track with an anchor on the scan's floor weighs each place's
+// evidence by how well the place's heading agrees with the track's (TrackParams::heading_weight). `next` receives the state to carry. Returns
 // true when the prediction did not support the evidence and the track restarted from this scan.
 bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,

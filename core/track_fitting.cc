@@ -152,11 +152,11 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
         candidate.gate = gate;
         consider(candidate);
       }
-  // Then the weight of the places' headings, where the smoother gives the track one.
-  if (chosen.smooth && !impl.place_headings.empty()) {
-    const TrackParams smoothed = chosen;
+  // Then the weight of the places' headings, where the site's places have them.
+  if (!impl.place_headings.empty()) {
+    const TrackParams unheaded = chosen;
     for (double weight : {0.5, 1.0, 2.0, 4.0, 8.0}) {
-      TrackParams candidate = smoothed;
+      TrackParams candidate = unheaded;
       candidate.heading_weight = weight;
       consider(candidate);
     }

@@ -6,7 +6,9 @@
 #include <openssl/hmac.h>
 
 #include <algorithm>
+#include <climits>
 #include <cmath>
+#include <cstdint>
 #include <vector>
 
 #include "core/base64url.h"
@@ -16,7 +18,10 @@ namespace {
 
 constexpr size_t kMacBytes = 16;
 constexpr double kStepsPerNat = 16.0;  // weight quantisation: log-weight below the heaviest, in 1/16 nat
-constexpr double kMotionUnitsPerMetre = 1000.0;  // the smoother's state, in millimetres (and mm^2)
+constexpr double kMotionUnitsPerMetre = 1000.0;  // the smoother's state and the anchor, in millimetres (and mm^2)
+constexpr uint8_t kFirstTrackTokenFormat = 1;
+constexpr uint8_t kAnchorFormat = 2;  // the first format with the anchor
+constexpr double kMaxAnchorUnits = 1e15;  // an anchor's coordinates within a million km: any site's
 
 std::string Mac(std::string_view key, std::string_view data) {
   unsigned char digest[EVP_MAX_MD_SIZE];
@@ -123,6 +128,13 @@ std::string EncodeTrackToken(const TrackToken& token, std::string_view key) {
       PutZigzag(std::llround(v * kMotionUnitsPerMetre * kMotionUnitsPerMetre), &body);
     }
   }
+  body.push_back(token.state.has_anchor ? 1 : 0);
+  if (token.state.has_anchor) {
+    const Location& a = token.state.anchor;
+    PutZigzag(a.building, &body);
+    PutZigzag(a.floor, &body);
+    for (double v : {a.x, a.y}) PutZigzag(std::llround(v * kMotionUnitsPerMetre), &body);
+  }
   body += Mac(key, body);
   return Base64UrlEncode(body);
 }
@@ -135,9 +147,10 @@ StatusOr<TrackToken> ParseTrackToken(std::string_view text) {
   std::string bytes;
   if (!Base64UrlDecode(text, &bytes)) return Malformed("not a token (bad characters or length)");
   if (bytes.size() < 1 + kMacBytes) return Malformed("truncated");
-  if (static_cast<uint8_t>(bytes[0]) != kTrackTokenFormat) {
-    return Malformed("token format " + std::to_string(static_cast<uint8_t>(bytes[0])) + " is not " +
-                     std::to_string(kTrackTokenFormat));
+  const uint8_t format = static_cast<uint8_t>(bytes[0]);
+  if (format != kTrackTokenFormat && format != kFirstTrackTokenFormat) {
+    return Malformed("token format " + std::to_string(format) + " is not " + std::to_string(kFirstTrackTokenFormat) +
+                     " to " + std::to_string(kTrackTokenFormat));
   }
   Cursor in(std::string_view(bytes).substr(1, bytes.size() - 1 - kMacBytes));
   TrackToken token;
@@ -164,6 +177,19 @@ StatusOr<TrackToken> ParseTrackToken(std::string_view text) {
     const double unit = kMotionUnitsPerMetre, area = kMotionUnitsPerMetre * kMotionUnitsPerMetre;
     m = TrackMotion{v[0] / unit, v[1] / unit, v[2] / unit, v[3] / unit, v[4] / area, v[5] / area, v[6] / area};
     token.state.has_motion = true;
+  }
+  uint8_t has_anchor = 0;
+  if (ok && format >= kAnchorFormat) ok = in.Byte(&has_anchor) && has_anchor <= 1;
+  if (ok && has_anchor == 1) {
+    int64_t v[4];
+    for (int k = 0; ok && k < 4; ++k) ok = in.Zigzag(&v[k]);
+    ok = ok && v[0] >= INT32_MIN && v[0] <= INT32_MAX && v[1] >= INT32_MIN && v[1] <= INT32_MAX &&
+         std::abs(static_cast<double>(v[2])) <= kMaxAnchorUnits && std::abs(static_cast<double>(v[3])) <= kMaxAnchorUnits;
+    if (ok) {
+      token.state.anchor = Location{static_cast<int32_t>(v[0]), static_cast<int32_t>(v[1]),
+                                    v[2] / kMotionUnitsPerMetre, v[3] / kMotionUnitsPerMetre};
+      token.state.has_anchor = true;
+    }
   }
   if (!ok || !in.done()) return Malformed("truncated or corrupted");
   for (TrackPlace& p : token.state.places) p.weight /= total;

@@ -5,7 +5,7 @@
 // A token is opaque text (base64url, at most kMaxTrackTokenChars, typically ~150): a format
 // version, the site and model version it belongs to, when it was issued (server clock) and when its
 // last scan was taken (phone clock), the track's heaviest places with weights quantised to 1/16
-// nat, and an HMAC-SHA256 (truncated to 128 bits) over all of that. The MAC key is a digest of the
+// nat, the smoother's state and the track's anchor (millimetres), and an HMAC-SHA256 (truncated to 128 bits) over all of that. The MAC key is a digest of the
 // model file's bytes (TrackKeyOf): replicas serving the same stored model agree on it without any
 // configuration, and a client that has not got the model file cannot forge a token.
 #pragma once
@@ -21,7 +21,9 @@
 namespace fabloc {
 
 inline constexpr size_t kMaxTrackTokenChars = 1024;
-inline constexpr uint8_t kTrackTokenFormat = 1;
+// Format 2 added the track's anchor (TrackState::anchor); tokens of format 1, issued before it,
+// still read (without an anchor), so a track survives the servers' upgrade.
+inline constexpr uint8_t kTrackTokenFormat = 2;
 
 struct TrackToken {
   std::string site;

@@ -374,6 +374,53 @@ TEST(TrackFilterTest, TheTracksHeadingUndoesTheLagOfPlacesSurveyedTheOtherWay) {
   EXPECT_LT(headed, 0.8 * blind) << "single " << single << " m";
 }
 
+// The anchor points the corridor's axis: it acts at a slow walk too (WiFine's walkers cover 1.5 m
+// in 5 s), where a smoother's velocity is too small to trust.
+TEST(TrackFilterTest, TheTracksHeadingActsAtASlowWalk) {
+  const std::vector<float> headings = CorridorWalkedBothWays().headings;
+  const double blind = LaggedWalkError(0.0, 0.3, &headings, nullptr);
+  const double headed = LaggedWalkError(2.0, 0.3, &headings, nullptr);
+  EXPECT_LT(headed, 0.85 * blind);
+}
+
+// The anchor is a running mean of the scans' own answers on one floor, carried only where the
+// filter weighs headings, and starts again at the answer on another floor or a restart.
+TEST(TrackFilterTest, TheAnchorFollowsTheScansAnswersOnOneFloor) {
+  const SurveyedTwice site = CorridorWalkedBothWays();
+  std::vector<PlaceEvidence> evidence;
+  for (uint32_t p = 0; p < 64; ++p) evidence.push_back(PlaceEvidence{p, -0.01 * p});
+  TrackParams params = WalkParams();
+  params.heading_weight = 0.0;
+  LocalizeResult answer;
+  answer.location = Location{0, 0, 10.0, 0.0};
+  answer.confidence = 1.0;
+  TrackState first;
+  AdvanceTrack(site.places, evidence, TrackState(), 0.0, 1000, params, 4, &answer, &first, nullptr, &site.headings);
+  EXPECT_FALSE(first.has_anchor);
+
+  params.heading_weight = 2.0;
+  answer.location = Location{0, 0, 10.0, 0.0};
+  AdvanceTrack(site.places, evidence, TrackState(), 0.0, 1000, params, 4, &answer, &first, nullptr, &site.headings);
+  ASSERT_TRUE(first.has_anchor);
+  EXPECT_EQ(first.anchor.x, 10.0);
+  LocalizeResult later;
+  later.location = Location{0, 0, 20.0, 0.0};
+  later.confidence = 1.0;
+  TrackState second;
+  AdvanceTrack(site.places, evidence, first, 2.0, 3000, params, 4, &later, &second, nullptr, &site.headings);
+  ASSERT_TRUE(second.has_anchor);
+  EXPECT_GT(second.anchor.x, 10.0);
+  EXPECT_LT(second.anchor.x, 15.0);  // it trails the answers
+  LocalizeResult upstairs;
+  upstairs.location = Location{0, 1, 30.0, 0.0};
+  upstairs.confidence = 1.0;
+  TrackState third;
+  AdvanceTrack(site.places, evidence, second, 2.0, 5000, params, 4, &upstairs, &third, nullptr, &site.headings);
+  ASSERT_TRUE(third.has_anchor);
+  EXPECT_EQ(third.anchor.floor, 1);
+  EXPECT_EQ(third.anchor.x, 30.0);
+}
+
 TEST(TrackFilterTest, TheHeadingWeightDoesNotActWithoutAHeading) {
   const std::vector<float> headings = CorridorWalkedBothWays().headings;
   // Heading weight 0 ignores the places' headings.

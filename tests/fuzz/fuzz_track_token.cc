@@ -25,8 +25,13 @@ void Check(bool condition, const char* what) {
 bool SameFields(const fabloc::TrackToken& a, const fabloc::TrackToken& b) {
   if (a.site != b.site || a.model_version != b.model_version || a.issued_at_ms != b.issued_at_ms ||
       a.state.timestamp_ms != b.state.timestamp_ms || a.state.has_motion != b.state.has_motion ||
-      a.state.places.size() != b.state.places.size()) {
+      a.state.places.size() != b.state.places.size() || a.state.has_anchor != b.state.has_anchor) {
     return false;
+  }
+  if (a.state.has_anchor) {
+    const fabloc::Location& p = a.state.anchor;
+    const fabloc::Location& q = b.state.anchor;
+    if (p.building != q.building || p.floor != q.floor || p.x != q.x || p.y != q.y) return false;
   }
   for (size_t i = 0; i < a.state.places.size(); ++i) {
     if (a.state.places[i].place != b.state.places[i].place) return false;
