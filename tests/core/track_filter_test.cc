@@ -390,32 +390,28 @@ TEST(TrackFilterTest, TheAnchorFollowsTheScansAnswersOnOneFloor) {
   std::vector<PlaceEvidence> evidence;
   for (uint32_t p = 0; p < 64; ++p) evidence.push_back(PlaceEvidence{p, -0.01 * p});
   TrackParams params = WalkParams();
+  // The state after a scan whose own answer is at `x` on `floor`, 2 s after `previous`.
+  auto step = [&](const TrackState& previous, int32_t floor, double x) {
+    LocalizeResult answer;
+    answer.location = Location{0, floor, x, 0.0};
+    answer.confidence = 1.0;
+    TrackState next;
+    AdvanceTrack(site.places, evidence, previous, previous.empty() ? 0.0 : 2.0, previous.timestamp_ms + 2000, params,
+                 4, &answer, &next, nullptr, &site.headings);
+    return next;
+  };
   params.heading_weight = 0.0;
-  LocalizeResult answer;
-  answer.location = Location{0, 0, 10.0, 0.0};
-  answer.confidence = 1.0;
-  TrackState first;
-  AdvanceTrack(site.places, evidence, TrackState(), 0.0, 1000, params, 4, &answer, &first, nullptr, &site.headings);
-  EXPECT_FALSE(first.has_anchor);
+  EXPECT_FALSE(step(TrackState(), 0, 10.0).has_anchor);
 
   params.heading_weight = 2.0;
-  answer.location = Location{0, 0, 10.0, 0.0};
-  AdvanceTrack(site.places, evidence, TrackState(), 0.0, 1000, params, 4, &answer, &first, nullptr, &site.headings);
+  const TrackState first = step(TrackState(), 0, 10.0);
   ASSERT_TRUE(first.has_anchor);
   EXPECT_EQ(first.anchor.x, 10.0);
-  LocalizeResult later;
-  later.location = Location{0, 0, 20.0, 0.0};
-  later.confidence = 1.0;
-  TrackState second;
-  AdvanceTrack(site.places, evidence, first, 2.0, 3000, params, 4, &later, &second, nullptr, &site.headings);
+  const TrackState second = step(first, 0, 20.0);
   ASSERT_TRUE(second.has_anchor);
   EXPECT_GT(second.anchor.x, 10.0);
   EXPECT_LT(second.anchor.x, 15.0);  // it trails the answers
-  LocalizeResult upstairs;
-  upstairs.location = Location{0, 1, 30.0, 0.0};
-  upstairs.confidence = 1.0;
-  TrackState third;
-  AdvanceTrack(site.places, evidence, second, 2.0, 5000, params, 4, &upstairs, &third, nullptr, &site.headings);
+  const TrackState third = step(second, 1, 30.0);
   ASSERT_TRUE(third.has_anchor);
   EXPECT_EQ(third.anchor.floor, 1);
   EXPECT_EQ(third.anchor.x, 30.0);
