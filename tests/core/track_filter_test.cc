@@ -374,6 +374,49 @@ TEST(TrackFilterTest, TheTracksHeadingUndoesTheLagOfPlacesSurveyedTheOtherWay) {
   EXPECT_LT(headed, 0.8 * blind) << "single " << single << " m";
 }
 
+// The anchor points the corridor's axis: it acts at a slow walk too (WiFine's walkers cover 1.5 m
+// in 5 s), where a smoother's velocity is too small to trust.
+TEST(TrackFilterTest, TheTracksHeadingActsAtASlowWalk) {
+  const std::vector<float> headings = CorridorWalkedBothWays().headings;
+  const double blind = LaggedWalkError(0.0, 0.3, &headings, nullptr);
+  const double headed = LaggedWalkError(2.0, 0.3, &headings, nullptr);
+  EXPECT_LT(headed, 0.85 * blind);
+}
+
+// The anchor is a running mean of the scans' own answers on one floor, carried only where the
+// filter weighs headings, and starts again at the answer on another floor or a restart.
+TEST(TrackFilterTest, TheAnchorFollowsTheScansAnswersOnOneFloor) {
+  const SurveyedTwice site = CorridorWalkedBothWays();
+  std::vector<PlaceEvidence> evidence;
+  for (uint32_t p = 0; p < 64; ++p) evidence.push_back(PlaceEvidence{p, -0.01 * p});
+  TrackParams params = WalkParams();
+  // The state after a scan whose own answer is at `x` on `floor`, 2 s after `previous`.
+  auto step = [&](const TrackState& previous, int32_t floor, double x) {
+    LocalizeResult answer;
+    answer.location = Location{0, floor, x, 0.0};
+    answer.confidence = 1.0;
+    TrackState next;
+    AdvanceTrack(site.places, evidence, previous, previous.empty() ? 0.0 : 2.0, previous.timestamp_ms + 2000, params,
+                 4, &answer, &next, nullptr, &site.headings);
+    return next;
+  };
+  params.heading_weight = 0.0;
+  EXPECT_FALSE(step(TrackState(), 0, 10.0).has_anchor);
+
+  params.heading_weight = 2.0;
+  const TrackState first = step(TrackState(), 0, 10.0);
+  ASSERT_TRUE(first.has_anchor);
+  EXPECT_EQ(first.anchor.x, 10.0);
+  const TrackState second = step(first, 0, 20.0);
+  ASSERT_TRUE(second.has_anchor);
+  EXPECT_GT(second.anchor.x, 10.0);
+  EXPECT_LT(second.anchor.x, 15.0);  // it trails the answers
+  const TrackState third = step(second, 1, 30.0);
+  ASSERT_TRUE(third.has_anchor);
+  EXPECT_EQ(third.anchor.floor, 1);
+  EXPECT_EQ(third.anchor.x, 30.0);
+}
+
 TEST(TrackFilterTest, TheHeadingWeightDoesNotActWithoutAHeading) {
   const std::vector<float> headings = CorridorWalkedBothWays().headings;
   // Heading weight 0 ignores the places' headings.
