@@ -1,6 +1,8 @@
 // Turning place log-likelihoods into an answer; see answer.h.
 #include "core/answer.h"
 
+#include "core/bounded_exp.h"
+
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -457,19 +459,73 @@ double UnlistedThreshold(double top, double floor, double lambda, double t) {
 }
 
 // The posterior answer's log-weights t * (ll - top) - lambda * distance of the listed places into
-// `out` (-inf outside the building, whose floors `in_building` marks), and the largest of them
-// (-inf when none is listed).
+// `out` (-inf outside the building, whose floors `in_building` marks) and their floor indices into
+// `floor_out`, and the largest of the log-weights (-inf when none is listed).
 double ListedLogWeights(double top, double t, const Evidence& evidence, double lambda,
-                        const uint32_t* floor_of_place, const uint8_t* in_building, double* out) {
+                        const uint32_t* floor_of_place, const uint8_t* in_building, double* out,
+                        uint32_t* floor_out) {
   constexpr double kNone = -std::numeric_limits<double>::infinity();
   if (evidence.count == 0) return kNone;
   for (size_t i = 0; i < evidence.count; ++i) {
-    const uint32_t p = evidence.place[i];
+    const uint32_t f = floor_of_place[evidence.place[i]];
     const double lw = t * (evidence.ll[i] - top) - lambda * evidence.distance[i];
-    out[i] = in_building[floor_of_place[p]] ? lw : kNone;
+    out[i] = in_building[f] ? lw : kNone;
+    floor_out[i] = f;
   }
   return Largest(out, evidence.count);
 }
+
+// The floor masses of the posterior answer, summed exactly: each weight (in (0, 1], the heaviest
+// place's being 1) is rounded once to a multiple of 2^-scale_bits and the multiples are added as
+// integers, so the masses do not depend on the order the places come in (the listed places, then
+// the unlisted ones) and both engines, which reach the places differently, get the same bits.
+// scale_bits leaves room for `terms` weights of 1 in 63 bits, and is at most 52, where a
+// weight's truncation is below a unit in the last place of the heaviest one.
+class ExactFloorMass {
+ public:
+  ExactFloorMass(size_t floors, size_t terms) : fixed_(Fixed()) {
+    fixed_.assign(floors, 0);
+    int bits = 0;
+    while (bits < 62 && (size_t{1} << bits) <= terms) ++bits;
+    scale_bits_ = std::min(52, 62 - bits);
+  }
+  // Adds the weights exp(log_weight[i]) (each log-weight in [-16, 0]) to the floors `floor[i]`,
+  // i in [0, n).
+  void Add(const double* log_weight, const uint32_t* floor, size_t n) {
+    thread_local std::vector<double> weight;
+    weight.resize(n);
+    BoundedExp(log_weight, n, weight.data());
+    const double scale = std::ldexp(1.0, scale_bits_);
+    int64_t* fixed = fixed_.data();
+    // Runs of one floor (places come grouped by floor) add in a register.
+    size_t i = 0;
+    while (i < n) {
+      const uint32_t f = floor[i];
+      int64_t run = 0;
+      for (; i < n && floor[i] == f; ++i) run += static_cast<int64_t>(weight[i] * scale);
+      fixed[f] += run;
+    }
+  }
+  // Into `mass` (floor by floor, in index order) and the exact total.
+  double Finish(FloorMass* mass) const {
+    const double unit = std::ldexp(1.0, -scale_bits_);
+    int64_t total = 0;
+    for (size_t f = 0; f < fixed_.size(); ++f) {
+      if (fixed_[f] == 0) continue;
+      mass->Add(static_cast<uint32_t>(f), static_cast<double>(fixed_[f]) * unit);
+      total += fixed_[f];
+    }
+    return static_cast<double>(total) * unit;
+  }
+
+ private:
+  static std::vector<int64_t>& Fixed() {
+    thread_local std::vector<int64_t> fixed;
+    return fixed;
+  }
+  std::vector<int64_t>& fixed_;
+  int scale_bits_ = 52;
+};
 
 // A distance that at least kBuildingVoters of distance[0, count) do not exceed (infinity when that
 // bound would not help): the kBuildingVoters-th smallest of the minima of as many runs. Places come
@@ -529,8 +585,10 @@ int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, doub
 class Nearest {
  public:
   explicit Nearest(size_t keep) : kept_(Kept()), keep_(keep) { kept_.clear(); }
+  // The places kept do not depend on the order they come in: a tie with the last kept one goes to
+  // the smaller place (KeepLargest).
   void Consider(double lw, uint32_t p) {
-    if (kept_.size() == keep_ && !(lw > last_)) return;
+    if (kept_.size() == keep_ && !(lw >= last_)) return;
     KeepLargest(&kept_, keep_, lw, p);
     if (kept_.size() == keep_) last_ = kept_.back().first;
   }
@@ -625,69 +683,85 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   for (size_t f = 0; f < floors.size(); ++f) in_building[f] = floors[f].first == building ? 1 : 0;
 
   thread_local std::vector<double> log_weights;
+  thread_local std::vector<uint32_t> listed_floors;
   log_weights.resize(evidence.count);
-  double heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data());
+  listed_floors.resize(evidence.count);
+  double heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data(),
+                                     listed_floors.data());
+  // The unlisted places of the building that may carry weight (log-likelihood at least
+  // `gathered_from`), beside the listed ones: the mass below is exact, so it does not need them in
+  // place order among the others.
+  thread_local std::vector<uint32_t> gathered_place, gathered_floor;
+  thread_local std::vector<double> gathered_ll, gathered_weight;
+  gathered_place.clear();
+  gathered_floor.clear();
+  gathered_ll.clear();
+  gathered_weight.clear();
+  double gathered_from = std::numeric_limits<double>::infinity();
   if (!evidence.complete && !(-lambda <= heaviest - kTemperedCutoff)) {
-    // Unlisted places of the building may carry weight: list them with the others.
     const double threshold = UnlistedThreshold(top, heaviest - kTemperedCutoff, lambda, t);
     if (std::isnan(threshold)) {
       evidence = unlisted.Complete(evidence);
+      log_weights.resize(evidence.count);
+      listed_floors.resize(evidence.count);
+      heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data(),
+                                  listed_floors.data());
     } else {
-      thread_local std::vector<uint32_t> merged_place;
-      thread_local std::vector<double> merged_distance, merged_ll;
-      merged_place.clear();
-      merged_distance.clear();
-      merged_ll.clear();
-      size_t i = 0;
+      gathered_from = threshold;
       unlisted.ForEach(evidence, threshold, UnlistedScope{true, building, 0}, [&](uint32_t p, double lp) {
-        if (!in_building[floor_of_place[p]]) return;
-        for (; i < evidence.count && evidence.place[i] < p; ++i) {
-          merged_place.push_back(evidence.place[i]);
-          merged_distance.push_back(evidence.distance[i]);
-          merged_ll.push_back(evidence.ll[i]);
-        }
-        merged_place.push_back(p);
-        merged_distance.push_back(1.0);
-        merged_ll.push_back(lp);
+        const uint32_t f = floor_of_place[p];
+        if (!in_building[f]) return;
+        const double lw = t * (lp - top) - lambda * 1.0;
+        gathered_place.push_back(p);
+        gathered_floor.push_back(f);
+        gathered_ll.push_back(lp);
+        gathered_weight.push_back(lw);
+        heaviest = lw > heaviest ? lw : heaviest;
       });
-      merged_place.insert(merged_place.end(), evidence.place + i, evidence.place + evidence.count);
-      merged_distance.insert(merged_distance.end(), evidence.distance + i, evidence.distance + evidence.count);
-      merged_ll.insert(merged_ll.end(), evidence.ll + i, evidence.ll + evidence.count);
-      evidence = Evidence{merged_place.data(), merged_distance.data(), merged_ll.data(), merged_place.size(), false};
     }
-    log_weights.resize(evidence.count);
-    heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data());
   }
-  const double* log_weight = log_weights.data();
 
   // The mass of each floor of the building over the places that carry weight: those first, without
-  // a branch per place, then their weights in order.
+  // a branch per place (their weights relative to the heaviest, and their floors), then the sums.
   const double cutoff = heaviest - kTemperedCutoff;
-  thread_local std::vector<uint32_t> heavy;
-  heavy.resize(evidence.count);
-  uint32_t* heavy_index = heavy.data();
+  thread_local std::vector<double> heavy_weight;
+  thread_local std::vector<uint32_t> heavy_floor;
+  heavy_weight.resize(evidence.count + gathered_place.size());
+  heavy_floor.resize(heavy_weight.size());
   size_t count = 0;
-  for (size_t i = 0; i < evidence.count; ++i) {
-    heavy_index[count] = static_cast<uint32_t>(i);
-    count += log_weight[i] > cutoff ? 1 : 0;
-  }
+  auto select = [&](const double* log_weight, const uint32_t* floor, size_t n) {
+    double* weight_out = heavy_weight.data();
+    uint32_t* floor_out = heavy_floor.data();
+    for (size_t i = 0; i < n; ++i) {
+      weight_out[count] = log_weight[i] - heaviest;
+      floor_out[count] = floor[i];
+      count += log_weight[i] > cutoff ? 1 : 0;
+    }
+  };
+  select(log_weights.data(), listed_floors.data(), evidence.count);
+  select(gathered_weight.data(), gathered_floor.data(), gathered_place.size());
+  ExactFloorMass exact(floors.size(), count);
+  exact.Add(heavy_weight.data(), heavy_floor.data(), count);
   FloorMass mass(places);
-  for (size_t c = 0; c < count; ++c) {
-    const uint32_t i = heavy_index[c];
-    mass.Add(floor_of_place[evidence.place[i]], std::exp(log_weight[i] - heaviest));
-  }
+  const double total = exact.Finish(&mass);
   double floor_weight = 0.0;
   uint32_t floor_index = 0;
   const int32_t floor = mass.HeaviestFloor(building, &floor_weight, &floor_index);
-  result->confidence = building_share * floor_weight / mass.total();
+  result->confidence = building_share * floor_weight / total;
 
   // The position: the mean of that floor's position_places heaviest places, weighted with the
   // position temperature (sharper than the decision's: the floor is a vote over many places, the
-  // position should follow the few best).
+  // position should follow the few best). Which places are kept does not depend on the order they
+  // are considered in.
   Nearest nearest(static_cast<size_t>(std::max(1, options.position_places)));
+  const uint32_t* listed_floor = listed_floors.data();
   for (size_t i = 0; i < evidence.count; ++i) {
-    const uint32_t p = evidence.place[i];
-    if (floor_of_place[p] == floor_index) nearest.Consider(tp * (evidence.ll[i] - top) - lambda * evidence.distance[i], p);
+    if (listed_floor[i] == floor_index) {
+      nearest.Consider(tp * (evidence.ll[i] - top) - lambda * evidence.distance[i], evidence.place[i]);
+    }
+  }
+  for (size_t g = 0; g < gathered_place.size(); ++g) {
+    if (gathered_floor[g] == floor_index) nearest.Consider(tp * (gathered_ll[g] - top) - lambda * 1.0, gathered_place[g]);
   }
   if (!evidence.complete && (!nearest.full() || !(nearest.last() > -lambda))) {
     // Unlisted places of the floor may enter: those that can reach the last kept weight (ties go to
@@ -695,7 +769,8 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
     const double threshold = nearest.full() ? UnlistedThreshold(top, nearest.last(), lambda, tp)
                                             : -std::numeric_limits<double>::infinity();
     unlisted.ForEach(evidence, threshold, UnlistedScope{false, 0, floor_index}, [&](uint32_t p, double lp) {
-      if (floor_of_place[p] == floor_index) nearest.Consider(tp * (lp - top) - lambda * 1.0, p);
+      // The gathered places of this floor were considered above.
+      if (floor_of_place[p] == floor_index && !(lp >= gathered_from)) nearest.Consider(tp * (lp - top) - lambda * 1.0, p);
     });
   }
   SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);

@@ -1,0 +1,114 @@
+// exp on [-16, 0] in SIMD lanes; see bounded_exp.h.
+//
+// x = (32 m + j) ln2 / 32 + r with |r| <= ln2 / 64, so exp(x) = 2^m * 2^(j/32) * exp(r): a table of
+// the 32 values 2^(j/32), a degree-6 polynomial for exp(r) - 1 (its truncation error r^7/7! is below
+// 1.2e-17), and 2^m added to the exponent bits (the result is normal on the whole domain).
+#include "core/bounded_exp.h"
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
+namespace fabloc {
+namespace {
+
+constexpr double kThirtyTwoOverLn2 = 46.166241308446828;  // 32 / ln 2
+
+constexpr double kMagic = 6755399441055744.0;  // 1.5 * 2^52: adding it rounds to an integer in the low bits
+
+struct Constants {
+  double ln2_hi;
+  double ln2_lo;
+  std::array<double, 32> table;  // 2^(j/32), rounded from long double
+};
+
+const Constants& Get() {
+  static const Constants constants = [] {
+    Constants c;
+    const long double ln2_32 = 0.693147180559945309417232121458176568L / 32.0L;
+    // The high part keeps 42 significant bits (its low 11 mantissa bits zero).
+    double hi = static_cast<double>(ln2_32);
+    uint64_t bits;
+    std::memcpy(&bits, &hi, sizeof(bits));
+    bits &= ~uint64_t{0x7FF};
+    std::memcpy(&hi, &bits, sizeof(bits));
+    c.ln2_hi = hi;
+    c.ln2_lo = static_cast<double>(ln2_32 - static_cast<long double>(hi));
+    for (int j = 0; j < 32; ++j) c.table[j] = static_cast<double>(std::exp2l(static_cast<long double>(j) / 32.0L));
+    return c;
+  }();
+  return constants;
+}
+
+// exp(r) - 1 for |r| <= ln2 / 64.
+inline double Polynomial(double r) {
+  return r + r * r * (1.0 / 2 + r * (1.0 / 6 + r * (1.0 / 24 + r * (1.0 / 120 + r * (1.0 / 720)))));
+}
+
+// 2^(k div 32) as an addend to a double's bits (k div 32 rounds down: k = 32 m + (k & 31)).
+inline uint64_t ExponentStep(int32_t k) { return static_cast<uint64_t>(static_cast<int64_t>(k >> 5)) << 52; }
+
+bool InDomain(double x) { return x >= kBoundedExpLeast && x <= 0.0; }
+
+double One(double x, const Constants& c) {
+  if (!InDomain(x)) return std::exp(x);
+  const double shifted = x * kThirtyTwoOverLn2 + kMagic;
+  const double k = shifted - kMagic;
+  int64_t shifted_bits;
+  std::memcpy(&shifted_bits, &shifted, sizeof(shifted_bits));
+  const int32_t ki = static_cast<int32_t>(static_cast<uint32_t>(shifted_bits));
+  const double r = (x - k * c.ln2_hi) - k * c.ln2_lo;
+  const double t = c.table[ki & 31];
+  double y = t + t * Polynomial(r);
+  uint64_t bits;
+  std::memcpy(&bits, &y, sizeof(bits));
+  bits += ExponentStep(ki);
+  std::memcpy(&y, &bits, sizeof(bits));
+  return y;
+}
+
+}  // namespace
+
+void BoundedExp(const double* x, size_t n, double* out) {
+  const Constants& c = Get();
+  size_t i = 0;
+#if defined(__SSE2__)
+  const __m128d least = _mm_set1_pd(kBoundedExpLeast), zero = _mm_setzero_pd();
+  const __m128d scale = _mm_set1_pd(kThirtyTwoOverLn2), magic = _mm_set1_pd(kMagic);
+  const __m128d hi = _mm_set1_pd(c.ln2_hi), lo = _mm_set1_pd(c.ln2_lo);
+  const __m128d c2 = _mm_set1_pd(1.0 / 2), c3 = _mm_set1_pd(1.0 / 6), c4 = _mm_set1_pd(1.0 / 24);
+  const __m128d c5 = _mm_set1_pd(1.0 / 120), c6 = _mm_set1_pd(1.0 / 720);
+  for (; i + 2 <= n; i += 2) {
+    const __m128d v = _mm_loadu_pd(x + i);
+    // Both lanes in [least, 0] (false for NaN), else each lane on its own.
+    if (_mm_movemask_pd(_mm_and_pd(_mm_cmpge_pd(v, least), _mm_cmple_pd(v, zero))) != 3) {
+      out[i] = One(x[i], c);
+      out[i + 1] = One(x[i + 1], c);
+      continue;
+    }
+    const __m128d shifted = _mm_add_pd(_mm_mul_pd(v, scale), magic);
+    const __m128d k = _mm_sub_pd(shifted, magic);
+    const __m128d r = _mm_sub_pd(_mm_sub_pd(v, _mm_mul_pd(k, hi)), _mm_mul_pd(k, lo));
+    __m128d p = _mm_add_pd(c5, _mm_mul_pd(r, c6));
+    p = _mm_add_pd(c4, _mm_mul_pd(r, p));
+    p = _mm_add_pd(c3, _mm_mul_pd(r, p));
+    p = _mm_add_pd(c2, _mm_mul_pd(r, p));
+    p = _mm_add_pd(r, _mm_mul_pd(_mm_mul_pd(r, r), p));
+    const __m128i ki = _mm_castpd_si128(shifted);  // k in the low 32 bits of each lane
+    const int32_t k0 = _mm_cvtsi128_si32(ki);
+    const int32_t k1 = _mm_cvtsi128_si32(_mm_srli_si128(ki, 8));
+    const __m128d t = _mm_set_pd(c.table[k1 & 31], c.table[k0 & 31]);
+    const __m128d y = _mm_add_pd(t, _mm_mul_pd(t, p));
+    const __m128i m = _mm_set_epi64x(static_cast<int64_t>(ExponentStep(k1)), static_cast<int64_t>(ExponentStep(k0)));
+    _mm_storeu_pd(out + i, _mm_castsi128_pd(_mm_add_epi64(_mm_castpd_si128(y), m)));
+  }
+#endif
+  for (; i < n; ++i) out[i] = One(x[i], c);
+}
+
+}  // namespace fabloc
