@@ -412,20 +412,32 @@ class SparseUnlisted {
   SparseUnlisted(const SparseLikelihoods& ll, double heaviest_untouched)
       : ll_(ll), heaviest_untouched_(heaviest_untouched) {}
 
+  // As DenseUnlisted::ForEach, where `evidence` lists the engine's matched places (the listed
+  // places are those with an overlap, SparseLikelihoods::matched): the area's places that pass
+  // are found first, without a branch per place, then visited in increasing order.
   template <typename Visit>
-  void ForEach(const Evidence& evidence, double threshold, const UnlistedScope& scope, Visit visit) const {
+  void ForEach(const Evidence&, double threshold, const UnlistedScope& scope, Visit visit) const {
     if (!AnyReaches(threshold)) return;
     const auto [first, last] = scope.whole_building ? ll_.areas->OfBuilding(scope.building)
                                                     : ll_.areas->OfFloor(scope.floor_index);
-    size_t i = 0;
-    for (const uint32_t* at = first; at != last; ++at) {
-      const uint32_t p = *at;
-      const double lp = ll_.ll(p);
-      if (!(lp >= threshold)) continue;
-      while (i < evidence.count && evidence.place[i] < p) ++i;
-      if (i < evidence.count && evidence.place[i] == p) continue;
-      visit(p, lp);
+    thread_local std::vector<uint32_t> passing_place;
+    thread_local std::vector<double> passing_ll;
+    const size_t n = static_cast<size_t>(last - first);
+    passing_place.resize(n);
+    passing_ll.resize(n);
+    uint32_t* place = passing_place.data();
+    double* ll = passing_ll.data();
+    size_t count = 0;
+    for (size_t i = 0; i < n; ++i) {
+      const uint32_t p = first[i];
+      const bool touched = ll_.touched(p);
+      const double* sum = ll_.sums + 2 * static_cast<size_t>(p);
+      const double lp = (touched ? sum[0] : ll_.base[p]) + ll_.constant;
+      place[count] = p;
+      ll[count] = lp;
+      count += (lp >= threshold) & !(touched & (sum[1] != 0.0)) ? 1 : 0;
     }
+    for (size_t i = 0; i < count; ++i) visit(place[i], ll[i]);
   }
   // Every place, the unlisted ones at distance 1: a pass over every place, for the rare answers
   // whose bounds cannot exclude the unlisted ones (a non-finite best likelihood or temperature).

@@ -24,7 +24,9 @@ struct SparseLikelihoods {
   std::vector<uint32_t> others;    // the other touched places, increasing
   std::vector<double> others_ll;
   const double* base = nullptr;       // per place (LikelihoodTables::entry_base)
-  const double* sums = nullptr;       // sums[2p] + constant is touched place p's log-likelihood
+  // sums[2p] + constant is touched place p's log-likelihood; sums[2p + 1] its fingerprint overlap,
+  // nonzero exactly for the matched places (stale for untouched places, but readable).
+  const double* sums = nullptr;
   const PlacesByArea* areas = nullptr;
   const uint32_t* by_base = nullptr;  // every place, largest base first (LikelihoodTables::places_by_base)
   double constant = 0.0;
