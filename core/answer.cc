@@ -4,6 +4,7 @@
 #include "core/bounded_exp.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -432,7 +433,11 @@ class SparseUnlisted {
       const uint32_t p = first[i];
       const bool touched = ll_.touched(p);
       const double* sum = ll_.sums + 2 * static_cast<size_t>(p);
-      const double lp = (touched ? sum[0] : ll_.base[p]) + ll_.constant;
+      // The touched sum or the base, picked by a mask (GCC branched on `touched`, which the
+      // places of a building interleave unpredictably).
+      const uint64_t pick = uint64_t{0} - static_cast<uint64_t>(touched);
+      const uint64_t bits = (std::bit_cast<uint64_t>(sum[0]) & pick) | (std::bit_cast<uint64_t>(ll_.base[p]) & ~pick);
+      const double lp = std::bit_cast<double>(bits) + ll_.constant;
       place[count] = p;
       ll[count] = lp;
       count += (lp >= threshold) & !(touched & (sum[1] != 0.0)) ? 1 : 0;
@@ -495,8 +500,8 @@ double ListedLogWeights(double top, double t, const Evidence& evidence, double l
 // weight's truncation is below a unit in the last place of the heaviest one.
 class ExactFloorMass {
  public:
-  ExactFloorMass(size_t floors, size_t terms) : fixed_(Fixed()) {
-    fixed_.assign(floors, 0);
+  ExactFloorMass(size_t floors, size_t terms) : fixed_(Fixed()), floors_(floors) {
+    fixed_.assign(kCopies * floors, 0);
     int bits = 0;
     while (bits < 62 && (size_t{1} << bits) <= terms) ++bits;
     scale_bits_ = std::min(52, 62 - bits);
@@ -508,24 +513,26 @@ class ExactFloorMass {
     weight.resize(n);
     BoundedExp(log_weight, n, weight.data());
     const double scale = std::ldexp(1.0, scale_bits_);
+    // Consecutive weights go to different copies of the sums, so that adds to one floor do not
+    // wait for each other (integer sums: the copies add up to the same total in any order).
     int64_t* fixed = fixed_.data();
-    // Runs of one floor (places come grouped by floor) add in a register.
+    const size_t stride = floors_;
     size_t i = 0;
-    while (i < n) {
-      const uint32_t f = floor[i];
-      int64_t run = 0;
-      for (; i < n && floor[i] == f; ++i) run += static_cast<int64_t>(weight[i] * scale);
-      fixed[f] += run;
+    for (; i + kCopies <= n; i += kCopies) {
+      for (size_t c = 0; c < kCopies; ++c) fixed[c * stride + floor[i + c]] += static_cast<int64_t>(weight[i + c] * scale);
     }
+    for (; i < n; ++i) fixed[floor[i]] += static_cast<int64_t>(weight[i] * scale);
   }
   // Into `mass` (floor by floor, in index order) and the exact total.
   double Finish(FloorMass* mass) const {
     const double unit = std::ldexp(1.0, -scale_bits_);
     int64_t total = 0;
-    for (size_t f = 0; f < fixed_.size(); ++f) {
-      if (fixed_[f] == 0) continue;
-      mass->Add(static_cast<uint32_t>(f), static_cast<double>(fixed_[f]) * unit);
-      total += fixed_[f];
+    for (size_t f = 0; f < floors_; ++f) {
+      int64_t sum = 0;
+      for (size_t c = 0; c < kCopies; ++c) sum += fixed_[c * floors_ + f];
+      if (sum == 0) continue;
+      mass->Add(static_cast<uint32_t>(f), static_cast<double>(sum) * unit);
+      total += sum;
     }
     return static_cast<double>(total) * unit;
   }
@@ -535,7 +542,9 @@ class ExactFloorMass {
     thread_local std::vector<int64_t> fixed;
     return fixed;
   }
-  std::vector<int64_t>& fixed_;
+  static constexpr size_t kCopies = 4;
+  std::vector<int64_t>& fixed_;  // kCopies copies of the floors' sums
+  size_t floors_;
   int scale_bits_ = 52;
 };
 
@@ -766,11 +775,18 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // position should follow the few best). Which places are kept does not depend on the order they
   // are considered in.
   Nearest nearest(static_cast<size_t>(std::max(1, options.position_places)));
-  const uint32_t* listed_floor = listed_floors.data();
+  // The listed places of the floor first, without a branch per place (a building's floors
+  // interleave in place order).
+  thread_local std::vector<uint32_t> on_floor;
+  on_floor.resize(evidence.count);
+  size_t on_floor_count = 0;
   for (size_t i = 0; i < evidence.count; ++i) {
-    if (listed_floor[i] == floor_index) {
-      nearest.Consider(tp * (evidence.ll[i] - top) - lambda * evidence.distance[i], evidence.place[i]);
-    }
+    on_floor[on_floor_count] = static_cast<uint32_t>(i);
+    on_floor_count += listed_floors[i] == floor_index ? 1 : 0;
+  }
+  for (size_t c = 0; c < on_floor_count; ++c) {
+    const uint32_t i = on_floor[c];
+    nearest.Consider(tp * (evidence.ll[i] - top) - lambda * evidence.distance[i], evidence.place[i]);
   }
   for (size_t g = 0; g < gathered_place.size(); ++g) {
     if (gathered_floor[g] == floor_index) nearest.Consider(tp * (gathered_ll[g] - top) - lambda * 1.0, gathered_place[g]);

@@ -135,12 +135,18 @@ void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<s
     blended.position_knn_blend = 0.5;
     blended.new_place_offset = -3.0;
     blended.new_place_slope = 8.0;
-    for (const AnswerOptions& options : {impl.answer, defaults, blended}) {
+    // The settings tuning chose for the server's default site (a warm floor temperature, a light
+    // fingerprint weight): thousands of places carry weight, many of them sharing no access point
+    // with the query, so the sparse answer gathers the building's unlisted places beside the listed.
+    AnswerOptions served = blended;
+    served.temperature = 0.02;
+    served.fingerprint_weight = 10.0;
+    for (const AnswerOptions& options : {impl.answer, defaults, blended, served}) {
       const LocalizeResult plain = MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 3);
       const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 3);
       ExpectSameResult(plain, fast);
     }
-    ExpectSparseAnswersEqualFast(impl, *query, ll, matches, distances, {impl.answer, blended});
+    ExpectSparseAnswersEqualFast(impl, *query, ll, matches, distances, {impl.answer, blended, served});
 
     if (q % reference_every != 0) continue;  // the reference engine is slow by design
     LocalizeOptions fast_engine, reference_engine;
