@@ -1,8 +1,6 @@
 // Turning place log-likelihoods into an answer; see answer.h.
 #include "core/answer.h"
 
-#include "core/bounded_exp.h"
-
 #include <algorithm>
 #include <bit>
 #include <cmath>
@@ -13,6 +11,8 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+
+#include "core/bounded_exp.h"
 
 namespace fabloc {
 namespace {
@@ -680,8 +680,10 @@ void FabMapPosterior(const PlaceDatabase& places, const std::vector<double>& ll,
 // The posterior answer with fingerprint evidence (answer.h). Each step runs over the listed places;
 // when the evidence is not complete, the unlisted places (distance 1, so log-weight at most -lambda)
 // join a step only when the listed ones do not prove them too light for it, and then only those
-// whose log-likelihood can reach it. The unlisted places of every step's sum are in its list, in
-// place order, so the sums are term for term those over every place.
+// whose log-likelihood can reach it. Each step's result does not depend on the order its places
+// come in (the floor masses are exact sums, ExactFloorMass; the position's places are the largest
+// under a total order), so the listed places and the unlisted ones that join give the answer of
+// every place, bit for bit.
 // `unlisted` enumerates the places the evidence does not list (DenseUnlisted, SparseUnlisted); `top`
 // is the largest log-likelihood of any place.
 template <typename Unlisted>
