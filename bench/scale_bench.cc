@@ -8,8 +8,8 @@
 //
 // FABLOC_SCALE_CSV_DIR=dir also writes each size's training and test sets there as UJIIndoorLoc
 // CSVs (scale<k>-train.csv, scale<k>-test.csv) for measuring `fabloc eval`'s own peak memory:
-//   /usr/bin/time -v build/bin/fabloc eval --train dir/scale5-train.csv --test dir/scale5-test.csv \
-//     --pzge 0.3135 --pzgne 0.0004
+//   /usr/bin/time -v build/bin/fabloc eval --train dir/scale5-train.csv
+//     --test dir/scale5-test.csv --pzge 0.3135 --pzgne 0.0004   (one command line)
 // The CSV layout has a column per access point, so a file of k copies is k^2 times the campus's.
 //
 // FABLOC_SCALE_MODEL_DIR=dir keeps each size's trained model there (scale<k>.fabloc) and, when the
