@@ -139,12 +139,18 @@ void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<s
     AnswerOptions unsure = blended;
     unsure.unsure_floor_share = 0.95;
     unsure.unsure_floor_knn_share = 0.75;
-    for (const AnswerOptions& options : {impl.answer, defaults, blended, unsure}) {
+    // The settings tuning chose for the server's default site (a warm floor temperature, a light
+    // fingerprint weight): thousands of places carry weight, many of them sharing no access point
+    // with the query, so the sparse answer gathers the building's unlisted places beside the listed.
+    AnswerOptions served = blended;
+    served.temperature = 0.02;
+    served.fingerprint_weight = 10.0;
+    for (const AnswerOptions& options : {impl.answer, defaults, blended, unsure, served}) {
       const LocalizeResult plain = MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 3);
       const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 3);
       ExpectSameResult(plain, fast);
     }
-    ExpectSparseAnswersEqualFast(impl, *query, ll, matches, distances, {impl.answer, blended, unsure});
+    ExpectSparseAnswersEqualFast(impl, *query, ll, matches, distances, {impl.answer, blended, unsure, served});
 
     if (q % reference_every != 0) continue;  // the reference engine is slow by design
     LocalizeOptions fast_engine, reference_engine;
