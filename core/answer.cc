@@ -8,8 +8,6 @@
 #include <numeric>
 #include <utility>
 
-#include "core/unsure_floor_position.h"
-
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
@@ -807,7 +805,6 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   }
   SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
   if (options.position_knn_blend > 0.0) BlendVotersPosition(places, voters, floor_index, options, result);
-  MoveUnsureFloorPosition(places, voters, building, floor_weight / mass.total(), options, result);
 }
 
 // Whether the new-place probability is the fitted one on the fingerprint distance (answer.h), which

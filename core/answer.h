@@ -12,10 +12,9 @@
 // `temperature`. With `position_knn_blend` b > 0 the position moves that share of the way to the
 // kNN baseline's own position, the mean of the voters on the answered floor weighted by
 // 1 / distance: two estimates whose errors differ average to a better one, and the site's
-// held-out users choose b. Below a fitted share of its building's weight, an unsure floor's position
-// moves toward the building's voters of every floor (unsure_floor_position.h). SiteModel::Localize
-// then applies the raw-RSSI kNN answer (knn_position.h), which needs the scan's raw readings.
-// fingerprint_weight = 0 is the tempered FAB-MAP posterior alone, building included.
+// held-out users choose b. SiteModel::Localize then applies the raw-RSSI kNN answer
+// (knn_position.h), which needs the scan's raw readings. fingerprint_weight = 0 is the tempered
+// FAB-MAP posterior alone, building included.
 //
 // The new-place probability: with fingerprint evidence and a fitted slope, a logistic function of
 // the nearest place's fingerprint distance d, logit = new_place_offset + new_place_slope * d +
@@ -49,14 +48,9 @@ struct AnswerOptions {
   // Share of the position taken from the voters' kNN position, in [0, 1]; 0 is the places' mean.
   double position_knn_blend = 0.0;
   // Share of the position taken from the kNN baseline's over every training scan's raw RSSI, when
-  // that names the answered floor, in [0, 1] (knn_position.h). Applied by SiteModel::Localize, which
-  // has the raw readings; the answer functions here never apply it.
+  // that names the answered floor, in [0, 1] (knn_position.h). Applied by SiteModel::Impl::ApplyRawKnn,
+  // which has the raw readings; the answer functions here never apply it.
   double raw_knn_share = 0.0;
-  // Below this share of its building's weight the answered floor is unsure, and the position moves
-  // `unsure_floor_knn_share` (in [0, 1]) of the way to the building's voters on every floor
-  // (unsure_floor_position.h); 0 never moves it.
-  double unsure_floor_share = 0.0;
-  double unsure_floor_knn_share = 1.0;
   // The new-place probability's logistic fit on the nearest fingerprint distance (above); a slope
   // of 0 is not fitted.
   double new_place_offset = 0.0;

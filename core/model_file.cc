@@ -32,8 +32,7 @@ constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // headings, the filter's position alone, as they answered.
 // Version 7 added the posterior position's share of the raw-RSSI kNN position and the training
 // scans' raw readings it is computed from (knn_position.h) after the version 6 fields; older files
-// load with share 0 and no kNN database, answering as before; and the unsure floor's share
-// threshold and kNN share (unsure_floor_position.h), which older files load as 0, never moving.
+// load with share 0 and no kNN database, answering as before.
 constexpr uint32_t kFormatVersion = 7;
 constexpr uint32_t kOldestReadableVersion = 1;
 constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
@@ -210,8 +209,6 @@ std::string SiteModel::Serialize() const {
   w.Put(m.track.heading_weight);
   w.PutArray(m.place_headings);
   w.Put(m.answer.raw_knn_share);
-  w.Put(m.answer.unsure_floor_share);
-  w.Put(m.answer.unsure_floor_knn_share);
   // The kNN scans only where the answer uses them: a site with share 0 stores none.
   const KnnScans none;
   const KnnScans& knn = m.answer.raw_knn_share > 0.0 ? m.knn_scans : none;
@@ -363,16 +360,13 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   }
   if (version >= 7) {
     KnnScans& knn = impl->knn_scans;
-    if (!r.Get(&answer.raw_knn_share) || !r.Get(&answer.unsure_floor_share) ||
-        !r.Get(&answer.unsure_floor_knn_share) || !r.GetArray(&knn.offsets, bytes.size()) ||
+    if (!r.Get(&answer.raw_knn_share) || !r.GetArray(&knn.offsets, bytes.size()) ||
         !r.GetArray(&knn.aps, bytes.size()) || !r.GetArray(&knn.rssi_dbm, bytes.size()) ||
         !r.GetArray(&knn.locations, bytes.size())) {
       return r.error();
     }
-    for (double share : {answer.raw_knn_share, answer.unsure_floor_share, answer.unsure_floor_knn_share}) {
-      if (!(share >= 0.0) || !(share <= 1.0)) {
-        return Status::DataLoss(name + ": corrupt model file: raw kNN share or unsure floor share out of [0, 1]");
-      }
+    if (!(answer.raw_knn_share >= 0.0) || !(answer.raw_knn_share <= 1.0)) {
+      return Status::DataLoss(name + ": corrupt model file: raw kNN share out of [0, 1]");
     }
     Status valid = knn.Validate(vocab_size);
     if (!valid.ok()) return Status::DataLoss(name + ": corrupt model file: " + valid.message());
@@ -383,8 +377,6 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     }
   } else {
     answer.raw_knn_share = 0.0;
-    answer.unsure_floor_share = 0.0;
-    answer.unsure_floor_knn_share = 1.0;
   }
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");

@@ -38,8 +38,9 @@ void SiteModel::Impl::BuildChildren() {
   }
 }
 
-void SiteModel::Impl::ApplyRawKnn(const std::vector<Reading>& readings, const AnswerOptions& options,
+void SiteModel::Impl::ApplyRawKnn(const std::vector<Reading>& readings, AnswerMode mode, const AnswerOptions& options,
                                   LocalizeResult* result) const {
+  if (mode != AnswerMode::kPosterior || !(options.fingerprint_weight > 0.0)) return;
   if (!knn || !(options.raw_knn_share > 0.0)) return;
   auto nearest = knn->Localize(readings);
   if (nearest.ok()) BlendKnnPosition(nearest->location, options.raw_knn_share, &result->location);
@@ -244,9 +245,7 @@ StatusOr<LocalizeResult> SiteModel::Localize(const std::vector<Reading>& reading
     const FingerprintMatches* used = impl_->FastEvidence(*query, options.answer, impl_->answer, &log_likelihoods, &matches);
     result = MakeFastAnswer(impl_->places, log_likelihoods, used, options.answer, impl_->answer, options.top_k);
   }
-  if (options.answer == AnswerMode::kPosterior && impl_->answer.fingerprint_weight > 0.0) {
-    impl_->ApplyRawKnn(readings, impl_->answer, &result);
-  }
+  impl_->ApplyRawKnn(readings, options.answer, impl_->answer, &result);
   result.unknown_bssids = query->unknown_bssids;
   result.known_readings = query->known_readings;
   return result;

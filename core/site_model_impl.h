@@ -46,10 +46,12 @@ struct SiteModel::Impl {
 
   // Fills child_offsets/children from tree.parent.
   void BuildChildren();
-  // The posterior answer `result` of `readings` moved options.raw_knn_share of the way to the kNN
-  // position (BlendKnnPosition, knn_position.h); unchanged without a kNN database, with share 0,
-  // or when kNN cannot answer the readings.
-  void ApplyRawKnn(const std::vector<Reading>& readings, const AnswerOptions& options, LocalizeResult* result) const;
+  // The answer `result` of `readings` in `mode` moved options.raw_knn_share of the way to the kNN
+  // position (BlendKnnPosition, knn_position.h) when it is the posterior answer with fingerprint
+  // evidence; unchanged otherwise, without a kNN database, with share 0, or when kNN cannot answer
+  // the readings. Every path that answers a scan (Localize, tracking, tuning) ends with it.
+  void ApplyRawKnn(const std::vector<Reading>& readings, AnswerMode mode, const AnswerOptions& options,
+                   LocalizeResult* result) const;
   // Recomputes `tables` for `detector`.
   void BuildTables();
   // Recomputes `fingerprints`, `ap_places` and `areas` from `places` (independent of the detector).

@@ -427,6 +427,7 @@ StatusOr<TrackedAnswer> LocalizeTracked(const SiteModel& model, const std::vecto
   const FingerprintMatches* used = options.answer == AnswerMode::kPosterior ? evidence_matches : nullptr;
   TrackedAnswer answer;
   answer.result = MakeFastAnswer(impl.places, log_likelihoods, used, options.answer, impl.answer, options.top_k);
+  impl.ApplyRawKnn(readings, options.answer, impl.answer, &answer.result);
   answer.result.unknown_bssids = query->unknown_bssids;
   answer.result.known_readings = query->known_readings;
   CollectPlaceEvidence(impl.places, log_likelihoods, evidence_matches, impl.answer, kEvidencePlaces, &evidence);

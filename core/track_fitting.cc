@@ -118,6 +118,7 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
       r.truth = held_out[i].location;
       r.timestamp_s = held_out[i].timestamp;
       r.single = MakeFastAnswer(impl.places, ll, used_matches, AnswerMode::kPosterior, answer, 0);
+      impl.ApplyRawKnn(held_out[i].readings, AnswerMode::kPosterior, answer, &r.single);
       CollectPlaceEvidence(impl.places, ll, used_matches, answer, kEvidencePlaces, &r.evidence);
       out.push_back(std::move(r));
     }

@@ -277,18 +277,20 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   }
   scored = ScoreAnswers(folds, positions, threads);
   best = LeastMeanError(scored);
-  // The share of the voters' kNN position in the answer's (answer.h), at that position setting.
-  std::vector<AnswerOptions> blends{positions[best]};
-  for (double share : {0.25, 0.5, 0.75}) {
-    AnswerOptions o = positions[best];
-    o.position_knn_blend = share;
-    blends.push_back(o);
+  // At that position setting, the share of the voters' kNN position (answer.h) and of the raw-RSSI
+  // kNN position (knn_position.h), chosen together: the two pull toward neighbouring estimates, so
+  // each one's best share depends on the other's.
+  std::vector<AnswerOptions> blends;
+  for (double voters : {0.0, 0.25, 0.5, 0.75}) {
+    for (double raw : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+      AnswerOptions o = positions[best];
+      o.position_knn_blend = voters;
+      o.raw_knn_share = raw;
+      blends.push_back(o);
+    }
   }
   scored = ScoreAnswers(folds, blends, threads);
   best = LeastMeanError(scored);
-  // The raw-RSSI kNN share (knn_position.h) and the unsure floor's move (unsure_floor_position.h)
-  // are not fitted: chosen by these folds they helped four of five development splits and made
-  // UJIIndoorLoc users seed 13 worse (README "Results"), so every site keeps them at 0.
   *metrics = scored[best];
   return blends[best];
 }
@@ -319,7 +321,7 @@ void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* ans
       const FingerprintMatches* used = model.AnswerMatches(q.scan, AnswerMode::kPosterior, *answer, &matches);
       double spread = 0.0;
       LocalizeResult answered = MakeFastAnswer(model.places, ll, used, AnswerMode::kPosterior, *answer, 0, &spread);
-      model.ApplyRawKnn(q.readings, *answer, &answered);
+      model.ApplyRawKnn(q.readings, AnswerMode::kPosterior, *answer, &answered);
       const Location& a = answered.location;
       posterior.emplace_back(spread, std::hypot(a.x - q.truth.x, a.y - q.truth.y));
       const Location b = MakeFastAnswer(model.places, ll, nullptr, AnswerMode::kTop1, *answer, 0).location;

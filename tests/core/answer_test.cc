@@ -135,22 +135,18 @@ void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<s
     blended.position_knn_blend = 0.5;
     blended.new_place_offset = -3.0;
     blended.new_place_slope = 8.0;
-    // Every unsure floor's position moved most of the way to the building's voters.
-    AnswerOptions unsure = blended;
-    unsure.unsure_floor_share = 0.95;
-    unsure.unsure_floor_knn_share = 0.75;
     // The settings tuning chose for the server's default site (a warm floor temperature, a light
     // fingerprint weight): thousands of places carry weight, many of them sharing no access point
     // with the query, so the sparse answer gathers the building's unlisted places beside the listed.
     AnswerOptions served = blended;
     served.temperature = 0.02;
     served.fingerprint_weight = 10.0;
-    for (const AnswerOptions& options : {impl.answer, defaults, blended, unsure, served}) {
+    for (const AnswerOptions& options : {impl.answer, defaults, blended, served}) {
       const LocalizeResult plain = MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 3);
       const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 3);
       ExpectSameResult(plain, fast);
     }
-    ExpectSparseAnswersEqualFast(impl, *query, ll, matches, distances, {impl.answer, blended, unsure, served});
+    ExpectSparseAnswersEqualFast(impl, *query, ll, matches, distances, {impl.answer, blended, served});
 
     if (q % reference_every != 0) continue;  // the reference engine is slow by design
     LocalizeOptions fast_engine, reference_engine;
@@ -432,54 +428,6 @@ TEST(AnswerTest, KnnShareMovesThePositionToTheAnsweredFloorsVoters) {
     EXPECT_NEAR(blended.location.x, (1.0 - share) * alone.location.x + share * knn_x, 1e-6);
     EXPECT_NEAR(blended.location.y, (1.0 - share) * alone.location.y + share * 50.0, 1e-9);
     ExpectSameResult(MakeFastAnswer(site.places, site.ll, &matches, AnswerMode::kPosterior, options, 0), blended);
-  }
-}
-
-// Below the unsure threshold of its floor's share of the building's weight, the position moves
-// toward the building's voters of every floor (1 / distance weights); above it, and always for the
-// building and floor, the answer is unchanged.
-TEST(AnswerTest, UnsureFloorMovesThePositionToTheBuildingsVotersOfEveryFloor) {
-  HandMadeSite site = MakeHandMadeSite();
-  // Building 1 gets a second floor: places 33, 34 at x = 200, 201 on floor 3, as near as those of
-  // floor 2 and half as likely, so floor 2 holds about two thirds of the building's weight.
-  std::vector<EncodedScan> scans;
-  std::vector<Location> locations;
-  for (uint32_t p = 0; p < site.places.num_places(); ++p) {
-    EncodedScan s;
-    s.levels.assign(site.places.levels_begin(p), site.places.levels_end(p));
-    scans.push_back(s);
-    locations.push_back(site.places.location(p));
-  }
-  for (int i = 0; i < 2; ++i) {
-    EncodedScan s;
-    s.levels.push_back(ApLevel{1, 5});
-    scans.push_back(s);
-    locations.push_back(Location{1, 3, 200.0 + i, 50.0});
-    site.ll.push_back(-110.0 - std::log(2.0));
-    site.distances.push_back(0.05);
-  }
-  site.places = PlaceDatabase::Build(scans, locations, {}, 2);
-  const FingerprintMatches matches = site.Matches();
-  AnswerOptions options = HandMadeOptions(20.0);
-  const LocalizeResult sure = MakeAnswer(site.places, site.ll, site.distances, AnswerMode::kPosterior, options, 0);
-  ASSERT_EQ(sure.location.building, 1);
-  ASSERT_EQ(sure.location.floor, 2);
-  // The building's voters: places 30..34, all at distance 0.05, so their plain mean.
-  const double voters_x = (100.0 + 101.0 + 102.0 + 200.0 + 201.0) / 5.0;
-  for (double threshold : {0.5, 0.9}) {
-    for (double share : {0.5, 1.0}) {
-      options.unsure_floor_share = threshold;
-      options.unsure_floor_knn_share = share;
-      const LocalizeResult moved = MakeAnswer(site.places, site.ll, site.distances, AnswerMode::kPosterior, options, 0);
-      EXPECT_EQ(moved.location.building, 1);
-      EXPECT_EQ(moved.location.floor, 2);
-      EXPECT_EQ(moved.confidence, sure.confidence);
-      // Floor 2's share: three places of weight e^-1 against two of e^-1 / 2 (about 0.75).
-      const double expected_x = threshold > 0.75 ? (1.0 - share) * sure.location.x + share * voters_x : sure.location.x;
-      EXPECT_NEAR(moved.location.x, expected_x, 1e-6) << threshold << " " << share;
-      EXPECT_NEAR(moved.location.y, 50.0, 1e-9);
-      ExpectSameResult(MakeFastAnswer(site.places, site.ll, &matches, AnswerMode::kPosterior, options, 0), moved);
-    }
   }
 }
 

@@ -1,6 +1,7 @@
 // Tests of the kNN position a site model carries (core/knn_position.h): its compact training scans
 // answer as the kNN baseline over the raw scans, malformed ones are refused with what is wrong,
-// the blend moves only an answer on kNN's floor, and a model's Localize applies its fitted share.
+// the blend moves only an answer on kNN's floor, and a model's Localize and a track's first scan
+// apply its fitted share.
 #include "core/knn_position.h"
 
 #include <gmock/gmock.h>
@@ -13,6 +14,7 @@
 
 #include "core/site_model.h"
 #include "core/site_model_impl.h"
+#include "core/track_filter.h"
 #include "tests/testing/synthetic_site.h"
 
 namespace fabloc {
@@ -104,6 +106,29 @@ TEST(KnnPositionTest, LocalizeAppliesTheModelsShare) {
     EXPECT_DOUBLE_EQ(blended->location.y, expected.y);
     moved += blended->location.x != alone->location.x ? 1 : 0;
     EXPECT_EQ(shared.Localize(q.readings, top1)->location.x, trained->Localize(q.readings, top1)->location.x);
+  }
+  EXPECT_GT(moved, 0u);
+}
+
+// A fresh track's answer is the scan's own single-scan answer, the kNN share included.
+TEST(KnnPositionTest, AFreshTrackAnswersWithTheModelsShare) {
+  auto built = BuildModelImpl(testing::MakeSyntheticSite({}), TrainOptions(), DetectorParams{0.61, 0.003});
+  ASSERT_TRUE(built.ok()) << built.status().ToString();
+  auto impl = std::make_shared<SiteModel::Impl>(**built);
+  impl->answer.raw_knn_share = 0.75;
+  const SiteModel shared(impl);
+  auto unshared_impl = std::make_shared<SiteModel::Impl>(**built);
+  const SiteModel unshared(unshared_impl);
+  size_t moved = 0;
+  for (const LabelledScan& q : testing::MakeSyntheticSite({.seed = 5})) {
+    auto single = shared.Localize(q.readings, LocalizeOptions());
+    auto tracked = LocalizeTracked(shared, q.readings, LocalizeOptions(), TrackState(), 0.0, 1000);
+    auto without = LocalizeTracked(unshared, q.readings, LocalizeOptions(), TrackState(), 0.0, 1000);
+    ASSERT_TRUE(single.ok() && tracked.ok() && without.ok());
+    EXPECT_EQ(tracked->result.location.floor, single->location.floor);
+    EXPECT_DOUBLE_EQ(tracked->result.location.x, single->location.x);
+    EXPECT_DOUBLE_EQ(tracked->result.location.y, single->location.y);
+    moved += tracked->result.location.x != without->result.location.x ? 1 : 0;
   }
   EXPECT_GT(moved, 0u);
 }

@@ -35,12 +35,12 @@ constexpr size_t kVersionFiveBytes = 3 * sizeof(double);
 size_t VersionSixBytes(const SiteModel& model) {
   return 2 * sizeof(double) + sizeof(uint64_t) + model.impl().place_headings.size() * sizeof(float);
 }
-// Version 7's raw kNN share, unsure floor threshold and share, and the kNN scans' four arrays.
+// Version 7's raw kNN share and the kNN scans' four arrays.
 // A model whose raw kNN share is 0 stores no scans.
 size_t VersionSevenBytes(const SiteModel& model) {
   const KnnScans none;
   const KnnScans& knn = model.impl().answer.raw_knn_share > 0.0 ? model.impl().knn_scans : none;
-  return 3 * sizeof(double) + 4 * sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) +
+  return sizeof(double) + 4 * sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) +
          knn.aps.size() * sizeof(uint32_t) + knn.rssi_dbm.size() * sizeof(float) + knn.size() * sizeof(Location);
 }
 // Where version 2 put the fingerprint weight (an f64) in the options block; version 1 lacks it.
@@ -265,8 +265,7 @@ std::string WithoutLastSection(std::string bytes, size_t section, uint32_t versi
   return bytes;
 }
 
-// The model's file as version 6 wrote it: without the raw kNN share, the unsure floor and the kNN
-// scans.
+// The model's file as version 6 wrote it: without the raw kNN share and the kNN scans.
 std::string AsVersionSix(const SiteModel& model) {
   return WithoutLastSection(model.Serialize(), VersionSevenBytes(model), 6);
 }
@@ -498,18 +497,17 @@ TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
   }
 }
 
-// The model's file with its raw kNN share and unsure floor threshold and share rewritten (resealed).
-std::string WithVersionSevenShares(const SiteModel& model, double raw, double unsure, double unsure_share) {
+// The model's file with its raw kNN share rewritten (resealed).
+std::string WithRawKnnShare(const SiteModel& model, double raw) {
   std::string bytes = model.Serialize();
-  const double fields[3] = {raw, unsure, unsure_share};
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSevenBytes(model), fields, sizeof(fields));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSevenBytes(model), &raw, sizeof(raw));
   Reseal(&bytes);
   return bytes;
 }
 
-// Version 6 files (before the raw kNN share, the unsure floor and the kNN scans) load without a kNN
-// database, answering as a file with both shares 0; the shares and scans round-trip through a
-// version 7 file, and shares outside [0, 1] or malformed scans are refused.
+// Version 6 files (before the raw kNN share and the kNN scans) load without a kNN database,
+// answering as a file with share 0; the share and scans round-trip through a version 7 file, and a
+// share outside [0, 1] or malformed scans are refused.
 TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
   auto trained = TrainSmallSite();
   ASSERT_NE(trained, nullptr);
@@ -528,20 +526,17 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
   with_share->knn = (*built)->knn;
   with_share->answer.raw_knn_share = 0.5;
   auto model = std::make_shared<const SiteModel>(with_share);
-  auto fitted = SiteModel::Deserialize(WithVersionSevenShares(*model, 0.5, 0.8, 0.75), "v7.fabloc");
+  auto fitted = SiteModel::Deserialize(WithRawKnnShare(*model, 0.5), "v7.fabloc");
   ASSERT_TRUE(fitted.ok()) << fitted.status().ToString();
   EXPECT_EQ((*fitted)->impl().answer.raw_knn_share, 0.5);
-  EXPECT_EQ((*fitted)->impl().answer.unsure_floor_share, 0.8);
-  EXPECT_EQ((*fitted)->impl().answer.unsure_floor_knn_share, 0.75);
   ASSERT_NE((*fitted)->impl().knn, nullptr);
   EXPECT_EQ((*fitted)->impl().knn_scans.aps, model->impl().knn_scans.aps);
-  EXPECT_EQ((*fitted)->Serialize(), WithVersionSevenShares(*model, 0.5, 0.8, 0.75)) << "the fields round-trip";
+  EXPECT_EQ((*fitted)->Serialize(), WithRawKnnShare(*model, 0.5)) << "the fields round-trip";
   auto six = SiteModel::Deserialize(AsVersionSix(**fitted), "v6.fabloc");
   ASSERT_TRUE(six.ok()) << six.status().ToString();
   EXPECT_EQ((*six)->impl().answer.raw_knn_share, 0.0);
-  EXPECT_EQ((*six)->impl().answer.unsure_floor_share, 0.0);
   EXPECT_EQ((*six)->impl().knn, nullptr);
-  auto unfitted = SiteModel::Deserialize(WithVersionSevenShares(*model, 0.0, 0.0, 1.0), "v7.fabloc");
+  auto unfitted = SiteModel::Deserialize(WithRawKnnShare(*model, 0.0), "v7.fabloc");
   ASSERT_TRUE(unfitted.ok()) << unfitted.status().ToString();
   LocalizeOptions posterior;
   auto scans = testing::MakeSyntheticSite({});
@@ -553,22 +548,21 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
     ASSERT_TRUE(a.ok() && b.ok() && c.ok());
     EXPECT_EQ(a->location.x, b->location.x);
     EXPECT_EQ(a->location.y, b->location.y);
-    EXPECT_EQ(b->location.floor, c->location.floor) << "the shares move the position, never the floor";
+    EXPECT_EQ(b->location.floor, c->location.floor) << "the share moves the position, never the floor";
     position_differs += b->location.x != c->location.x ? 1 : 0;
   }
   EXPECT_GT(position_differs, 0u);
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  for (const auto& [raw, unsure, share] : std::vector<std::array<double, 3>>{
-           {-0.1, 0.0, 1.0}, {1.5, 0.0, 1.0}, {nan, 0.0, 1.0}, {0.5, 1.2, 1.0}, {0.5, 0.5, -1.0}, {0.5, 0.5, nan}}) {
-    auto loaded = SiteModel::Deserialize(WithVersionSevenShares(*model, raw, unsure, share), "shares.fabloc");
-    EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss) << raw << " " << unsure << " " << share;
+  for (double raw : {-0.1, 1.5, nan}) {
+    auto loaded = SiteModel::Deserialize(WithRawKnnShare(*model, raw), "shares.fabloc");
+    EXPECT_EQ(loaded.status().code(), StatusCode::kDataLoss) << raw;
     EXPECT_THAT(loaded.status().message(), HasSubstr("shares.fabloc"));
     EXPECT_THAT(loaded.status().message(), HasSubstr("out of [0, 1]"));
   }
   // A reading's access point beyond the vocabulary, behind a valid checksum.
   std::string bytes = model->Serialize();
   const KnnScans& knn = model->impl().knn_scans;
-  const size_t aps_at = bytes.size() - kTrailerBytes - VersionSevenBytes(*model) + 3 * sizeof(double) +
+  const size_t aps_at = bytes.size() - kTrailerBytes - VersionSevenBytes(*model) + sizeof(double) +
                         sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) + sizeof(uint64_t);
   const uint32_t beyond = static_cast<uint32_t>(model->encoder().vocabulary().size());
   std::memcpy(bytes.data() + aps_at, &beyond, sizeof(beyond));
