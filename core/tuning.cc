@@ -46,6 +46,7 @@ constexpr double kPzgeLogMax = -0.01, kPzgeLogMin = -4.0, kPzgneLogMax = -2.0, k
 struct Query {
   EncodedScan scan;
   Location truth;
+  std::vector<Reading> readings;  // raw, for the kNN position (knn_position.h)
 };
 
 struct GridPoint {
@@ -187,7 +188,7 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
   for (size_t i : picked) {
     auto q = fold.model->encoder.Encode(scans[i].readings);
     if (!q.ok()) return q.status().WithContext("scans[" + std::to_string(i) + "]");
-    fold.queries.push_back({std::move(q).value(), scans[i].location});
+    fold.queries.push_back({std::move(q).value(), scans[i].location, scans[i].readings});
   }
   return fold;
 }
@@ -198,6 +199,7 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
 std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, const std::vector<AnswerOptions>& options,
                                       int threads) {
   std::vector<MetricsAccumulator> acc(options.size());
+  const bool with_knn = std::any_of(options.begin(), options.end(), [](const AnswerOptions& o) { return o.raw_knn_share > 0.0; });
   auto worker = [&](size_t first, size_t last) {
     std::vector<double> ll;
     FingerprintMatches matches;
@@ -206,8 +208,12 @@ std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, con
       for (const Query& q : fold->queries) {
         FastLogLikelihoods(model, q.scan, &ll);
         model.fingerprints.Matches(model.places, q.scan, &matches);
+        StatusOr<KnnAnswer> knn = Status::NotFound("no kNN database");
+        if (with_knn && model.knn) knn = model.knn->Localize(q.readings);
         for (size_t o = first; o < last; ++o) {
-          acc[o].Add(q.truth, MakeFastAnswer(model.places, ll, &matches, AnswerMode::kPosterior, options[o], 0).location);
+          LocalizeResult a = MakeFastAnswer(model.places, ll, &matches, AnswerMode::kPosterior, options[o], 0);
+          if (knn.ok()) BlendKnnPosition(knn->location, options[o].raw_knn_share, &a.location);
+          acc[o].Add(q.truth, a.location);
         }
       }
     }
@@ -271,12 +277,17 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   }
   scored = ScoreAnswers(folds, positions, threads);
   best = LeastMeanError(scored);
-  // The share of the voters' kNN position in the answer's (answer.h), at that position setting.
-  std::vector<AnswerOptions> blends{positions[best]};
-  for (double share : {0.25, 0.5, 0.75}) {
-    AnswerOptions o = positions[best];
-    o.position_knn_blend = share;
-    blends.push_back(o);
+  // At that position setting, the share of the voters' kNN position (answer.h) and of the raw-RSSI
+  // kNN position (knn_position.h), chosen together: the two pull toward neighbouring estimates, so
+  // each one's best share depends on the other's.
+  std::vector<AnswerOptions> blends;
+  for (double voters : {0.0, 0.25, 0.5, 0.75}) {
+    for (double raw : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+      AnswerOptions o = positions[best];
+      o.position_knn_blend = voters;
+      o.raw_knn_share = raw;
+      blends.push_back(o);
+    }
   }
   scored = ScoreAnswers(folds, blends, threads);
   best = LeastMeanError(scored);
@@ -309,8 +320,9 @@ void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* ans
       FastLogLikelihoods(model, q.scan, &ll);
       const FingerprintMatches* used = model.AnswerMatches(q.scan, AnswerMode::kPosterior, *answer, &matches);
       double spread = 0.0;
-      const Location a =
-          MakeFastAnswer(model.places, ll, used, AnswerMode::kPosterior, *answer, 0, &spread).location;
+      LocalizeResult answered = MakeFastAnswer(model.places, ll, used, AnswerMode::kPosterior, *answer, 0, &spread);
+      model.ApplyRawKnn(q.readings, AnswerMode::kPosterior, *answer, &answered);
+      const Location& a = answered.location;
       posterior.emplace_back(spread, std::hypot(a.x - q.truth.x, a.y - q.truth.y));
       const Location b = MakeFastAnswer(model.places, ll, nullptr, AnswerMode::kTop1, *answer, 0).location;
       top1.emplace_back(0.0, std::hypot(b.x - q.truth.x, b.y - q.truth.y));
