@@ -4,7 +4,8 @@
 // ((r - min_rssi + 1) / (-min_rssi + 1))^beta with beta = e, 0 when not heard; distances are
 // Sorensen (Bray-Curtis). The building is the weighted vote of the k nearest, then the floor among
 // the neighbours in that building, then the position is the weighted mean of the neighbours on that
-// floor. Weights are 1 / (distance + 1e-6).
+// floor. Weights are 1 / (distance + 1e-6). The search for the k nearest is exact but visits only
+// what can still matter (knn.cc): a query costs a small share of a pass over every training scan.
 #pragma once
 
 #include <memory>
@@ -31,6 +32,14 @@ struct KnnAnswer {
   int32_t unknown_bssids = 0;
 };
 
+// One of the k nearest training scans: its index in the training scans, its Sorensen distance to
+// the query and its weight in the votes and the position.
+struct KnnNeighbour {
+  uint32_t scan = 0;
+  double distance = 0.0;
+  double weight = 0.0;
+};
+
 // A fingerprint database. Thread-safe after construction (queries are const).
 class KnnLocalizer {
  public:
@@ -41,6 +50,9 @@ class KnnLocalizer {
 
   // Rejects NaN/Inf RSSI and duplicate BSSIDs; a scan with no known BSSID is an error.
   StatusOr<KnnAnswer> Localize(const std::vector<Reading>& readings) const;
+  // The k nearest training scans behind Localize's answer, nearest first (ties: lower index
+  // first); the same errors.
+  StatusOr<std::vector<KnnNeighbour>> Neighbours(const std::vector<Reading>& readings) const;
 
  private:
   struct Impl;
