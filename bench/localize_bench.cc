@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "bench/bench_support.h"
+#include "core/knn.h"
 #include "core/site_model.h"
 
 namespace fabloc::bench {
@@ -131,6 +132,36 @@ void BM_LeastOfRounds(benchmark::State& state) {
   state.counters["default_over_top1"] = state.counters["default_p50_us"] / state.counters["top1_p50_us"];
 }
 
+// The raw-RSSI kNN baseline (core/knn.h) alone over every training scan, as the default answer's
+// kNN share runs it: each query's least latency over `range(0)` rounds, p50, p99 and mean.
+void BM_RawKnn(benchmark::State& state) {
+  static const std::unique_ptr<KnnLocalizer> knn = [] {
+    auto built = KnnLocalizer::Build(UjiScans(), KnnOptions());
+    return built.ok() ? std::move(built).value() : nullptr;
+  }();
+  if (!knn) {
+    state.SkipWithError("kNN build failed");
+    return;
+  }
+  const auto& queries = Queries();
+  std::vector<double> least(queries.size(), INFINITY);
+  for (auto _ : state) {
+    for (int64_t round = 0; round < state.range(0); ++round) {
+      for (size_t q = 0; q < queries.size(); ++q) {
+        const auto start = std::chrono::steady_clock::now();
+        auto answer = knn->Localize(queries[q]);
+        least[q] = std::min(least[q], Microseconds(start));
+        benchmark::DoNotOptimize(answer);  // a scan hearing no access point is an error, timed too
+      }
+    }
+  }
+  double sum = 0.0;
+  for (double x : least) sum += x;
+  state.counters["knn_mean_us"] = sum / static_cast<double>(least.size());
+  state.counters["knn_p50_us"] = Quantile(least, 0.50);
+  state.counters["knn_p99_us"] = Quantile(least, 0.99);
+}
+
 // Fast against reference on the same queries in the same run: mean per-query time of each, the
 // ratio, the largest relative log-likelihood difference over every place, and how many answers
 // (building, floor, position) differ.
@@ -201,6 +232,8 @@ BENCHMARK(BM_Localize)->Setup(Prepare)->ArgNames({"top1", "reference"})
     ->Args({0, 1})->Iterations(10)->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_LeastOfRounds)->Setup(PrepareBoth)->ArgNames({"rounds", "served"})
     ->Args({8, 0})->Args({8, 1})->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RawKnn)->Setup([](const benchmark::State&) { Queries(); })->ArgNames({"rounds"})->Arg(8)->Iterations(1)->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_FastVersusReference)->Setup(PrepareBoth)->ArgNames({"queries", "served"})
     ->Args({12, 0})->Args({12, 1})->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_ModelMemory)->Setup(Prepare)->Iterations(3)->Unit(benchmark::kMillisecond);

@@ -295,6 +295,18 @@ void KnnLocalizer::Impl::Nearest(const std::vector<Term>& terms, double query_su
     for (const auto& leader : leaders) score(leader.second);
   };
 
+  // First a few scans likely near: those that heard the strongest access point as loud as the
+  // query did, or nearest to it. Their distances let the bounds prune from the first postings on.
+  if (!order.empty()) {
+    const uint32_t ap = order[0].ap;
+    const float* first = posting_values.data() + ap_offsets[ap];
+    const float* last = posting_values.data() + ap_offsets[ap + 1];
+    const double q = order[0].value;
+    const float* mid = std::partition_point(first, last, [&](float b) { return b > q; });
+    const float* from = mid - std::min<ptrdiff_t>(static_cast<ptrdiff_t>(k + 1) / 2, mid - first);
+    const float* to = std::min(last, from + static_cast<ptrdiff_t>(k));
+    for (const float* b = from; b != to; ++b) score(posting_scans[static_cast<size_t>(b - posting_values.data())]);
+  }
   double unvisited = 0.0;  // the most that the postings cut short can add to a scan's M
   size_t visited = 0;      // the access points order[0 .. visited) have been visited
   for (; visited < order.size(); ++visited) {
@@ -315,7 +327,7 @@ void KnnLocalizer::Impl::Nearest(const std::vector<Term>& terms, double query_su
       if (partial[s] == 0.0) met.push_back(s);
       partial[s] += std::min(q, static_cast<double>(*b));
     }
-    score_leaders();
+    if (visited == 0) score_leaders();
   }
   // Every scan that can still enter the k nearest has been met; score those whose bound allows.
   const double rest = unvisited + weight_left[visited];
