@@ -40,10 +40,13 @@ void SiteModel::Impl::BuildChildren() {
 
 void SiteModel::Impl::ApplyRawKnn(const std::vector<Reading>& readings, AnswerMode mode, const AnswerOptions& options,
                                   LocalizeResult* result) const {
-  if (mode != AnswerMode::kPosterior || !(options.fingerprint_weight > 0.0)) return;
-  if (!knn || !(options.raw_knn_share > 0.0)) return;
+  if (!knn || !TakesRawKnnShare(mode, options)) return;
   auto nearest = knn->Localize(readings);
   if (nearest.ok()) BlendKnnPosition(nearest->location, options.raw_knn_share, &result->location);
+}
+
+bool SiteModel::Impl::TakesRawKnnShare(AnswerMode mode, const AnswerOptions& options) {
+  return mode == AnswerMode::kPosterior && options.fingerprint_weight > 0.0 && options.raw_knn_share > 0.0;
 }
 
 void SiteModel::Impl::BuildTables() {

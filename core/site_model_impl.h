@@ -52,6 +52,9 @@ struct SiteModel::Impl {
   // the readings. Every path that answers a scan (Localize, tracking, tuning) ends with it.
   void ApplyRawKnn(const std::vector<Reading>& readings, AnswerMode mode, const AnswerOptions& options,
                    LocalizeResult* result) const;
+  // Whether an answer in `mode` with `options` takes the raw-RSSI kNN share: the posterior answer
+  // with fingerprint evidence and a share above 0. ApplyRawKnn and tuning's scoring both ask it.
+  static bool TakesRawKnnShare(AnswerMode mode, const AnswerOptions& options);
   // Recomputes `tables` for `detector`.
   void BuildTables();
   // Recomputes `fingerprints`, `ap_places` and `areas` from `places` (independent of the detector).

@@ -199,7 +199,9 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
 std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, const std::vector<AnswerOptions>& options,
                                       int threads) {
   std::vector<MetricsAccumulator> acc(options.size());
-  const bool with_knn = std::any_of(options.begin(), options.end(), [](const AnswerOptions& o) { return o.raw_knn_share > 0.0; });
+  const bool with_knn = std::any_of(options.begin(), options.end(), [](const AnswerOptions& o) {
+    return SiteModel::Impl::TakesRawKnnShare(AnswerMode::kPosterior, o);
+  });
   auto worker = [&](size_t first, size_t last) {
     std::vector<double> ll;
     FingerprintMatches matches;
@@ -212,7 +214,9 @@ std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, con
         if (with_knn && model.knn) knn = model.knn->Localize(q.readings);
         for (size_t o = first; o < last; ++o) {
           LocalizeResult a = MakeFastAnswer(model.places, ll, &matches, AnswerMode::kPosterior, options[o], 0);
-          if (knn.ok()) BlendKnnPosition(knn->location, options[o].raw_knn_share, &a.location);
+          if (knn.ok() && SiteModel::Impl::TakesRawKnnShare(AnswerMode::kPosterior, options[o])) {
+            BlendKnnPosition(knn->location, options[o].raw_knn_share, &a.location);
+          }
           acc[o].Add(q.truth, a.location);
         }
       }

@@ -1,6 +1,10 @@
 // Tests for the weighted-kNN baseline on a synthetic site whose answers are known, against a dense
-// brute-force statement of the method, and for its error cases.
+// brute-force statement of the method, for its pruned search of the k nearest against a full pass
+// over every training scan (real UJIIndoorLoc scans, ties, scans sharing no access point), and for
+// its error cases.
 #include "core/knn.h"
+
+#include "core/csv_dataset.h"
 
 #include <algorithm>
 #include <cmath>
@@ -8,6 +12,7 @@
 #include <map>
 #include <random>
 #include <string>
+#include <unordered_map>
 #include <vector>
 
 #include <gmock/gmock.h>
@@ -263,6 +268,158 @@ TEST(KnnTest, RejectsBadQueriesNamingTheBssid) {
   StatusOr<KnnAnswer> empty = knn->Localize({});
   ASSERT_FALSE(empty.ok());
   EXPECT_EQ(empty.status().code(), StatusCode::kInvalidArgument);
+}
+
+// The k nearest by a full pass over every training scan: Sorensen distances over the union of
+// access points, sorted by (distance, index), those sharing nothing at distance 1 included.
+class FullPass {
+ public:
+  FullPass(const std::vector<LabelledScan>& db, const KnnOptions& o) : options_(o) {
+    for (const LabelledScan& s : db) {
+      scans_.emplace_back();
+      for (const Reading& r : s.readings) {
+        auto [it, added] = index_.emplace(r.bssid, static_cast<int>(index_.size()));
+        scans_.back().emplace_back(it->second, static_cast<float>(Powed(r.rssi_dbm)));
+      }
+    }
+  }
+  double Powed(double r) const { return PowedRssi(r, options_.min_rssi_dbm, options_.beta); }
+
+  std::vector<double> distances;  // per training scan, of the last query
+  std::vector<uint32_t> Nearest(const std::vector<Reading>& query) {
+    std::vector<double> q(index_.size(), 0.0);
+    double query_sum = 0.0;
+    for (const Reading& r : query) {
+      auto it = index_.find(r.bssid);
+      if (it == index_.end()) continue;
+      q[static_cast<size_t>(it->second)] = Powed(r.rssi_dbm);
+      query_sum += q[static_cast<size_t>(it->second)];
+    }
+    distances.clear();
+    std::vector<std::pair<double, uint32_t>> order;
+    for (uint32_t i = 0; i < scans_.size(); ++i) {
+      double scan_sum = 0.0, differences = query_sum;
+      for (const auto& [ap, b] : scans_[i]) {
+        const double qv = q[static_cast<size_t>(ap)];
+        scan_sum += b;
+        differences += qv > 0.0 ? std::abs(qv - b) - qv : b;
+      }
+      distances.push_back(differences / (query_sum + scan_sum));
+      order.emplace_back(distances.back(), i);
+    }
+    std::sort(order.begin(), order.end());
+    std::vector<uint32_t> nearest;
+    for (size_t i = 0; i < std::min<size_t>(order.size(), static_cast<size_t>(options_.k)); ++i) {
+      nearest.push_back(order[i].second);
+    }
+    return nearest;
+  }
+
+ private:
+  KnnOptions options_;
+  std::unordered_map<std::string, int> index_;
+  std::vector<std::vector<std::pair<int, float>>> scans_;
+};
+
+// Holds `knn`'s neighbours of `query` to the full pass: the same scans in the same order, but for
+// scans whose distances differ by rounding only (summed in another order), the same distances and
+// weights. Returns how many neighbours tie exactly with the next in the full pass.
+int ExpectNeighboursOfFullPass(const KnnLocalizer& knn, FullPass& full_pass, const std::vector<Reading>& query) {
+  struct {
+    std::vector<uint32_t> nearest;
+    std::vector<double> distances;
+  } full;
+  full.nearest = full_pass.Nearest(query);
+  full.distances = full_pass.distances;
+  StatusOr<std::vector<KnnNeighbour>> fast = knn.Neighbours(query);
+  EXPECT_TRUE(fast.ok()) << fast.status().ToString();
+  if (!fast.ok()) return 0;
+  EXPECT_EQ(fast->size(), full.nearest.size());
+  int ties = 0;
+  for (size_t i = 0; i < std::min(fast->size(), full.nearest.size()); ++i) {
+    const KnnNeighbour& got = (*fast)[i];
+    const double want = full.distances[full.nearest[i]];
+    if (got.scan != full.nearest[i]) {
+      EXPECT_NEAR(full.distances[got.scan], want, 1e-12) << "neighbour " << i << ": scan " << got.scan
+                                                         << " instead of scan " << full.nearest[i];
+    }
+    EXPECT_NEAR(got.distance, want, 1e-12) << "neighbour " << i;
+    // d(1 / (d + 1e-6)) = -w^2 dd: near distance 0 the weight magnifies rounding by up to 1e12.
+    EXPECT_NEAR(got.weight, 1.0 / (want + 1e-6), got.weight * got.weight * 1e-14 + 1e-12 * got.weight)
+        << "neighbour " << i;
+    if (i + 1 < full.nearest.size() && full.distances[full.nearest[i + 1]] == want) ++ties;
+  }
+  return ties;
+}
+
+TEST(KnnTest, PrunedSearchFindsTheNearestOfAFullPassOnUjiIndoorLoc) {
+  StatusOr<std::vector<LabelledScan>> all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
+  ASSERT_TRUE(all.ok()) << all.status().ToString();
+  const std::vector<LabelledScan>& db = *all;
+  for (int k : {1, 11, 40}) {  // k = 1 meets no tie inside the k nearest
+    KnnOptions options;
+    options.k = k;
+    std::unique_ptr<KnnLocalizer> knn = MustBuild(db, options);
+    ASSERT_NE(knn, nullptr);
+    FullPass full_pass(db, options);
+    std::mt19937 rng(static_cast<uint32_t>(k));
+    std::uniform_int_distribution<int> shift(-4, 4);
+    int ties = 0, queries = 0;
+    for (size_t i = 0; i < db.size(); i += 307) {
+      if (db[i].readings.empty()) continue;
+      // A training scan as it was (it ties with its duplicates), moved a few dB, and with its
+      // strongest reading missing (the search then starts from another access point).
+      std::vector<Reading> moved = db[i].readings, thinned = db[i].readings;
+      for (Reading& r : moved) r.rssi_dbm += shift(rng);
+      thinned.erase(std::max_element(thinned.begin(), thinned.end(),
+                                     [](const Reading& a, const Reading& b) { return a.rssi_dbm < b.rssi_dbm; }));
+      std::vector<Reading> as_taken = db[i].readings;
+      for (const std::vector<Reading>* query : {&as_taken, &moved, &thinned}) {
+        if (query->empty()) continue;
+        ties += ExpectNeighboursOfFullPass(*knn, full_pass, *query);
+        ++queries;
+      }
+    }
+    EXPECT_GT(queries, 150);
+    if (k > 1) EXPECT_GT(ties, 0) << "k " << k << ": no exact tie met; the test no longer covers ties";
+  }
+}
+
+TEST(KnnTest, ScansSharingNoAccessPointCompleteTheKAtDistanceOne) {
+  std::vector<LabelledScan> site = SyntheticSite();
+  KnnOptions options;
+  options.k = 11;
+  // Three scans hear an access point no other scan hears; a query hearing only it has three
+  // neighbours below distance 1, then the first scans of the site (in order) at distance 1.
+  for (size_t i : {300u, 17u, 200u}) site[i].readings.push_back({"rare", -50.0 - static_cast<double>(i % 7)});
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(site, options);
+  ASSERT_NE(knn, nullptr);
+  const std::vector<Reading> query = {{"rare", -52.0}};
+  FullPass full_pass(site, options);
+  ExpectNeighboursOfFullPass(*knn, full_pass, query);
+  StatusOr<std::vector<KnnNeighbour>> nearest = knn->Neighbours(query);
+  ASSERT_TRUE(nearest.ok());
+  ASSERT_EQ(nearest->size(), 11u);
+  for (size_t i = 0; i < 3; ++i) EXPECT_LT((*nearest)[i].distance, 1.0);
+  std::vector<uint32_t> sharing = {(*nearest)[0].scan, (*nearest)[1].scan, (*nearest)[2].scan};
+  std::sort(sharing.begin(), sharing.end());
+  EXPECT_EQ(sharing, (std::vector<uint32_t>{17, 200, 300}));
+  uint32_t expected = 0;
+  for (size_t i = 3; i < nearest->size(); ++i, ++expected) {
+    if (expected == 17) ++expected;
+    EXPECT_EQ((*nearest)[i].scan, expected);
+    EXPECT_EQ((*nearest)[i].distance, 1.0);
+  }
+  // Identical training scans tie; the lower index comes first.
+  std::vector<LabelledScan> twins = SyntheticSite();
+  twins.push_back(twins[40]);
+  twins.insert(twins.begin(), twins[40]);
+  std::unique_ptr<KnnLocalizer> with_twins = MustBuild(twins, options);
+  ASSERT_NE(with_twins, nullptr);
+  std::vector<Reading> near_40 = twins[0].readings;
+  for (Reading& r : near_40) r.rssi_dbm -= 1.0;
+  FullPass twins_full_pass(twins, options);
+  EXPECT_GT(ExpectNeighboursOfFullPass(*with_twins, twins_full_pass, near_40), 0);
 }
 
 TEST(KnnTest, RejectsBadDatabasesAndOptions) {
