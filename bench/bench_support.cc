@@ -9,9 +9,11 @@
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <memory>
 #include <string>
 
 #include "core/csv_dataset.h"
+#include "core/site_model_impl.h"
 
 namespace fabloc::bench {
 namespace {
@@ -85,31 +87,51 @@ const SiteModel& BundledModel() {
   return *model;
 }
 
-const SiteModel& ServedModel() {
-  static const std::shared_ptr<const SiteModel> model = [] {
-    const char* path = std::getenv("FABLOC_BENCH_MODEL");
-    if (path != nullptr && *path != '\0' && std::ifstream(path).good()) {
-      auto loaded = LoadModelFile(path);
-      if (!loaded.ok()) {
-        std::fprintf(stderr, "loading FABLOC_BENCH_MODEL=%s: %s\n", path, loaded.status().ToString().c_str());
-        std::exit(1);
-      }
-      return *loaded;
-    }
-    TrainOptions options;  // as the server's default site: 5 dBm bins, everything tuned
-    auto trained = SiteModel::Train(UjiScans(), options);
-    if (!trained.ok()) {
-      std::fprintf(stderr, "training the served model: %s\n", trained.status().ToString().c_str());
+namespace {
+
+// The model file FABLOC_BENCH_MODEL names, or the site trained as the server trains its default
+// site (then stored there when the variable is set).
+std::shared_ptr<const SiteModel> StoredOrTrainedServedModel() {
+  const char* path = std::getenv("FABLOC_BENCH_MODEL");
+  if (path != nullptr && *path != '\0' && std::ifstream(path).good()) {
+    auto loaded = LoadModelFile(path);
+    if (!loaded.ok()) {
+      std::fprintf(stderr, "loading FABLOC_BENCH_MODEL=%s: %s\n", path, loaded.status().ToString().c_str());
       std::exit(1);
     }
-    if (path != nullptr && *path != '\0') {
-      if (Status saved = SaveModelFile(**trained, path); !saved.ok()) {
-        std::fprintf(stderr, "storing FABLOC_BENCH_MODEL=%s: %s\n", path, saved.ToString().c_str());
-        std::exit(1);
-      }
+    return *loaded;
+  }
+  TrainOptions options;  // as the server's default site: 5 dBm bins, everything tuned
+  auto trained = SiteModel::Train(UjiScans(), options);
+  if (!trained.ok()) {
+    std::fprintf(stderr, "training the served model: %s\n", trained.status().ToString().c_str());
+    std::exit(1);
+  }
+  if (path != nullptr && *path != '\0') {
+    if (Status saved = SaveModelFile(**trained, path); !saved.ok()) {
+      std::fprintf(stderr, "storing FABLOC_BENCH_MODEL=%s: %s\n", path, saved.ToString().c_str());
+      std::exit(1);
     }
-    return *trained;
-  }();
+  }
+  return *trained;
+}
+
+// `model` as FABLOC_BENCH_NO_RAW_KNN asks: unchanged, or (set to anything but "" or "0") a copy
+// whose answer has no raw-RSSI kNN share, to measure the engine and its answer without the kNN
+// pass that follows them.
+std::shared_ptr<const SiteModel> WithRawKnnAsAsked(std::shared_ptr<const SiteModel> model) {
+  const char* without = std::getenv("FABLOC_BENCH_NO_RAW_KNN");
+  if (without == nullptr || *without == '\0' || std::string(without) == "0") return model;
+  auto impl = std::make_shared<SiteModel::Impl>(model->impl());
+  impl->answer.raw_knn_share = 0.0;
+  impl->knn.reset();
+  return std::make_shared<SiteModel>(std::move(impl));
+}
+
+}  // namespace
+
+const SiteModel& ServedModel() {
+  static const std::shared_ptr<const SiteModel> model = WithRawKnnAsAsked(StoredOrTrainedServedModel());
   return *model;
 }
 

@@ -25,8 +25,9 @@ const SiteModel& BundledModel();
 // The model the server serves for its default site: the model file named by FABLOC_BENCH_MODEL
 // when that file exists (e.g. a site's stored version, DIR/<site>/<version>.fabloc), else trained on
 // UjiScans() the way the server trains its default site (detector and answer tuned on held-out
-// users), then stored at FABLOC_BENCH_MODEL when that is set, so the next run loads it. Exits the
-// program on failure.
+// users), then stored at FABLOC_BENCH_MODEL when that is set, so the next run loads it. With
+// FABLOC_BENCH_NO_RAW_KNN=1, that model without its raw-RSSI kNN share (knn_position.h), to measure
+// the engine and its answer alone. Exits the program on failure.
 const SiteModel& ServedModel();
 
 // Peak resident memory added by a step: Start() returns freed heap to the system and resets the

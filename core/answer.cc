@@ -110,6 +110,25 @@ int32_t TallyVote(const PlaceDatabase& places, const std::vector<std::pair<doubl
   return std::max(std::max(lane[0], lane[1]), std::max(lane[2], lane[3]));
 }
 
+// The smallest of `init` and x[0, n), each x[i] taking the place of the running m when x[i] < m
+// (so NaNs are passed over, as std::min(m, x[i]) does), reduced in independent lanes as Largest is.
+[[gnu::noinline]] double Smallest(const double* x, size_t n, double init) {
+  size_t i = 0;
+#if defined(__SSE2__)
+  // minpd(a, b) is exactly a < b ? a : b, lane by lane.
+  __m128d lane[4];
+  for (int j = 0; j < 4; ++j) lane[j] = _mm_set1_pd(init);
+  for (; i + 8 <= n; i += 8) {
+    for (int j = 0; j < 4; ++j) lane[j] = _mm_min_pd(_mm_loadu_pd(x + i + 2 * j), lane[j]);
+  }
+  const __m128d m = _mm_min_pd(_mm_min_pd(lane[0], lane[1]), _mm_min_pd(lane[2], lane[3]));
+  const double low = _mm_cvtsd_f64(m), high = _mm_cvtsd_f64(_mm_unpackhi_pd(m, m));
+  init = high < low ? high : low;
+#endif
+  for (; i < n; ++i) init = x[i] < init ? x[i] : init;
+  return init;
+}
+
 // Blocks of this many places: their maxima find the best place, then let the posterior sum skip
 // the blocks that hold no place near it (places come grouped by floor, so most blocks).
 constexpr uint32_t kBlock = 256;
@@ -506,12 +525,9 @@ class ExactFloorMass {
     while (bits < 62 && (size_t{1} << bits) <= terms) ++bits;
     scale_bits_ = std::min(52, 62 - bits);
   }
-  // Adds the weights exp(log_weight[i]) (each log-weight in [-16, 0]) to the floors `floor[i]`,
-  // i in [0, n).
-  void Add(const double* log_weight, const uint32_t* floor, size_t n) {
-    thread_local std::vector<double> weight;
-    weight.resize(n);
-    BoundedExp(log_weight, n, weight.data());
+  // Adds the weights weight[i] (each in [0, 1]; a 0 adds nothing) to the floors `floor[i]`, i in
+  // [0, n).
+  void Add(const double* weight, const uint32_t* floor, size_t n) {
     const double scale = std::ldexp(1.0, scale_bits_);
     // Consecutive weights go to different copies of the sums, so that adds to one floor do not
     // wait for each other (integer sums: the copies add up to the same total in any order).
@@ -559,9 +575,7 @@ double VoterBound(const double* distance, size_t count) {
   double run_min[kRuns];
   for (size_t r = 0; r < kRuns; ++r) {
     const size_t begin = count * r / kRuns, end = count * (r + 1) / kRuns;
-    double m = distance[begin];
-    for (size_t i = begin + 1; i < end; ++i) m = distance[i] < m ? distance[i] : m;
-    run_min[r] = m;
+    run_min[r] = Smallest(distance + begin + 1, end - begin - 1, distance[begin]);
   }
   std::nth_element(run_min, run_min + (kBuildingVoters - 1), run_min + kRuns);
   const double bound = run_min[kBuildingVoters - 1];
@@ -744,27 +758,19 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
     }
   }
 
-  // The mass of each floor of the building over the places that carry weight: those first, without
-  // a branch per place (their weights relative to the heaviest, and their floors), then the sums.
+  // The mass of each floor of the building over the places that carry weight (above the cutoff):
+  // their weights relative to the heaviest, 0 for the others, then the sums, whose precision
+  // depends on how many carry weight.
   const double cutoff = heaviest - kTemperedCutoff;
-  thread_local std::vector<double> heavy_weight;
-  thread_local std::vector<uint32_t> heavy_floor;
-  heavy_weight.resize(evidence.count + gathered_place.size());
-  heavy_floor.resize(heavy_weight.size());
-  size_t count = 0;
-  auto select = [&](const double* log_weight, const uint32_t* floor, size_t n) {
-    double* weight_out = heavy_weight.data();
-    uint32_t* floor_out = heavy_floor.data();
-    for (size_t i = 0; i < n; ++i) {
-      weight_out[count] = log_weight[i] - heaviest;
-      floor_out[count] = floor[i];
-      count += log_weight[i] > cutoff ? 1 : 0;
-    }
-  };
-  select(log_weights.data(), listed_floors.data(), evidence.count);
-  select(gathered_weight.data(), gathered_floor.data(), gathered_place.size());
+  thread_local std::vector<double> listed_mass, gathered_mass;
+  listed_mass.resize(evidence.count);
+  gathered_mass.resize(gathered_place.size());
+  const size_t count = BoundedExpAbove(log_weights.data(), evidence.count, heaviest, cutoff, listed_mass.data()) +
+                       BoundedExpAbove(gathered_weight.data(), gathered_place.size(), heaviest, cutoff,
+                                       gathered_mass.data());
   ExactFloorMass exact(floors.size(), count);
-  exact.Add(heavy_weight.data(), heavy_floor.data(), count);
+  exact.Add(listed_mass.data(), listed_floors.data(), evidence.count);
+  exact.Add(gathered_mass.data(), gathered_floor.data(), gathered_place.size());
   FloorMass mass(places);
   const double total = exact.Finish(&mass);
   double floor_weight = 0.0;
@@ -816,8 +822,7 @@ bool FittedNewPlace(const AnswerOptions& options) {
 // The new-place probability from the nearest place's fingerprint distance (answer.h); unlisted
 // places are at distance 1.
 double FingerprintNewPlace(const Evidence& evidence, const AnswerOptions& options) {
-  double nearest = 1.0;
-  for (size_t i = 0; i < evidence.count; ++i) nearest = std::min(nearest, evidence.distance[i]);
+  const double nearest = Smallest(evidence.distance, evidence.count, 1.0);
   const double prior = options.new_place_prior;
   const double logit =
       options.new_place_offset + options.new_place_slope * nearest + std::log(prior) - std::log1p(-prior);

@@ -72,43 +72,82 @@ double One(double x, const Constants& c) {
   return y;
 }
 
+#if defined(__SSE2__)
+// Whether both lanes of v are in [kBoundedExpLeast, 0] (false for NaN).
+inline bool PairInDomain(__m128d v) {
+  return _mm_movemask_pd(_mm_and_pd(_mm_cmpge_pd(v, _mm_set1_pd(kBoundedExpLeast)), _mm_cmple_pd(v, _mm_setzero_pd()))) == 3;
+}
+
+// exp of both lanes of v, each in the domain: One's operations, lane by lane, so the same bits.
+inline __m128d Pair(__m128d v, const Constants& c) {
+  const __m128d scale = _mm_set1_pd(kThirtyTwoOverLn2), magic = _mm_set1_pd(kMagic);
+  const __m128d shifted = _mm_add_pd(_mm_mul_pd(v, scale), magic);
+  const __m128d k = _mm_sub_pd(shifted, magic);
+  const __m128d r = _mm_sub_pd(_mm_sub_pd(v, _mm_mul_pd(k, _mm_set1_pd(c.ln2_hi))), _mm_mul_pd(k, _mm_set1_pd(c.ln2_lo)));
+  __m128d p = _mm_add_pd(_mm_set1_pd(1.0 / 120), _mm_mul_pd(r, _mm_set1_pd(1.0 / 720)));
+  p = _mm_add_pd(_mm_set1_pd(1.0 / 24), _mm_mul_pd(r, p));
+  p = _mm_add_pd(_mm_set1_pd(1.0 / 6), _mm_mul_pd(r, p));
+  p = _mm_add_pd(_mm_set1_pd(1.0 / 2), _mm_mul_pd(r, p));
+  p = _mm_add_pd(r, _mm_mul_pd(_mm_mul_pd(r, r), p));
+  const __m128i ki = _mm_castpd_si128(shifted);  // k in the low 32 bits of each lane
+  const int32_t k0 = _mm_cvtsi128_si32(ki);
+  const int32_t k1 = _mm_cvtsi128_si32(_mm_srli_si128(ki, 8));
+  const __m128d t = _mm_set_pd(c.table[k1 & 31], c.table[k0 & 31]);
+  const __m128d y = _mm_add_pd(t, _mm_mul_pd(t, p));
+  const __m128i m = _mm_set_epi64x(static_cast<int64_t>(ExponentStep(k1)), static_cast<int64_t>(ExponentStep(k0)));
+  return _mm_castsi128_pd(_mm_add_epi64(_mm_castpd_si128(y), m));
+}
+#endif
+
 }  // namespace
 
 void BoundedExp(const double* x, size_t n, double* out) {
   const Constants& c = Get();
   size_t i = 0;
 #if defined(__SSE2__)
-  const __m128d least = _mm_set1_pd(kBoundedExpLeast), zero = _mm_setzero_pd();
-  const __m128d scale = _mm_set1_pd(kThirtyTwoOverLn2), magic = _mm_set1_pd(kMagic);
-  const __m128d hi = _mm_set1_pd(c.ln2_hi), lo = _mm_set1_pd(c.ln2_lo);
-  const __m128d c2 = _mm_set1_pd(1.0 / 2), c3 = _mm_set1_pd(1.0 / 6), c4 = _mm_set1_pd(1.0 / 24);
-  const __m128d c5 = _mm_set1_pd(1.0 / 120), c6 = _mm_set1_pd(1.0 / 720);
   for (; i + 2 <= n; i += 2) {
     const __m128d v = _mm_loadu_pd(x + i);
-    // Both lanes in [least, 0] (false for NaN), else each lane on its own.
-    if (_mm_movemask_pd(_mm_and_pd(_mm_cmpge_pd(v, least), _mm_cmple_pd(v, zero))) != 3) {
+    if (!PairInDomain(v)) {
       out[i] = One(x[i], c);
       out[i + 1] = One(x[i + 1], c);
       continue;
     }
-    const __m128d shifted = _mm_add_pd(_mm_mul_pd(v, scale), magic);
-    const __m128d k = _mm_sub_pd(shifted, magic);
-    const __m128d r = _mm_sub_pd(_mm_sub_pd(v, _mm_mul_pd(k, hi)), _mm_mul_pd(k, lo));
-    __m128d p = _mm_add_pd(c5, _mm_mul_pd(r, c6));
-    p = _mm_add_pd(c4, _mm_mul_pd(r, p));
-    p = _mm_add_pd(c3, _mm_mul_pd(r, p));
-    p = _mm_add_pd(c2, _mm_mul_pd(r, p));
-    p = _mm_add_pd(r, _mm_mul_pd(_mm_mul_pd(r, r), p));
-    const __m128i ki = _mm_castpd_si128(shifted);  // k in the low 32 bits of each lane
-    const int32_t k0 = _mm_cvtsi128_si32(ki);
-    const int32_t k1 = _mm_cvtsi128_si32(_mm_srli_si128(ki, 8));
-    const __m128d t = _mm_set_pd(c.table[k1 & 31], c.table[k0 & 31]);
-    const __m128d y = _mm_add_pd(t, _mm_mul_pd(t, p));
-    const __m128i m = _mm_set_epi64x(static_cast<int64_t>(ExponentStep(k1)), static_cast<int64_t>(ExponentStep(k0)));
-    _mm_storeu_pd(out + i, _mm_castsi128_pd(_mm_add_epi64(_mm_castpd_si128(y), m)));
+    _mm_storeu_pd(out + i, Pair(v, c));
   }
 #endif
   for (; i < n; ++i) out[i] = One(x[i], c);
+}
+
+size_t BoundedExpAbove(const double* x, size_t n, double shift, double cutoff, double* out) {
+  const Constants& c = Get();
+  size_t kept = 0, i = 0;
+#if defined(__SSE2__)
+  const __m128d s = _mm_set1_pd(shift), least = _mm_set1_pd(cutoff);
+  for (; i + 2 <= n; i += 2) {
+    const __m128d v = _mm_loadu_pd(x + i);
+    const __m128d keep = _mm_cmpgt_pd(v, least);
+    const int mask = _mm_movemask_pd(keep);
+    if (mask == 0) {
+      _mm_storeu_pd(out + i, _mm_setzero_pd());
+      continue;
+    }
+    kept += static_cast<size_t>(__builtin_popcount(static_cast<unsigned>(mask)));
+    // A lane not kept takes exp(0), then 0.
+    const __m128d arg = _mm_and_pd(_mm_sub_pd(v, s), keep);
+    if (!PairInDomain(arg)) {
+      out[i] = (mask & 1) ? One(x[i] - shift, c) : 0.0;
+      out[i + 1] = (mask & 2) ? One(x[i + 1] - shift, c) : 0.0;
+      continue;
+    }
+    _mm_storeu_pd(out + i, _mm_and_pd(Pair(arg, c), keep));
+  }
+#endif
+  for (; i < n; ++i) {
+    const bool keep = x[i] > cutoff;
+    out[i] = keep ? One(x[i] - shift, c) : 0.0;
+    kept += keep ? 1 : 0;
+  }
+  return kept;
 }
 
 }  // namespace fabloc

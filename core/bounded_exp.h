@@ -16,4 +16,9 @@ inline constexpr double kBoundedExpLeast = -16.0;
 // out[i] = exp(x[i]) for i in [0, n).
 void BoundedExp(const double* x, size_t n, double* out);
 
+// out[i] = exp(x[i] - shift) where x[i] > cutoff, else 0, for i in [0, n); returns how many are
+// above the cutoff. Each value is BoundedExp's of x[i] - shift, bit for bit: the posterior answer's
+// weights relative to the heaviest, in one pass without gathering the kept ones first.
+size_t BoundedExpAbove(const double* x, size_t n, double shift, double cutoff, double* out);
+
 }  // namespace fabloc
