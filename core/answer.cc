@@ -594,16 +594,30 @@ int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, doub
   double last = std::numeric_limits<double>::infinity();
   const double* distance = evidence.distance;
   const double bound = VoterBound(distance, evidence.count);
-  for (size_t i = 0; i < evidence.count; ++i) {
-    if (!(distance[i] <= bound && distance[i] < last)) continue;
+  auto consider = [&](size_t i) {
+    if (!(distance[i] <= bound && distance[i] < last)) return;
     KeepLargest(&voters, kBuildingVoters, -distance[i], evidence.place[i]);
     if (voters.size() == kBuildingVoters) last = -voters.back().first;
+  };
+  size_t i = 0;
+#if defined(__SSE2__)
+  // Four at a time past the places that cannot enter (most of them), then those four one by one.
+  const __m128d bound2 = _mm_set1_pd(bound);
+  for (; i + 4 <= evidence.count; i += 4) {
+    const __m128d last2 = _mm_set1_pd(last);
+    const __m128d d0 = _mm_loadu_pd(distance + i), d1 = _mm_loadu_pd(distance + i + 2);
+    const __m128d in0 = _mm_and_pd(_mm_cmple_pd(d0, bound2), _mm_cmplt_pd(d0, last2));
+    const __m128d in1 = _mm_and_pd(_mm_cmple_pd(d1, bound2), _mm_cmplt_pd(d1, last2));
+    if (_mm_movemask_pd(_mm_or_pd(in0, in1)) == 0) continue;
+    for (size_t j = i; j < i + 4; ++j) consider(j);
   }
+#endif
+  for (; i < evidence.count; ++i) consider(i);
   if (!evidence.complete && (voters.size() < kBuildingVoters || voters.back().first <= -1.0)) {
-    size_t i = 0;
+    size_t listed = 0;
     for (uint32_t p = 0; p < places.num_places(); ++p) {
-      if (i < evidence.count && evidence.place[i] == p) {
-        ++i;
+      if (listed < evidence.count && evidence.place[listed] == p) {
+        ++listed;
         continue;
       }
       if (voters.size() == kBuildingVoters &&
@@ -728,12 +742,17 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // The unlisted places of the building that may carry weight (log-likelihood at least
   // `gathered_from`), beside the listed ones: the mass below is exact, so it does not need them in
   // place order among the others.
+  // Per-thread arrays sized to every place once (a visit writes its slot, without push_back's
+  // bookkeeping per array), `gathered` of them filled.
   thread_local std::vector<uint32_t> gathered_place, gathered_floor;
   thread_local std::vector<double> gathered_ll, gathered_weight;
-  gathered_place.clear();
-  gathered_floor.clear();
-  gathered_ll.clear();
-  gathered_weight.clear();
+  if (gathered_place.size() < places.num_places()) {
+    gathered_place.resize(places.num_places());
+    gathered_floor.resize(places.num_places());
+    gathered_ll.resize(places.num_places());
+    gathered_weight.resize(places.num_places());
+  }
+  size_t gathered = 0;
   double gathered_from = std::numeric_limits<double>::infinity();
   if (!evidence.complete && !(-lambda <= heaviest - kTemperedCutoff)) {
     const double threshold = UnlistedThreshold(top, heaviest - kTemperedCutoff, lambda, t);
@@ -745,16 +764,23 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
                                   listed_floors.data());
     } else {
       gathered_from = threshold;
+      uint32_t* place_out = gathered_place.data();
+      uint32_t* floor_out = gathered_floor.data();
+      double* ll_out = gathered_ll.data();
+      double* weight_out = gathered_weight.data();
+      double gathered_heaviest = heaviest;
       unlisted.ForEach(evidence, threshold, UnlistedScope{true, building, 0}, [&](uint32_t p, double lp) {
         const uint32_t f = floor_of_place[p];
         if (!in_building[f]) return;
         const double lw = t * (lp - top) - lambda * 1.0;
-        gathered_place.push_back(p);
-        gathered_floor.push_back(f);
-        gathered_ll.push_back(lp);
-        gathered_weight.push_back(lw);
-        heaviest = lw > heaviest ? lw : heaviest;
+        place_out[gathered] = p;
+        floor_out[gathered] = f;
+        ll_out[gathered] = lp;
+        weight_out[gathered] = lw;
+        ++gathered;
+        gathered_heaviest = lw > gathered_heaviest ? lw : gathered_heaviest;
       });
+      heaviest = gathered_heaviest;
     }
   }
 
@@ -764,13 +790,13 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   const double cutoff = heaviest - kTemperedCutoff;
   thread_local std::vector<double> listed_mass, gathered_mass;
   listed_mass.resize(evidence.count);
-  gathered_mass.resize(gathered_place.size());
+  gathered_mass.resize(gathered);
   const size_t count = BoundedExpAbove(log_weights.data(), evidence.count, heaviest, cutoff, listed_mass.data()) +
-                       BoundedExpAbove(gathered_weight.data(), gathered_place.size(), heaviest, cutoff,
+                       BoundedExpAbove(gathered_weight.data(), gathered, heaviest, cutoff,
                                        gathered_mass.data());
   ExactFloorMass exact(floors.size(), count);
   exact.Add(listed_mass.data(), listed_floors.data(), evidence.count);
-  exact.Add(gathered_mass.data(), gathered_floor.data(), gathered_place.size());
+  exact.Add(gathered_mass.data(), gathered_floor.data(), gathered);
   FloorMass mass(places);
   const double total = exact.Finish(&mass);
   double floor_weight = 0.0;
@@ -796,7 +822,7 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
     const uint32_t i = on_floor[c];
     nearest.Consider(tp * (evidence.ll[i] - top) - lambda * evidence.distance[i], evidence.place[i]);
   }
-  for (size_t g = 0; g < gathered_place.size(); ++g) {
+  for (size_t g = 0; g < gathered; ++g) {
     if (gathered_floor[g] == floor_index) nearest.Consider(tp * (gathered_ll[g] - top) - lambda * 1.0, gathered_place[g]);
   }
   if (!evidence.complete && (!nearest.full() || !(nearest.last() > -lambda))) {

@@ -127,10 +127,6 @@ size_t BoundedExpAbove(const double* x, size_t n, double shift, double cutoff, d
     const __m128d v = _mm_loadu_pd(x + i);
     const __m128d keep = _mm_cmpgt_pd(v, least);
     const int mask = _mm_movemask_pd(keep);
-    if (mask == 0) {
-      _mm_storeu_pd(out + i, _mm_setzero_pd());
-      continue;
-    }
     kept += static_cast<size_t>(__builtin_popcount(static_cast<unsigned>(mask)));
     // A lane not kept takes exp(0), then 0.
     const __m128d arg = _mm_and_pd(_mm_sub_pd(v, s), keep);
