@@ -94,7 +94,11 @@ inline __m128d Pair(__m128d v, const Constants& c) {
   const int32_t k1 = _mm_cvtsi128_si32(_mm_srli_si128(ki, 8));
   const __m128d t = _mm_set_pd(c.table[k1 & 31], c.table[k0 & 31]);
   const __m128d y = _mm_add_pd(t, _mm_mul_pd(t, p));
-  const __m128i m = _mm_set_epi64x(static_cast<int64_t>(ExponentStep(k1)), static_cast<int64_t>(ExponentStep(k0)));
+  // ExponentStep of both lanes without leaving the register: shifted's bits are kMagic's plus k
+  // (its unit in the last place is 1 over the whole domain), and k * 2^47 with its low 52 bits
+  // cleared is (k div 32) * 2^52, modulo 2^64 as ExponentStep's.
+  const __m128i k64 = _mm_sub_epi64(ki, _mm_castpd_si128(magic));
+  const __m128i m = _mm_andnot_si128(_mm_set1_epi64x((int64_t{1} << 52) - 1), _mm_slli_epi64(k64, 47));
   return _mm_castsi128_pd(_mm_add_epi64(_mm_castpd_si128(y), m));
 }
 #endif

@@ -1,5 +1,6 @@
 // Tests of BoundedExp (core/bounded_exp.h): within 2 ulp of exp on its whole domain, in every lane
-// position (the SIMD pairs and the scalar rest), exact at 0, and exp's own value outside the domain.
+// position (the SIMD pairs and the scalar rest), the same bits in a pair as alone, exact at 0, and
+// exp's own value outside the domain; and BoundedExpAbove, BoundedExp's values above a cutoff.
 #include "core/bounded_exp.h"
 
 #include <gtest/gtest.h>
@@ -55,6 +56,51 @@ TEST(BoundedExpTest, GivesExpOutsideItsDomain) {
   EXPECT_EQ(y[6], std::exp(3.0));
   EXPECT_EQ(y[7], 0.0);
   EXPECT_LE(UlpError(-2.0, y[8]), 2.0);
+}
+
+// The answer's floor masses take values in pairs in one engine and alone in another (how many come
+// before them differs), so a value's bits must not depend on its lane.
+TEST(BoundedExpTest, PairedValuesEqualValuesAlone) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> domain(kBoundedExpLeast, 0.0);
+  std::vector<double> x(20001), y(x.size());
+  for (double& v : x) v = domain(rng);
+  BoundedExp(x.data(), x.size(), y.data());
+  for (size_t i = 0; i < x.size(); ++i) {
+    double alone = 0.0;
+    BoundedExp(&x[i], 1, &alone);
+    ASSERT_EQ(y[i], alone) << "x = " << x[i];
+  }
+}
+
+TEST(BoundedExpTest, AboveACutoffGivesBoundedExpOfTheShiftedValuesAndZeroElsewhere) {
+  const double inf = std::numeric_limits<double>::infinity();
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> spread(-30.0, 2.0);
+  const double shift = 2.0, cutoff = -13.0;  // kept values minus the shift lie in (-15, 0]
+  std::vector<double> x(4001);
+  for (double& v : x) v = spread(rng);
+  x[0] = -inf;
+  x[1] = std::nan("");
+  x[2] = cutoff;  // not above it
+  x[3] = std::nextafter(cutoff, 0.0);
+  x[4] = 3.0;  // above the shift: exp's own value of 1.0
+  std::vector<double> out(x.size());
+  const size_t kept = BoundedExpAbove(x.data(), x.size(), shift, cutoff, out.data());
+  size_t expected_kept = 0;
+  for (size_t i = 0; i < x.size(); ++i) {
+    if (!(x[i] > cutoff)) {
+      EXPECT_EQ(out[i], 0.0) << "x = " << x[i];
+      continue;
+    }
+    ++expected_kept;
+    const double shifted = x[i] - shift;
+    double alone = 0.0;
+    BoundedExp(&shifted, 1, &alone);
+    EXPECT_EQ(out[i], alone) << "x = " << x[i];
+  }
+  EXPECT_EQ(kept, expected_kept);
+  EXPECT_EQ(out[4], std::exp(1.0));
 }
 
 }  // namespace
