@@ -23,11 +23,21 @@ AccessPointPlaces::AccessPointPlaces(const PlaceDatabase& places) {
     }
     offsets_.push_back(static_cast<uint32_t>(word_index_.size()));
   }
+  packs_ = places.num_places() <= (uint32_t{1} << 24);
+  if (!packs_) return;
+  const uint8_t* level = places.posting_level();
+  packed_offsets_.assign(1, 0);
+  packed_offsets_.reserve(aps + 1);
+  for (uint32_t ap = 0; ap < aps; ++ap) {
+    const uint32_t end = places.posting_places_end(ap);
+    for (uint32_t j = places.posting_begin(ap); j < end; ++j) packed_.push_back(entry[j] << 8 | level[j]);
+    packed_offsets_.push_back(static_cast<uint32_t>(packed_.size()));
+  }
 }
 
 size_t AccessPointPlaces::MemoryBytes() const {
   return offsets_.capacity() * sizeof(uint32_t) + word_index_.capacity() * sizeof(uint32_t) +
-         word_bits_.capacity() * sizeof(uint64_t);
+         word_bits_.capacity() * sizeof(uint64_t) + (packed_offsets_.capacity() + packed_.capacity()) * sizeof(uint32_t);
 }
 
 }  // namespace fabloc

@@ -24,12 +24,23 @@ class AccessPointPlaces {
   const uint32_t* word_index() const { return word_index_.data(); }
   const uint64_t* word_bits() const { return word_bits_.data(); }
 
+  // The same postings of `ap`'s places, each its place and level in one word (place << 8 | level):
+  // [packed_begin(ap), packed_end(ap)) of packed(), in posting order. One load per posting where
+  // the engine's posting adds are bound by loads (fast_engine.cc). Null when the places do not fit
+  // 24 bits.
+  const uint32_t* packed() const { return packs_ ? packed_.data() : nullptr; }
+  uint32_t packed_begin(uint32_t ap) const { return packed_offsets_[ap]; }
+  uint32_t packed_end(uint32_t ap) const { return packed_offsets_[ap + 1]; }
+
   size_t MemoryBytes() const;
 
  private:
   std::vector<uint32_t> offsets_{0};
   std::vector<uint32_t> word_index_;
   std::vector<uint64_t> word_bits_;
+  bool packs_ = false;
+  std::vector<uint32_t> packed_offsets_{0};
+  std::vector<uint32_t> packed_;
 };
 
 }  // namespace fabloc

@@ -60,6 +60,21 @@ void AddPairs(const uint32_t* entry, const uint8_t* level, uint32_t begin, uint3
   }
 }
 
+// The same over packed postings [begin, end) (AccessPointPlaces::packed: place << 8 | level): one
+// load fewer per posting, where these adds are bound by loads.
+void AddPackedPairs(const uint32_t* packed, uint32_t begin, uint32_t end, const double* level_pair, double* pair) {
+  for (uint32_t j = begin; j < end; ++j) {
+    double* at = pair + 2 * static_cast<size_t>(packed[j] >> 8);
+    const double* add = level_pair + 2 * static_cast<size_t>(packed[j] & 0xFF);
+#if defined(__SSE2__)
+    _mm_storeu_pd(at, _mm_add_pd(_mm_loadu_pd(at), _mm_loadu_pd(add)));
+#else
+    at[0] += add[0];
+    at[1] += add[1];
+#endif
+  }
+}
+
 // pair[2e] = base[e], pair[2e + 1] = 0 for e in [0, n).
 void StartPairs(const double* base, uint32_t n, double* pair) {
   uint32_t e = 0;
@@ -197,9 +212,19 @@ void AddPlacePostings(const SiteModel::Impl& model, uint32_t ap, bool heard, Scr
   double* prefix = s.prefix.data();
   FillPrefix(s, ap, k, prefix);
   const uint32_t begin = db.posting_begin(ap), places_end = db.posting_places_end(ap);
+  const uint32_t* packed = model.ap_places.packed();
   if (heard) {
     FillLevelPairs(model, s.query_level[ap], prefix, k, s);
-    AddPairs(entry, level, begin, places_end, s.level_pair.data(), pair);
+    if (packed) {
+      AddPackedPairs(packed, model.ap_places.packed_begin(ap), model.ap_places.packed_end(ap), s.level_pair.data(), pair);
+    } else {
+      AddPairs(entry, level, begin, places_end, s.level_pair.data(), pair);
+    }
+  } else if (packed) {
+    const uint32_t end = model.ap_places.packed_end(ap);
+    for (uint32_t j = model.ap_places.packed_begin(ap); j < end; ++j) {
+      pair[2 * static_cast<size_t>(packed[j] >> 8)] += prefix[packed[j] & 0xFF];
+    }
   } else {
     for (uint32_t j = begin; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
   }
