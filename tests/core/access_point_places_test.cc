@@ -1,10 +1,13 @@
 // Tests of AccessPointPlaces (core/access_point_places.h): each access point's bitmap words hold
-// exactly the places of its postings, against a plain set built from the postings.
+// exactly the places of its postings, against a plain set built from the postings, and its packed
+// postings are the places' postings, place and level, in posting order.
 #include "core/access_point_places.h"
 
 #include <gtest/gtest.h>
 
 #include <set>
+#include <utility>
+#include <vector>
 
 #include "core/site_model.h"
 #include "core/site_model_impl.h"
@@ -41,6 +44,35 @@ TEST(AccessPointPlacesTest, WordsHoldExactlyEachAccessPointsPlaces) {
     }
     EXPECT_EQ(got, expected) << "ap " << ap;
   }
+}
+
+TEST(AccessPointPlacesTest, PackedPostingsAreThePlacesPostingsInOrder) {
+  testing::SyntheticSiteOptions site;
+  site.buildings = 2;
+  site.locations_per_floor = 40;
+  TrainOptions options;
+  options.detector = DetectorParams{0.61, 0.003};
+  auto model = SiteModel::Train(testing::MakeSyntheticSite(site), options);
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const PlaceDatabase& places = (*model)->impl().places;
+  const AccessPointPlaces postings(places);
+  ASSERT_NE(postings.packed(), nullptr);
+  size_t samples_left_out = 0;
+  for (uint32_t ap = 0; ap < places.num_aps(); ++ap) {
+    std::vector<std::pair<uint32_t, uint32_t>> expected, got;
+    for (uint32_t j = places.posting_begin(ap); j < places.posting_end(ap); ++j) {
+      if (places.posting_entry()[j] < places.num_places()) {
+        expected.emplace_back(places.posting_entry()[j], places.posting_level()[j]);
+      } else {
+        ++samples_left_out;
+      }
+    }
+    for (uint32_t j = postings.packed_begin(ap); j < postings.packed_end(ap); ++j) {
+      got.emplace_back(postings.packed()[j] >> 8, postings.packed()[j] & 0xFF);
+    }
+    EXPECT_EQ(got, expected) << "ap " << ap;
+  }
+  EXPECT_GT(samples_left_out, 0u);  // the samples' postings exist and are not among the packed ones
 }
 
 }  // namespace
