@@ -814,7 +814,20 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   thread_local std::vector<uint32_t> on_floor;
   on_floor.resize(evidence.count);
   size_t on_floor_count = 0;
-  for (size_t i = 0; i < evidence.count; ++i) {
+  size_t listed = 0;
+#if defined(__SSE2__)
+  // Four floors at a time past the places of other floors (which come in runs).
+  const __m128i answered_floor = _mm_set1_epi32(static_cast<int32_t>(floor_index));
+  for (; listed + 4 <= evidence.count; listed += 4) {
+    const __m128i four = _mm_loadu_si128(reinterpret_cast<const __m128i*>(listed_floors.data() + listed));
+    if (_mm_movemask_epi8(_mm_cmpeq_epi32(four, answered_floor)) == 0) continue;
+    for (size_t i = listed; i < listed + 4; ++i) {
+      on_floor[on_floor_count] = static_cast<uint32_t>(i);
+      on_floor_count += listed_floors[i] == floor_index ? 1 : 0;
+    }
+  }
+#endif
+  for (size_t i = listed; i < evidence.count; ++i) {
     on_floor[on_floor_count] = static_cast<uint32_t>(i);
     on_floor_count += listed_floors[i] == floor_index ? 1 : 0;
   }

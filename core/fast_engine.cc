@@ -312,10 +312,22 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
   const uint64_t* word_bits = model.ap_places.word_bits();
   for (uint32_t ap : s.touched_aps) {
     const uint32_t end = model.ap_places.end(ap);
+    // An access point's words increase, so most fall in the summary word of the one before: their
+    // summary bits gather in a register (one read-modify-write in memory per word would wait for
+    // the one before it).
+    uint32_t summary_word = 0;
+    uint64_t summary_bits = 0;
     for (uint32_t w = model.ap_places.begin(ap); w < end; ++w) {
-      bits[word_index[w]] |= word_bits[w];
-      summary[word_index[w] >> 6] |= uint64_t{1} << (word_index[w] & 63);
+      const uint32_t word = word_index[w];
+      bits[word] |= word_bits[w];
+      if (word >> 6 != summary_word) {
+        summary[summary_word] |= summary_bits;
+        summary_word = word >> 6;
+        summary_bits = 0;
+      }
+      summary_bits |= uint64_t{1} << (word & 63);
     }
+    summary[summary_word] |= summary_bits;
   }
   uint32_t* touched = s.first_touch.data();
   size_t count = 0;
