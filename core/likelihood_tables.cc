@@ -46,8 +46,7 @@ LikelihoodTables::LikelihoodTables(const ChowLiuTree& tree, const DetectorParams
                                    const PlaceDatabase& places, int bins_per_ap) {
   const size_t m = tree.num_features();
   terms_.resize(m * 8);
-  query_delta_.assign(m * 4, 0.0);
-  place_delta_.assign(m * 4, 0.0);
+  deltas_.assign(m * 8, 0.0);
   std::vector<double> set_delta(m);
   for (uint32_t i = 0; i < m; ++i) {
     for (int v = 0; v < 2; ++v)
@@ -59,8 +58,8 @@ LikelihoodTables::LikelihoodTables(const ChowLiuTree& tree, const DetectorParams
     for (int v = 0; v < 2; ++v) {
       for (int u = 0; u < 2; ++u) {
         if (v == 0 && u == 0) continue;
-        query_delta_[i * 4 + v * 2 + u] = term(i, v, u, 0) - term(i, 0, 0, 0);
-        place_delta_[i * 4 + v * 2 + u] = (term(i, v, u, 1) - term(i, v, u, 0)) - set_delta[i];
+        deltas_[i * 8 + v * 4 + u * 2] = term(i, v, u, 0) - term(i, 0, 0, 0);
+        deltas_[i * 8 + v * 4 + u * 2 + 1] = (term(i, v, u, 1) - term(i, v, u, 0)) - set_delta[i];
       }
     }
   }
@@ -81,7 +80,7 @@ LikelihoodTables::LikelihoodTables(const ChowLiuTree& tree, const DetectorParams
 }
 
 size_t LikelihoodTables::MemoryBytes() const {
-  return (terms_.capacity() + query_delta_.capacity() + place_delta_.capacity() + entry_base_.capacity()) *
+  return (terms_.capacity() + deltas_.capacity() + entry_base_.capacity()) *
          sizeof(double) +
          places_by_base_.capacity() * sizeof(uint32_t);
 }

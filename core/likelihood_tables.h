@@ -37,15 +37,15 @@ class LikelihoodTables {
   const std::vector<uint32_t>& places_by_base() const { return places_by_base_; }
   // For a touched feature (v, u) != (0, 0): the query-constant change, and the change for places
   // that set the feature.
-  double query_delta(uint32_t i, int v, int u) const { return query_delta_[i * 4 + v * 2 + u]; }
-  double place_delta(uint32_t i, int v, int u) const { return place_delta_[i * 4 + v * 2 + u]; }
+  double query_delta(uint32_t i, int v, int u) const { return deltas_[i * 8 + v * 4 + u * 2]; }
+  double place_delta(uint32_t i, int v, int u) const { return deltas_[i * 8 + v * 4 + u * 2 + 1]; }
 
   size_t MemoryBytes() const;
 
  private:
   std::vector<double> terms_;
-  std::vector<double> query_delta_;
-  std::vector<double> place_delta_;
+  // (query delta, place delta) side by side per (i, v, u): a query reads both, at one cache line.
+  std::vector<double> deltas_;
   std::vector<double> entry_base_;
   std::vector<uint32_t> places_by_base_;
   double empty_constant_ = 0.0;
