@@ -44,19 +44,22 @@ struct Scratch {
 
 thread_local Scratch scratch;
 
+// at[0] += add[0], at[1] += add[1]: both sums in one add.
+inline void AddPair(double* at, const double* add) {
+#if defined(__SSE2__)
+  _mm_storeu_pd(at, _mm_add_pd(_mm_loadu_pd(at), _mm_loadu_pd(add)));
+#else
+  at[0] += add[0];
+  at[1] += add[1];
+#endif
+}
+
 // pair[2e] += level_pair[2 * level], pair[2e + 1] += level_pair[2 * level + 1] over the postings
-// [begin, end): both sums in one add.
+// [begin, end).
 void AddPairs(const uint32_t* entry, const uint8_t* level, uint32_t begin, uint32_t end, const double* level_pair,
               double* pair) {
   for (uint32_t j = begin; j < end; ++j) {
-    double* at = pair + 2 * static_cast<size_t>(entry[j]);
-    const double* add = level_pair + 2 * static_cast<size_t>(level[j]);
-#if defined(__SSE2__)
-    _mm_storeu_pd(at, _mm_add_pd(_mm_loadu_pd(at), _mm_loadu_pd(add)));
-#else
-    at[0] += add[0];
-    at[1] += add[1];
-#endif
+    AddPair(pair + 2 * static_cast<size_t>(entry[j]), level_pair + 2 * static_cast<size_t>(level[j]));
   }
 }
 
@@ -64,14 +67,7 @@ void AddPairs(const uint32_t* entry, const uint8_t* level, uint32_t begin, uint3
 // load fewer per posting, where these adds are bound by loads.
 void AddPackedPairs(const uint32_t* packed, uint32_t begin, uint32_t end, const double* level_pair, double* pair) {
   for (uint32_t j = begin; j < end; ++j) {
-    double* at = pair + 2 * static_cast<size_t>(packed[j] >> 8);
-    const double* add = level_pair + 2 * static_cast<size_t>(packed[j] & 0xFF);
-#if defined(__SSE2__)
-    _mm_storeu_pd(at, _mm_add_pd(_mm_loadu_pd(at), _mm_loadu_pd(add)));
-#else
-    at[0] += add[0];
-    at[1] += add[1];
-#endif
+    AddPair(pair + 2 * static_cast<size_t>(packed[j] >> 8), level_pair + 2 * static_cast<size_t>(packed[j] & 0xFF));
   }
 }
 

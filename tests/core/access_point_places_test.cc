@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <memory>
 #include <set>
 #include <utility>
 #include <vector>
@@ -16,15 +17,23 @@
 namespace fabloc {
 namespace {
 
-TEST(AccessPointPlacesTest, WordsHoldExactlyEachAccessPointsPlaces) {
+// A model of a synthetic site of `buildings`, `locations_per_floor` places a floor.
+std::shared_ptr<const SiteModel> SyntheticModel(int buildings, int locations_per_floor) {
   testing::SyntheticSiteOptions site;
-  site.buildings = 3;
-  site.locations_per_floor = 30;  // more than 64 places per building: words of several places
+  site.buildings = buildings;
+  site.locations_per_floor = locations_per_floor;
   TrainOptions options;
   options.detector = DetectorParams{0.61, 0.003};
   auto model = SiteModel::Train(testing::MakeSyntheticSite(site), options);
-  ASSERT_TRUE(model.ok()) << model.status().ToString();
-  const PlaceDatabase& places = (*model)->impl().places;
+  EXPECT_TRUE(model.ok()) << model.status().ToString();
+  return model.ok() ? *model : nullptr;
+}
+
+TEST(AccessPointPlacesTest, WordsHoldExactlyEachAccessPointsPlaces) {
+  // More than 64 places per building: words of several places.
+  const std::shared_ptr<const SiteModel> model = SyntheticModel(3, 30);
+  ASSERT_NE(model, nullptr);
+  const PlaceDatabase& places = model->impl().places;
   const AccessPointPlaces words(places);
   ASSERT_GT(places.num_places(), 128u);
   for (uint32_t ap = 0; ap < places.num_aps(); ++ap) {
@@ -47,14 +56,9 @@ TEST(AccessPointPlacesTest, WordsHoldExactlyEachAccessPointsPlaces) {
 }
 
 TEST(AccessPointPlacesTest, PackedPostingsAreThePlacesPostingsInOrder) {
-  testing::SyntheticSiteOptions site;
-  site.buildings = 2;
-  site.locations_per_floor = 40;
-  TrainOptions options;
-  options.detector = DetectorParams{0.61, 0.003};
-  auto model = SiteModel::Train(testing::MakeSyntheticSite(site), options);
-  ASSERT_TRUE(model.ok()) << model.status().ToString();
-  const PlaceDatabase& places = (*model)->impl().places;
+  const std::shared_ptr<const SiteModel> model = SyntheticModel(2, 40);
+  ASSERT_NE(model, nullptr);
+  const PlaceDatabase& places = model->impl().places;
   const AccessPointPlaces postings(places);
   ASSERT_NE(postings.packed(), nullptr);
   size_t samples_left_out = 0;
