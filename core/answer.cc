@@ -110,6 +110,25 @@ int32_t TallyVote(const PlaceDatabase& places, const std::vector<std::pair<doubl
   return std::max(std::max(lane[0], lane[1]), std::max(lane[2], lane[3]));
 }
 
+// The smallest of `init` and x[0, n), each x[i] taking the place of the running m when x[i] < m
+// (so NaNs are passed over, as std::min(m, x[i]) does), reduced in independent lanes as Largest is.
+[[gnu::noinline]] double Smallest(const double* x, size_t n, double init) {
+  size_t i = 0;
+#if defined(__SSE2__)
+  // minpd(a, b) is exactly a < b ? a : b, lane by lane.
+  __m128d lane[4];
+  for (int j = 0; j < 4; ++j) lane[j] = _mm_set1_pd(init);
+  for (; i + 8 <= n; i += 8) {
+    for (int j = 0; j < 4; ++j) lane[j] = _mm_min_pd(_mm_loadu_pd(x + i + 2 * j), lane[j]);
+  }
+  const __m128d m = _mm_min_pd(_mm_min_pd(lane[0], lane[1]), _mm_min_pd(lane[2], lane[3]));
+  const double low = _mm_cvtsd_f64(m), high = _mm_cvtsd_f64(_mm_unpackhi_pd(m, m));
+  init = high < low ? high : low;
+#endif
+  for (; i < n; ++i) init = x[i] < init ? x[i] : init;
+  return init;
+}
+
 // Blocks of this many places: their maxima find the best place, then let the posterior sum skip
 // the blocks that hold no place near it (places come grouped by floor, so most blocks).
 constexpr uint32_t kBlock = 256;
@@ -506,12 +525,9 @@ class ExactFloorMass {
     while (bits < 62 && (size_t{1} << bits) <= terms) ++bits;
     scale_bits_ = std::min(52, 62 - bits);
   }
-  // Adds the weights exp(log_weight[i]) (each log-weight in [-16, 0]) to the floors `floor[i]`,
-  // i in [0, n).
-  void Add(const double* log_weight, const uint32_t* floor, size_t n) {
-    thread_local std::vector<double> weight;
-    weight.resize(n);
-    BoundedExp(log_weight, n, weight.data());
+  // Adds the weights weight[i] (each in [0, 1]; a 0 adds nothing) to the floors `floor[i]`, i in
+  // [0, n).
+  void Add(const double* weight, const uint32_t* floor, size_t n) {
     const double scale = std::ldexp(1.0, scale_bits_);
     // Consecutive weights go to different copies of the sums, so that adds to one floor do not
     // wait for each other (integer sums: the copies add up to the same total in any order).
@@ -559,9 +575,7 @@ double VoterBound(const double* distance, size_t count) {
   double run_min[kRuns];
   for (size_t r = 0; r < kRuns; ++r) {
     const size_t begin = count * r / kRuns, end = count * (r + 1) / kRuns;
-    double m = distance[begin];
-    for (size_t i = begin + 1; i < end; ++i) m = distance[i] < m ? distance[i] : m;
-    run_min[r] = m;
+    run_min[r] = Smallest(distance + begin + 1, end - begin - 1, distance[begin]);
   }
   std::nth_element(run_min, run_min + (kBuildingVoters - 1), run_min + kRuns);
   const double bound = run_min[kBuildingVoters - 1];
@@ -580,16 +594,30 @@ int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, doub
   double last = std::numeric_limits<double>::infinity();
   const double* distance = evidence.distance;
   const double bound = VoterBound(distance, evidence.count);
-  for (size_t i = 0; i < evidence.count; ++i) {
-    if (!(distance[i] <= bound && distance[i] < last)) continue;
+  auto consider = [&](size_t i) {
+    if (!(distance[i] <= bound && distance[i] < last)) return;
     KeepLargest(&voters, kBuildingVoters, -distance[i], evidence.place[i]);
     if (voters.size() == kBuildingVoters) last = -voters.back().first;
+  };
+  size_t i = 0;
+#if defined(__SSE2__)
+  // Four at a time past the places that cannot enter (most of them), then those four one by one.
+  const __m128d bound2 = _mm_set1_pd(bound);
+  for (; i + 4 <= evidence.count; i += 4) {
+    const __m128d last2 = _mm_set1_pd(last);
+    const __m128d d0 = _mm_loadu_pd(distance + i), d1 = _mm_loadu_pd(distance + i + 2);
+    const __m128d in0 = _mm_and_pd(_mm_cmple_pd(d0, bound2), _mm_cmplt_pd(d0, last2));
+    const __m128d in1 = _mm_and_pd(_mm_cmple_pd(d1, bound2), _mm_cmplt_pd(d1, last2));
+    if (_mm_movemask_pd(_mm_or_pd(in0, in1)) == 0) continue;
+    for (size_t j = i; j < i + 4; ++j) consider(j);
   }
+#endif
+  for (; i < evidence.count; ++i) consider(i);
   if (!evidence.complete && (voters.size() < kBuildingVoters || voters.back().first <= -1.0)) {
-    size_t i = 0;
+    size_t listed = 0;
     for (uint32_t p = 0; p < places.num_places(); ++p) {
-      if (i < evidence.count && evidence.place[i] == p) {
-        ++i;
+      if (listed < evidence.count && evidence.place[listed] == p) {
+        ++listed;
         continue;
       }
       if (voters.size() == kBuildingVoters &&
@@ -714,12 +742,17 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // The unlisted places of the building that may carry weight (log-likelihood at least
   // `gathered_from`), beside the listed ones: the mass below is exact, so it does not need them in
   // place order among the others.
+  // Per-thread arrays sized to every place once (a visit writes its slot, without push_back's
+  // bookkeeping per array), `gathered` of them filled.
   thread_local std::vector<uint32_t> gathered_place, gathered_floor;
   thread_local std::vector<double> gathered_ll, gathered_weight;
-  gathered_place.clear();
-  gathered_floor.clear();
-  gathered_ll.clear();
-  gathered_weight.clear();
+  if (gathered_place.size() < places.num_places()) {
+    gathered_place.resize(places.num_places());
+    gathered_floor.resize(places.num_places());
+    gathered_ll.resize(places.num_places());
+    gathered_weight.resize(places.num_places());
+  }
+  size_t gathered = 0;
   double gathered_from = std::numeric_limits<double>::infinity();
   if (!evidence.complete && !(-lambda <= heaviest - kTemperedCutoff)) {
     const double threshold = UnlistedThreshold(top, heaviest - kTemperedCutoff, lambda, t);
@@ -731,40 +764,39 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
                                   listed_floors.data());
     } else {
       gathered_from = threshold;
+      uint32_t* place_out = gathered_place.data();
+      uint32_t* floor_out = gathered_floor.data();
+      double* ll_out = gathered_ll.data();
+      double* weight_out = gathered_weight.data();
+      double gathered_heaviest = heaviest;
       unlisted.ForEach(evidence, threshold, UnlistedScope{true, building, 0}, [&](uint32_t p, double lp) {
         const uint32_t f = floor_of_place[p];
         if (!in_building[f]) return;
         const double lw = t * (lp - top) - lambda * 1.0;
-        gathered_place.push_back(p);
-        gathered_floor.push_back(f);
-        gathered_ll.push_back(lp);
-        gathered_weight.push_back(lw);
-        heaviest = lw > heaviest ? lw : heaviest;
+        place_out[gathered] = p;
+        floor_out[gathered] = f;
+        ll_out[gathered] = lp;
+        weight_out[gathered] = lw;
+        ++gathered;
+        gathered_heaviest = lw > gathered_heaviest ? lw : gathered_heaviest;
       });
+      heaviest = gathered_heaviest;
     }
   }
 
-  // The mass of each floor of the building over the places that carry weight: those first, without
-  // a branch per place (their weights relative to the heaviest, and their floors), then the sums.
+  // The mass of each floor of the building over the places that carry weight (above the cutoff):
+  // their weights relative to the heaviest, 0 for the others, then the sums, whose precision
+  // depends on how many carry weight.
   const double cutoff = heaviest - kTemperedCutoff;
-  thread_local std::vector<double> heavy_weight;
-  thread_local std::vector<uint32_t> heavy_floor;
-  heavy_weight.resize(evidence.count + gathered_place.size());
-  heavy_floor.resize(heavy_weight.size());
-  size_t count = 0;
-  auto select = [&](const double* log_weight, const uint32_t* floor, size_t n) {
-    double* weight_out = heavy_weight.data();
-    uint32_t* floor_out = heavy_floor.data();
-    for (size_t i = 0; i < n; ++i) {
-      weight_out[count] = log_weight[i] - heaviest;
-      floor_out[count] = floor[i];
-      count += log_weight[i] > cutoff ? 1 : 0;
-    }
-  };
-  select(log_weights.data(), listed_floors.data(), evidence.count);
-  select(gathered_weight.data(), gathered_floor.data(), gathered_place.size());
+  thread_local std::vector<double> listed_mass, gathered_mass;
+  listed_mass.resize(evidence.count);
+  gathered_mass.resize(gathered);
+  const size_t count = BoundedExpAbove(log_weights.data(), evidence.count, heaviest, cutoff, listed_mass.data()) +
+                       BoundedExpAbove(gathered_weight.data(), gathered, heaviest, cutoff,
+                                       gathered_mass.data());
   ExactFloorMass exact(floors.size(), count);
-  exact.Add(heavy_weight.data(), heavy_floor.data(), count);
+  exact.Add(listed_mass.data(), listed_floors.data(), evidence.count);
+  exact.Add(gathered_mass.data(), gathered_floor.data(), gathered);
   FloorMass mass(places);
   const double total = exact.Finish(&mass);
   double floor_weight = 0.0;
@@ -782,7 +814,20 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   thread_local std::vector<uint32_t> on_floor;
   on_floor.resize(evidence.count);
   size_t on_floor_count = 0;
-  for (size_t i = 0; i < evidence.count; ++i) {
+  size_t listed = 0;
+#if defined(__SSE2__)
+  // Four floors at a time past the places of other floors (which come in runs).
+  const __m128i answered_floor = _mm_set1_epi32(static_cast<int32_t>(floor_index));
+  for (; listed + 4 <= evidence.count; listed += 4) {
+    const __m128i four = _mm_loadu_si128(reinterpret_cast<const __m128i*>(listed_floors.data() + listed));
+    if (_mm_movemask_epi8(_mm_cmpeq_epi32(four, answered_floor)) == 0) continue;
+    for (size_t i = listed; i < listed + 4; ++i) {
+      on_floor[on_floor_count] = static_cast<uint32_t>(i);
+      on_floor_count += listed_floors[i] == floor_index ? 1 : 0;
+    }
+  }
+#endif
+  for (size_t i = listed; i < evidence.count; ++i) {
     on_floor[on_floor_count] = static_cast<uint32_t>(i);
     on_floor_count += listed_floors[i] == floor_index ? 1 : 0;
   }
@@ -790,7 +835,7 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
     const uint32_t i = on_floor[c];
     nearest.Consider(tp * (evidence.ll[i] - top) - lambda * evidence.distance[i], evidence.place[i]);
   }
-  for (size_t g = 0; g < gathered_place.size(); ++g) {
+  for (size_t g = 0; g < gathered; ++g) {
     if (gathered_floor[g] == floor_index) nearest.Consider(tp * (gathered_ll[g] - top) - lambda * 1.0, gathered_place[g]);
   }
   if (!evidence.complete && (!nearest.full() || !(nearest.last() > -lambda))) {
@@ -816,8 +861,7 @@ bool FittedNewPlace(const AnswerOptions& options) {
 // The new-place probability from the nearest place's fingerprint distance (answer.h); unlisted
 // places are at distance 1.
 double FingerprintNewPlace(const Evidence& evidence, const AnswerOptions& options) {
-  double nearest = 1.0;
-  for (size_t i = 0; i < evidence.count; ++i) nearest = std::min(nearest, evidence.distance[i]);
+  const double nearest = Smallest(evidence.distance, evidence.count, 1.0);
   const double prior = options.new_place_prior;
   const double logit =
       options.new_place_offset + options.new_place_slope * nearest + std::log(prior) - std::log1p(-prior);

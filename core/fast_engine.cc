@@ -44,19 +44,30 @@ struct Scratch {
 
 thread_local Scratch scratch;
 
+// at[0] += add[0], at[1] += add[1]: both sums in one add.
+inline void AddPair(double* at, const double* add) {
+#if defined(__SSE2__)
+  _mm_storeu_pd(at, _mm_add_pd(_mm_loadu_pd(at), _mm_loadu_pd(add)));
+#else
+  at[0] += add[0];
+  at[1] += add[1];
+#endif
+}
+
 // pair[2e] += level_pair[2 * level], pair[2e + 1] += level_pair[2 * level + 1] over the postings
-// [begin, end): both sums in one add.
+// [begin, end).
 void AddPairs(const uint32_t* entry, const uint8_t* level, uint32_t begin, uint32_t end, const double* level_pair,
               double* pair) {
   for (uint32_t j = begin; j < end; ++j) {
-    double* at = pair + 2 * static_cast<size_t>(entry[j]);
-    const double* add = level_pair + 2 * static_cast<size_t>(level[j]);
-#if defined(__SSE2__)
-    _mm_storeu_pd(at, _mm_add_pd(_mm_loadu_pd(at), _mm_loadu_pd(add)));
-#else
-    at[0] += add[0];
-    at[1] += add[1];
-#endif
+    AddPair(pair + 2 * static_cast<size_t>(entry[j]), level_pair + 2 * static_cast<size_t>(level[j]));
+  }
+}
+
+// The same over packed postings [begin, end) (AccessPointPlaces::packed: place << 8 | level): one
+// load fewer per posting, where these adds are bound by loads.
+void AddPackedPairs(const uint32_t* packed, uint32_t begin, uint32_t end, const double* level_pair, double* pair) {
+  for (uint32_t j = begin; j < end; ++j) {
+    AddPair(pair + 2 * static_cast<size_t>(packed[j] >> 8), level_pair + 2 * static_cast<size_t>(packed[j] & 0xFF));
   }
 }
 
@@ -197,9 +208,19 @@ void AddPlacePostings(const SiteModel::Impl& model, uint32_t ap, bool heard, Scr
   double* prefix = s.prefix.data();
   FillPrefix(s, ap, k, prefix);
   const uint32_t begin = db.posting_begin(ap), places_end = db.posting_places_end(ap);
+  const uint32_t* packed = model.ap_places.packed();
   if (heard) {
     FillLevelPairs(model, s.query_level[ap], prefix, k, s);
-    AddPairs(entry, level, begin, places_end, s.level_pair.data(), pair);
+    if (packed) {
+      AddPackedPairs(packed, model.ap_places.packed_begin(ap), model.ap_places.packed_end(ap), s.level_pair.data(), pair);
+    } else {
+      AddPairs(entry, level, begin, places_end, s.level_pair.data(), pair);
+    }
+  } else if (packed) {
+    const uint32_t end = model.ap_places.packed_end(ap);
+    for (uint32_t j = model.ap_places.packed_begin(ap); j < end; ++j) {
+      pair[2 * static_cast<size_t>(packed[j] >> 8)] += prefix[packed[j] & 0xFF];
+    }
   } else {
     for (uint32_t j = begin; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
   }
@@ -287,10 +308,22 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
   const uint64_t* word_bits = model.ap_places.word_bits();
   for (uint32_t ap : s.touched_aps) {
     const uint32_t end = model.ap_places.end(ap);
+    // An access point's words increase, so most fall in the summary word of the one before: their
+    // summary bits gather in a register (one read-modify-write in memory per word would wait for
+    // the one before it).
+    uint32_t summary_word = 0;
+    uint64_t summary_bits = 0;
     for (uint32_t w = model.ap_places.begin(ap); w < end; ++w) {
-      bits[word_index[w]] |= word_bits[w];
-      summary[word_index[w] >> 6] |= uint64_t{1} << (word_index[w] & 63);
+      const uint32_t word = word_index[w];
+      bits[word] |= word_bits[w];
+      if (word >> 6 != summary_word) {
+        summary[summary_word] |= summary_bits;
+        summary_word = word >> 6;
+        summary_bits = 0;
+      }
+      summary_bits |= uint64_t{1} << (word & 63);
     }
+    summary[summary_word] |= summary_bits;
   }
   uint32_t* touched = s.first_touch.data();
   size_t count = 0;
