@@ -261,6 +261,18 @@ class FloorMass {
     return floor;
   }
 
+  // The heaviest floor of `building` other than the floor at `answered` (its index), and its mass
+  // (0 and floor 0 when the building has no other floor with mass; ties to the smaller id).
+  int32_t RunnerUpFloor(int32_t building, uint32_t answered, double* weight) const {
+    int32_t floor = 0;
+    *weight = 0.0;
+    for (uint32_t f : order_) {
+      if (floors_[f].first != building || f == answered || !(mass_[f] > 0.0)) continue;
+      if (mass_[f] > *weight || (mass_[f] == *weight && floors_[f].second < floor)) floor = floors_[f].second, *weight = mass_[f];
+    }
+    return floor;
+  }
+
  private:
   // Per-thread storage, reused across answers; one FloorMass lives at a time per thread. Held by
   // reference: each access to a thread_local object goes through its initialization check.
@@ -771,6 +783,10 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   uint32_t floor_index = 0;
   const int32_t floor = mass.HeaviestFloor(building, &floor_weight, &floor_index);
   result->confidence = building_share * floor_weight / total;
+  double runner_up_weight = 0.0;
+  result->runner_up_floor = mass.RunnerUpFloor(building, floor_index, &runner_up_weight);
+  result->floor_share = total > 0.0 ? floor_weight / total : 0.0;
+  result->runner_up_share = total > 0.0 ? runner_up_weight / total : 0.0;
 
   // The position: the mean of that floor's position_places heaviest places, weighted with the
   // position temperature (sharper than the decision's: the floor is a vote over many places, the

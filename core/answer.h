@@ -51,6 +51,12 @@ struct AnswerOptions {
   // that names the answered floor, in [0, 1] (knn_position.h). Applied by SiteModel::Impl::ApplyRawKnn,
   // which has the raw readings; the answer functions here never apply it.
   double raw_knn_share = 0.0;
+  // Weight of the raw-RSSI kNN baseline's floor vote against the answer's own floor shares, in
+  // [0, 1] (knn_floor_vote.h); 0 keeps the answer's floor. Applied with raw_knn_share.
+  double knn_floor_weight = 0.0;
+  // Range (dB) of the RSSI shifts the raw-RSSI kNN answer searches for the scan's phone gain
+  // (knn_gain_offset.h), >= 0; 0 answers the readings as they are.
+  double knn_offset_range_db = 0.0;
   // The new-place probability's logistic fit on the nearest fingerprint distance (above); a slope
   // of 0 is not fitted.
   double new_place_offset = 0.0;

@@ -173,21 +173,36 @@ StatusOr<KnnAnswer> KnnLocalizer::Localize(const std::vector<Reading>& readings)
   candidates.resize(k);
 
   std::vector<double> weights(k);
-  for (size_t i = 0; i < k; ++i) weights[i] = 1.0 / (candidates[i].distance + 1e-6);
+  double distance_sum = 0.0;
+  for (size_t i = 0; i < k; ++i) {
+    weights[i] = 1.0 / (candidates[i].distance + 1e-6);
+    distance_sum += candidates[i].distance;
+  }
+  answer.mean_distance = distance_sum / static_cast<double>(k);
   int32_t building = WeightedVote(candidates, weights, [&](uint32_t s) {
     return std::make_pair(true, m.locations[s].building);
   });
   int32_t floor = WeightedVote(candidates, weights, [&](uint32_t s) {
     return std::make_pair(m.locations[s].building == building, m.locations[s].floor);
   });
-  double wx = 0.0, wy = 0.0, wsum = 0.0;
+  double wx = 0.0, wy = 0.0, wsum = 0.0, building_weight = 0.0;
   for (size_t i = 0; i < k; ++i) {
     const Location& loc = m.locations[candidates[i].scan];
-    if (loc.building != building || loc.floor != floor) continue;
+    if (loc.building != building) continue;
+    building_weight += weights[i];
+    auto vote = std::find_if(answer.floor_votes.begin(), answer.floor_votes.end(),
+                             [&](const auto& v) { return v.first == loc.floor; });
+    if (vote == answer.floor_votes.end()) {
+      answer.floor_votes.emplace_back(loc.floor, weights[i]);
+    } else {
+      vote->second += weights[i];
+    }
+    if (loc.floor != floor) continue;
     wx += weights[i] * loc.x;
     wy += weights[i] * loc.y;
     wsum += weights[i];
   }
+  for (auto& vote : answer.floor_votes) vote.second /= building_weight;
   answer.location = Location{building, floor, wx / wsum, wy / wsum};
   return answer;
 }

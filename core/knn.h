@@ -8,6 +8,7 @@
 #pragma once
 
 #include <memory>
+#include <utility>
 #include <vector>
 
 #include "core/features.h"
@@ -29,6 +30,11 @@ double PowedRssi(double rssi_dbm, double min_rssi_dbm, double beta);
 struct KnnAnswer {
   Location location;
   int32_t unknown_bssids = 0;
+  // Each floor of the answered building that a neighbour is on, with that floor's share of the
+  // building's neighbours' weight (the floor vote; shares add up to 1).
+  std::vector<std::pair<int32_t, double>> floor_votes;
+  // The mean Sorensen distance of the k nearest training scans (how well the survey explains the scan).
+  double mean_distance = 1.0;
 };
 
 // A fingerprint database. Thread-safe after construction (queries are const).

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <string>
 
+#include "core/knn_floor_vote.h"
+
 namespace fabloc {
 
 KnnScans KnnScans::From(const std::vector<LabelledScan>& scans, const Vocabulary& vocabulary) {
@@ -69,6 +71,15 @@ void BlendKnnPosition(const Location& knn, double share, Location* answer) {
   if (knn.building != answer->building || knn.floor != answer->floor) return;
   answer->x = (1.0 - share) * answer->x + share * knn.x;
   answer->y = (1.0 - share) * answer->y + share * knn.y;
+}
+
+bool UsesRawKnn(const AnswerOptions& options) {
+  return options.raw_knn_share > 0.0 || options.knn_floor_weight > 0.0;
+}
+
+void ApplyKnnAnswer(const KnnAnswer& knn, const AnswerOptions& options, LocalizeResult* result) {
+  if (VoteKnnFloor(knn, options.knn_floor_weight, result)) return;
+  BlendKnnPosition(knn.location, options.raw_knn_share, &result->location);
 }
 
 }  // namespace fabloc

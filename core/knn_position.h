@@ -8,13 +8,14 @@
 // database built from them. When the kNN answer names the answered building and floor, the
 // position moves AnswerOptions::raw_knn_share of the way to kNN's; the share is fitted per site on
 // held-out training users (tuning.h). The building, floor, confidence and new-place probability
-// stay the answer's.
+// stay the answer's, unless kNN's floor vote moves the answer to its floor (knn_floor_vote.h).
 #pragma once
 
 #include <cstdint>
 #include <memory>
 #include <vector>
 
+#include "core/answer.h"
 #include "core/features.h"
 #include "core/knn.h"
 #include "core/scan.h"
@@ -43,5 +44,14 @@ struct KnnScans {
 
 // Moves `answer` `share` of the way to `knn` when both name the same building and floor.
 void BlendKnnPosition(const Location& knn, double share, Location* answer);
+
+// Whether the answer of `options` uses the raw-RSSI kNN answer (its position share or its floor
+// vote), so that a model keeps the kNN database and its file the training scans' readings.
+bool UsesRawKnn(const AnswerOptions& options);
+
+// The raw-RSSI kNN answer `knn` applied to the posterior answer `result`: its floor vote
+// (knn_floor_vote.h, at options.knn_floor_weight), which may move the answer to kNN's floor and
+// position, and otherwise options.raw_knn_share of kNN's position (BlendKnnPosition).
+void ApplyKnnAnswer(const KnnAnswer& knn, const AnswerOptions& options, LocalizeResult* result);
 
 }  // namespace fabloc

@@ -33,7 +33,12 @@ constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // Version 7 added the posterior position's share of the raw-RSSI kNN position and the training
 // scans' raw readings it is computed from (knn_position.h) after the version 6 fields; older files
 // load with share 0 and no kNN database, answering as before.
-constexpr uint32_t kFormatVersion = 7;
+// Version 8 added the weight of the raw-RSSI kNN floor vote (knn_floor_vote.h) and the range of the
+// kNN answer's RSSI shift search (knn_gain_offset.h) after the version 7 fields; older files load
+// with weight 0 and range 0, answering as they did.
+constexpr uint32_t kFormatVersion = 8;
+// The widest kNN offset range a file may hold: phones' gains differ by far less.
+constexpr double kMaxKnnOffsetRangeDb = 40.0;
 constexpr uint32_t kOldestReadableVersion = 1;
 constexpr size_t kHeaderBytes = 8 + 4 + 4 + 8;  // magic, version, reserved, payload length
 constexpr size_t kTrailerBytes = 4;             // CRC-32 of header and payload
@@ -209,13 +214,15 @@ std::string SiteModel::Serialize() const {
   w.Put(m.track.heading_weight);
   w.PutArray(m.place_headings);
   w.Put(m.answer.raw_knn_share);
-  // The kNN scans only where the answer uses them: a site with share 0 stores none.
+  // The kNN scans only where the answer uses them: a site with share 0 and floor vote 0 stores none.
   const KnnScans none;
-  const KnnScans& knn = m.answer.raw_knn_share > 0.0 ? m.knn_scans : none;
+  const KnnScans& knn = UsesRawKnn(m.answer) ? m.knn_scans : none;
   w.PutArray(knn.offsets);
   w.PutArray(knn.aps);
   w.PutArray(knn.rssi_dbm);
   w.PutArray(knn.locations);
+  w.Put(m.answer.knn_floor_weight);
+  w.Put(m.answer.knn_offset_range_db);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -377,6 +384,19 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     }
   } else {
     answer.raw_knn_share = 0.0;
+  }
+  if (version >= 8) {
+    if (!r.Get(&answer.knn_floor_weight) || !r.Get(&answer.knn_offset_range_db)) return r.error();
+    if (!(answer.knn_floor_weight >= 0.0) || !(answer.knn_floor_weight <= 1.0)) {
+      return Status::DataLoss(name + ": corrupt model file: kNN floor vote weight out of [0, 1]");
+    }
+    if (!(answer.knn_offset_range_db >= 0.0) || !(answer.knn_offset_range_db <= kMaxKnnOffsetRangeDb)) {
+      return Status::DataLoss(name + ": corrupt model file: kNN offset range out of [0, " +
+                              std::to_string(static_cast<int>(kMaxKnnOffsetRangeDb)) + "] dB");
+    }
+  } else {
+    answer.knn_floor_weight = 0.0;
+    answer.knn_offset_range_db = 0.0;
   }
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");

@@ -6,6 +6,7 @@
 #include <chrono>
 #include <cmath>
 
+#include "core/knn_gain_offset.h"
 #include "core/site_model_impl.h"
 #include "core/track_fitting.h"
 #include "core/track_headings.h"
@@ -41,9 +42,9 @@ void SiteModel::Impl::BuildChildren() {
 void SiteModel::Impl::ApplyRawKnn(const std::vector<Reading>& readings, AnswerMode mode, const AnswerOptions& options,
                                   LocalizeResult* result) const {
   if (mode != AnswerMode::kPosterior || !(options.fingerprint_weight > 0.0)) return;
-  if (!knn || !(options.raw_knn_share > 0.0)) return;
-  auto nearest = knn->Localize(readings);
-  if (nearest.ok()) BlendKnnPosition(nearest->location, options.raw_knn_share, &result->location);
+  if (!knn || !UsesRawKnn(options)) return;
+  auto nearest = LocalizeAtBestOffset(*knn, readings, options.knn_offset_range_db);
+  if (nearest.ok()) ApplyKnnAnswer(*nearest, options, result);
 }
 
 void SiteModel::Impl::BuildTables() {
@@ -197,8 +198,8 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Train(const std::vector<La
     answer = std::move(calibrated).value();
   }
   (*impl)->answer = answer;
-  if (!(answer.raw_knn_share > 0.0)) {
-    // An answer without the kNN share keeps no kNN database (its model file stores none either).
+  if (!UsesRawKnn(answer)) {
+    // An answer without the kNN share or floor vote keeps no kNN database (its model file stores none either).
     (*impl)->knn_scans = KnnScans();
     (*impl)->knn.reset();
   }

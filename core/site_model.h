@@ -85,6 +85,12 @@ struct LocalizeResult {
   // Radius (m) around `location` holding the true position 68 % of the time, calibrated on held-out
   // training scans; 0 when the model carries no calibration (files before format version 3).
   double accuracy_m = 0.0;
+  // The posterior answer with fingerprint evidence: the answered floor's share of its building's
+  // weight, and the next heaviest floor of that building with its share (0 when none), which the
+  // raw-RSSI kNN floor vote weighs against kNN's (knn_floor_vote.h). 0 for other answers.
+  double floor_share = 0.0;
+  int32_t runner_up_floor = 0;
+  double runner_up_share = 0.0;
   std::vector<PlaceMatch> matches;     // best first, LocalizeOptions::top_k of them
   int32_t unknown_bssids = 0;
   int32_t known_readings = 0;

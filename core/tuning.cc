@@ -12,6 +12,7 @@
 #include <set>
 #include <thread>
 
+#include "core/knn_gain_offset.h"
 #include "core/site_model_impl.h"
 
 namespace fabloc {
@@ -199,20 +200,35 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
 std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, const std::vector<AnswerOptions>& options,
                                       int threads) {
   std::vector<MetricsAccumulator> acc(options.size());
-  const bool with_knn = std::any_of(options.begin(), options.end(), [](const AnswerOptions& o) { return o.raw_knn_share > 0.0; });
+  // The offset ranges (knn_gain_offset.h) of the candidates that use the raw-RSSI kNN answer, each
+  // answered once per query.
+  std::vector<double> ranges;
+  for (const AnswerOptions& o : options) {
+    if (UsesRawKnn(o) && std::find(ranges.begin(), ranges.end(), o.knn_offset_range_db) == ranges.end()) {
+      ranges.push_back(o.knn_offset_range_db);
+    }
+  }
   auto worker = [&](size_t first, size_t last) {
     std::vector<double> ll;
     FingerprintMatches matches;
+    std::vector<StatusOr<KnnAnswer>> knn;
     for (const Fold* fold : folds) {
       const SiteModel::Impl& model = *fold->model;
       for (const Query& q : fold->queries) {
         FastLogLikelihoods(model, q.scan, &ll);
         model.fingerprints.Matches(model.places, q.scan, &matches);
-        StatusOr<KnnAnswer> knn = Status::NotFound("no kNN database");
-        if (with_knn && model.knn) knn = model.knn->Localize(q.readings);
+        knn.clear();
+        for (double range : ranges) {
+          knn.push_back(model.knn ? LocalizeAtBestOffset(*model.knn, q.readings, range)
+                                  : StatusOr<KnnAnswer>(Status::NotFound("no kNN database")));
+        }
         for (size_t o = first; o < last; ++o) {
           LocalizeResult a = MakeFastAnswer(model.places, ll, &matches, AnswerMode::kPosterior, options[o], 0);
-          if (knn.ok()) BlendKnnPosition(knn->location, options[o].raw_knn_share, &a.location);
+          if (UsesRawKnn(options[o])) {
+            const size_t r = static_cast<size_t>(
+                std::find(ranges.begin(), ranges.end(), options[o].knn_offset_range_db) - ranges.begin());
+            if (knn[r].ok()) ApplyKnnAnswer(*knn[r], options[o], &a);
+          }
           acc[o].Add(q.truth, a.location);
         }
       }
@@ -291,8 +307,28 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   }
   scored = ScoreAnswers(folds, blends, threads);
   best = LeastMeanError(scored);
+  // Then the weight of the raw-RSSI kNN floor vote (knn_floor_vote.h), by building-and-floor
+  // accuracy first: it moves floors, and a moved answer takes kNN's position. The first candidate
+  // (neither) wins ties.
+  // With it, the range of the kNN answer's search for the phone's gain (knn_gain_offset.h).
+  std::vector<AnswerOptions> floor_votes;
+  for (double range : {0.0, 5.0, 10.0}) {
+    for (double weight : {0.0, 0.25, 0.5, 0.75}) {
+      AnswerOptions o = blends[best];
+      o.knn_floor_weight = weight;
+      o.knn_offset_range_db = range;
+      floor_votes.push_back(o);
+    }
+  }
+  scored = ScoreAnswers(folds, floor_votes, threads);
+  best = 0;
+  for (size_t o = 1; o < floor_votes.size(); ++o) {
+    const EvalMetrics& m = scored[o];
+    const EvalMetrics& b = scored[best];
+    if (m.score > b.score || (m.score == b.score && m.mean_error_m < b.mean_error_m)) best = o;
+  }
   *metrics = scored[best];
-  return blends[best];
+  return floor_votes[best];
 }
 
 // Whether `places` holds a place on the floor of `truth` within kMappedRadiusM of it.

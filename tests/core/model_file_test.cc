@@ -37,9 +37,11 @@ size_t VersionSixBytes(const SiteModel& model) {
 }
 // Version 7's raw kNN share and the kNN scans' four arrays.
 // A model whose raw kNN share is 0 stores no scans.
+// The bytes version 8 added at the end: the kNN floor vote's weight and the kNN offset range.
+constexpr size_t kVersionEightBytes = 2 * sizeof(double);
 size_t VersionSevenBytes(const SiteModel& model) {
   const KnnScans none;
-  const KnnScans& knn = model.impl().answer.raw_knn_share > 0.0 ? model.impl().knn_scans : none;
+  const KnnScans& knn = UsesRawKnn(model.impl().answer) ? model.impl().knn_scans : none;
   return sizeof(double) + 4 * sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) +
          knn.aps.size() * sizeof(uint32_t) + knn.rssi_dbm.size() * sizeof(float) + knn.size() * sizeof(Location);
 }
@@ -265,9 +267,14 @@ std::string WithoutLastSection(std::string bytes, size_t section, uint32_t versi
   return bytes;
 }
 
-// The model's file as version 6 wrote it: without the raw kNN share and the kNN scans.
+// The model's file as version 7 wrote it: without the kNN floor vote's weight.
+std::string AsVersionSeven(const SiteModel& model) {
+  return WithoutLastSection(model.Serialize(), kVersionEightBytes, 7);
+}
+
+// The model's file as version 6 wrote it: without the raw kNN share and the kNN scans either.
 std::string AsVersionSix(const SiteModel& model) {
-  return WithoutLastSection(model.Serialize(), VersionSevenBytes(model), 6);
+  return WithoutLastSection(AsVersionSeven(model), VersionSevenBytes(model), 6);
 }
 
 // The model's file as version 5 wrote it: without the tracked single-scan share and headings either.
@@ -327,13 +334,13 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 7u);
+  EXPECT_EQ(version, 8u);
 }
 
 // The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
 std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
   std::string bytes = model.Serialize();
-  const size_t at = bytes.size() - kTrailerBytes - VersionSevenBytes(model) - VersionSixBytes(model) - kVersionFiveBytes;
+  const size_t at = bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model) - kVersionFiveBytes;
   const double fields[3] = {share, offset, slope};
   std::memcpy(bytes.data() + at, fields, sizeof(fields));
   Reseal(&bytes);
@@ -395,7 +402,7 @@ TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
 // The model's file with its tracked single-scan share rewritten (resealed).
 std::string WithSingleScanShare(const SiteModel& model, double share) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSevenBytes(model) - VersionSixBytes(model), &share,
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model), &share,
               sizeof(share));
   Reseal(&bytes);
   return bytes;
@@ -456,9 +463,9 @@ TEST(ModelFileTest, PlaceHeadingsRoundTripAndBadOnesAreRefused) {
   auto loaded = SiteModel::Deserialize((*model)->Serialize(), "walked.fabloc");
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   EXPECT_EQ((*loaded)->Serialize(), (*model)->Serialize());
-  // The last heading is the array's last element, just before version 7's fields.
+  // The last heading is the array's last element, just before version 7's and 8's fields.
   std::string bytes = (*model)->Serialize();
-  const size_t headings_end = bytes.size() - kTrailerBytes - VersionSevenBytes(**model);
+  const size_t headings_end = bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(**model);
   const float out_of_range = 4.0f;
   std::memcpy(bytes.data() + headings_end - sizeof(float), &out_of_range, sizeof(float));
   Reseal(&bytes);
@@ -500,7 +507,7 @@ TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
 // The model's file with its raw kNN share rewritten (resealed).
 std::string WithRawKnnShare(const SiteModel& model, double raw) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionSevenBytes(model), &raw, sizeof(raw));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(model), &raw, sizeof(raw));
   Reseal(&bytes);
   return bytes;
 }
@@ -562,7 +569,7 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
   // A reading's access point beyond the vocabulary, behind a valid checksum.
   std::string bytes = model->Serialize();
   const KnnScans& knn = model->impl().knn_scans;
-  const size_t aps_at = bytes.size() - kTrailerBytes - VersionSevenBytes(*model) + sizeof(double) +
+  const size_t aps_at = bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(*model) + sizeof(double) +
                         sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) + sizeof(uint64_t);
   const uint32_t beyond = static_cast<uint32_t>(model->encoder().vocabulary().size());
   std::memcpy(bytes.data() + aps_at, &beyond, sizeof(beyond));
@@ -573,6 +580,55 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
   EXPECT_THAT(loaded.status().message(), HasSubstr("kNN scans: reading 0"));
 }
 
+// The model's file with its kNN floor vote weight and offset range rewritten (resealed).
+std::string WithKnnFloorWeight(const SiteModel& model, double weight, double range_db) {
+  std::string bytes = model.Serialize();
+  const double fields[2] = {weight, range_db};
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionEightBytes, fields, sizeof(fields));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// Version 7 files (before the kNN floor vote and offset search) load with weight 0 and range 0; a site whose answer uses only the
+// floor vote (raw share 0) still stores its kNN scans; the weight round-trips through a version 8
+// file, and one outside [0, 1] is refused.
+TEST(ModelFileTest, VersionSevenFileLoadsWithoutTheKnnFloorVote) {
+  auto trained = TrainSmallSite();
+  ASSERT_NE(trained, nullptr);
+  auto built = BuildModelImpl(testing::MakeSyntheticSite({.locations_per_floor = 6}), TrainOptions(),
+                              DetectorParams{0.61, 0.003});
+  ASSERT_TRUE(built.ok()) << built.status().ToString();
+  auto voting = std::make_shared<SiteModel::Impl>(trained->impl());
+  voting->knn_scans = (*built)->knn_scans;
+  voting->knn = (*built)->knn;
+  voting->answer.raw_knn_share = 0.0;
+  voting->answer.knn_floor_weight = 0.5;
+  voting->answer.knn_offset_range_db = 5.0;
+  auto model = std::make_shared<const SiteModel>(voting);
+  auto loaded = SiteModel::Deserialize(model->Serialize(), "v8.fabloc");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_EQ((*loaded)->impl().answer.knn_floor_weight, 0.5);
+  EXPECT_EQ((*loaded)->impl().answer.knn_offset_range_db, 5.0);
+  ASSERT_NE((*loaded)->impl().knn, nullptr) << "the floor vote alone keeps the kNN scans";
+  EXPECT_EQ((*loaded)->Serialize(), model->Serialize());
+  auto seven = SiteModel::Deserialize(AsVersionSeven(*model), "v7.fabloc");
+  ASSERT_TRUE(seven.ok()) << seven.status().ToString();
+  EXPECT_EQ((*seven)->impl().answer.knn_floor_weight, 0.0);
+  EXPECT_EQ((*seven)->impl().answer.knn_offset_range_db, 0.0);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (double weight : {-0.25, 1.25, nan}) {
+    auto bad = SiteModel::Deserialize(WithKnnFloorWeight(*model, weight, 5.0), "vote.fabloc");
+    EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss) << weight;
+    EXPECT_THAT(bad.status().message(), HasSubstr("vote.fabloc"));
+    EXPECT_THAT(bad.status().message(), HasSubstr("floor vote weight out of [0, 1]"));
+  }
+  for (double range : {-1.0, 41.0, nan}) {
+    auto bad = SiteModel::Deserialize(WithKnnFloorWeight(*model, 0.5, range), "range.fabloc");
+    EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss) << range;
+    EXPECT_THAT(bad.status().message(), HasSubstr("kNN offset range out of [0, 40] dB"));
+  }
+}
+
 // Version 1 files (before the posterior's fingerprint weight) still load, with the weight 0 they
 // were tuned with, and are written back as the current version.
 TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
@@ -581,7 +637,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 7u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 8u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -591,7 +647,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 7u);
+  EXPECT_EQ(version, 8u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);
