@@ -294,26 +294,31 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   scored = ScoreAnswers(folds, positions, threads);
   best = LeastMeanError(scored);
   // At that position setting, the share of the voters' kNN position (answer.h) and of the raw-RSSI
-  // kNN position (knn_position.h), chosen together: the two pull toward neighbouring estimates, so
-  // each one's best share depends on the other's.
+  // kNN position (knn_position.h), with the range of the kNN answer's search for the phone's gain
+  // (knn_gain_offset.h), chosen together: the two shares pull toward neighbouring estimates, so
+  // each one's best share depends on the other's, and on how good the kNN answer is. Range 0 comes
+  // first, so that it wins where the range changes nothing (share 0).
+  constexpr double kOffsetRangesDb[] = {0.0, 5.0, 10.0};
   std::vector<AnswerOptions> blends;
-  for (double voters : {0.0, 0.25, 0.5, 0.75}) {
-    for (double raw : {0.0, 0.25, 0.5, 0.75, 1.0}) {
-      AnswerOptions o = positions[best];
-      o.position_knn_blend = voters;
-      o.raw_knn_share = raw;
-      blends.push_back(o);
+  for (double range : kOffsetRangesDb) {
+    for (double voters : {0.0, 0.25, 0.5, 0.75}) {
+      for (double raw : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+        AnswerOptions o = positions[best];
+        o.position_knn_blend = voters;
+        o.raw_knn_share = raw;
+        o.knn_offset_range_db = range;
+        blends.push_back(o);
+      }
     }
   }
   scored = ScoreAnswers(folds, blends, threads);
   best = LeastMeanError(scored);
-  // Then the weight of the raw-RSSI kNN floor vote (knn_floor_vote.h), by building-and-floor
-  // accuracy first: it moves floors, and a moved answer takes kNN's position. The first candidate
-  // (neither) wins ties.
-  // With it, the range of the kNN answer's search for the phone's gain (knn_gain_offset.h).
-  std::vector<AnswerOptions> floor_votes;
-  for (double range : {0.0, 5.0, 10.0}) {
-    for (double weight : {0.0, 0.25, 0.5, 0.75}) {
+  // Then the weight of the raw-RSSI kNN floor vote (knn_floor_vote.h), with the kNN answer's range
+  // again (the floor vote may want another), by building-and-floor accuracy first: it moves floors,
+  // and a moved answer takes kNN's position. The answer chosen so far (weight 0) wins ties.
+  std::vector<AnswerOptions> floor_votes{blends[best]};
+  for (double range : kOffsetRangesDb) {
+    for (double weight : {0.25, 0.5, 0.75}) {
       AnswerOptions o = blends[best];
       o.knn_floor_weight = weight;
       o.knn_offset_range_db = range;

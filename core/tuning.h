@@ -5,7 +5,8 @@
 // scans: building-and-floor accuracy first, then the mean error of the right answers, with FAB-MAP's
 // own answer (the posterior without fingerprint evidence, or top-1). The posterior answer's
 // decision (fingerprint weight, temperature) and position (position temperature, places averaged,
-// share of the kNN position) are then fitted at that detector on that fold and on a second one holding out other users, and
+// shares of the voters' and the raw-RSSI kNN positions, the kNN answer's RSSI shift range, then the
+// weight of the raw-RSSI kNN floor vote) are then fitted at that detector on that fold and on a second one holding out other users, and
 // the accuracy radii of both answers calibrated on those folds and two more (accuracy_calibration.h),
 // so that they follow most of the site's users; the new-place probability is fitted on a model
 // trained without one of the site's floors. On a large site the detector lattice is scored on

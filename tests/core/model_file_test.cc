@@ -245,7 +245,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 8u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 9u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -267,7 +267,7 @@ std::string WithoutLastSection(std::string bytes, size_t section, uint32_t versi
   return bytes;
 }
 
-// The model's file as version 7 wrote it: without the kNN floor vote's weight.
+// The model's file as version 7 wrote it: without the kNN floor vote's weight and offset range.
 std::string AsVersionSeven(const SiteModel& model) {
   return WithoutLastSection(model.Serialize(), kVersionEightBytes, 7);
 }
