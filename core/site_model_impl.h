@@ -46,10 +46,12 @@ struct SiteModel::Impl {
 
   // Fills child_offsets/children from tree.parent.
   void BuildChildren();
-  // The answer `result` of `readings` in `mode` moved options.raw_knn_share of the way to the kNN
-  // position (BlendKnnPosition, knn_position.h) when it is the posterior answer with fingerprint
-  // evidence; unchanged otherwise, without a kNN database, with share 0, or when kNN cannot answer
-  // the readings. Every path that answers a scan (Localize, tracking, tuning) ends with it.
+  // The answer `result` of `readings` in `mode` with the raw-RSSI kNN answer applied (ApplyKnnAnswer,
+  // knn_position.h: its floor vote, else options.raw_knn_share of its position; the kNN answer at
+  // the scan's best RSSI shift, knn_gain_offset.h) when it is the posterior answer with fingerprint
+  // evidence; unchanged otherwise, without a kNN database, when neither share nor weight is above
+  // 0, or when kNN cannot answer the readings. Every path that answers a scan (Localize, tracking,
+  // tuning) ends with it.
   void ApplyRawKnn(const std::vector<Reading>& readings, AnswerMode mode, const AnswerOptions& options,
                    LocalizeResult* result) const;
   // Recomputes `tables` for `detector`.
