@@ -375,20 +375,33 @@ StatusOr<KnnAnswer> KnnLocalizer::Localize(const std::vector<Reading>& readings)
   thread_local std::vector<double> weights;
   KnnAnswer answer;
   FABLOC_RETURN_IF_ERROR(m.Search(readings, &nearest, &weights, &answer.unknown_bssids));
+  double distance_sum = 0.0;
+  for (const Neighbour& n : nearest) distance_sum += n.distance;
+  answer.mean_distance = nearest.empty() ? 1.0 : distance_sum / static_cast<double>(nearest.size());
   int32_t building = WeightedVote(nearest, weights, [&](uint32_t s) {
     return std::make_pair(true, m.locations[s].building);
   });
   int32_t floor = WeightedVote(nearest, weights, [&](uint32_t s) {
     return std::make_pair(m.locations[s].building == building, m.locations[s].floor);
   });
-  double wx = 0.0, wy = 0.0, wsum = 0.0;
+  double wx = 0.0, wy = 0.0, wsum = 0.0, building_weight = 0.0;
   for (size_t i = 0; i < nearest.size(); ++i) {
     const Location& loc = m.locations[nearest[i].scan];
-    if (loc.building != building || loc.floor != floor) continue;
+    if (loc.building != building) continue;
+    building_weight += weights[i];
+    auto vote = std::find_if(answer.floor_votes.begin(), answer.floor_votes.end(),
+                             [&](const auto& v) { return v.first == loc.floor; });
+    if (vote == answer.floor_votes.end()) {
+      answer.floor_votes.emplace_back(loc.floor, weights[i]);
+    } else {
+      vote->second += weights[i];
+    }
+    if (loc.floor != floor) continue;
     wx += weights[i] * loc.x;
     wy += weights[i] * loc.y;
     wsum += weights[i];
   }
+  for (auto& vote : answer.floor_votes) vote.second /= building_weight;
   answer.location = Location{building, floor, wx / wsum, wy / wsum};
   return answer;
 }

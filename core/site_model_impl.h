@@ -46,15 +46,18 @@ struct SiteModel::Impl {
 
   // Fills child_offsets/children from tree.parent.
   void BuildChildren();
-  // The answer `result` of `readings` in `mode` moved options.raw_knn_share of the way to the kNN
-  // position (BlendKnnPosition, knn_position.h) when it is the posterior answer with fingerprint
-  // evidence; unchanged otherwise, without a kNN database, with share 0, or when kNN cannot answer
-  // the readings. Every path that answers a scan (Localize, tracking, tuning) ends with it.
+  // The answer `result` of `readings` in `mode` with the raw-RSSI kNN answer applied (ApplyKnnAnswer,
+  // knn_position.h: its floor vote, else options.raw_knn_share of its position; the kNN answer at
+  // the scan's best RSSI shift, knn_gain_offset.h) when it is the posterior answer with fingerprint
+  // evidence; unchanged otherwise, without a kNN database, when neither share nor weight is above
+  // 0, or when kNN cannot answer the readings. Every path that answers a scan (Localize, tracking,
+  // tuning) ends with it.
   void ApplyRawKnn(const std::vector<Reading>& readings, AnswerMode mode, const AnswerOptions& options,
                    LocalizeResult* result) const;
-  // Whether an answer in `mode` with `options` takes the raw-RSSI kNN share: the posterior answer
-  // with fingerprint evidence and a share above 0. ApplyRawKnn and tuning's scoring both ask it.
-  static bool TakesRawKnnShare(AnswerMode mode, const AnswerOptions& options);
+  // Whether an answer in `mode` with `options` takes the raw-RSSI kNN answer: the posterior answer
+  // with fingerprint evidence and a kNN share or floor vote above 0 (UsesRawKnn). ApplyRawKnn and
+  // tuning's scoring both ask it.
+  static bool TakesRawKnnAnswer(AnswerMode mode, const AnswerOptions& options);
   // Recomputes `tables` for `detector`.
   void BuildTables();
   // Recomputes `fingerprints`, `ap_places` and `areas` from `places` (independent of the detector).

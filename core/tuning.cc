@@ -12,6 +12,7 @@
 #include <set>
 #include <thread>
 
+#include "core/knn_gain_offset.h"
 #include "core/site_model_impl.h"
 
 namespace fabloc {
@@ -199,23 +200,35 @@ StatusOr<Fold> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptio
 std::vector<EvalMetrics> ScoreAnswers(const std::vector<const Fold*>& folds, const std::vector<AnswerOptions>& options,
                                       int threads) {
   std::vector<MetricsAccumulator> acc(options.size());
-  const bool with_knn = std::any_of(options.begin(), options.end(), [](const AnswerOptions& o) {
-    return SiteModel::Impl::TakesRawKnnShare(AnswerMode::kPosterior, o);
-  });
+  // The offset ranges (knn_gain_offset.h) of the candidates that use the raw-RSSI kNN answer, each
+  // answered once per query.
+  std::vector<double> ranges;
+  for (const AnswerOptions& o : options) {
+    if (SiteModel::Impl::TakesRawKnnAnswer(AnswerMode::kPosterior, o) &&
+        std::find(ranges.begin(), ranges.end(), o.knn_offset_range_db) == ranges.end()) {
+      ranges.push_back(o.knn_offset_range_db);
+    }
+  }
   auto worker = [&](size_t first, size_t last) {
     std::vector<double> ll;
     FingerprintMatches matches;
+    std::vector<StatusOr<KnnAnswer>> knn;
     for (const Fold* fold : folds) {
       const SiteModel::Impl& model = *fold->model;
       for (const Query& q : fold->queries) {
         FastLogLikelihoods(model, q.scan, &ll);
         model.fingerprints.Matches(model.places, q.scan, &matches);
-        StatusOr<KnnAnswer> knn = Status::NotFound("no kNN database");
-        if (with_knn && model.knn) knn = model.knn->Localize(q.readings);
+        knn.clear();
+        for (double range : ranges) {
+          knn.push_back(model.knn ? LocalizeAtBestOffset(*model.knn, q.readings, range)
+                                  : StatusOr<KnnAnswer>(Status::NotFound("no kNN database")));
+        }
         for (size_t o = first; o < last; ++o) {
           LocalizeResult a = MakeFastAnswer(model.places, ll, &matches, AnswerMode::kPosterior, options[o], 0);
-          if (knn.ok() && SiteModel::Impl::TakesRawKnnShare(AnswerMode::kPosterior, options[o])) {
-            BlendKnnPosition(knn->location, options[o].raw_knn_share, &a.location);
+          if (SiteModel::Impl::TakesRawKnnAnswer(AnswerMode::kPosterior, options[o])) {
+            const size_t r = static_cast<size_t>(
+                std::find(ranges.begin(), ranges.end(), options[o].knn_offset_range_db) - ranges.begin());
+            if (knn[r].ok()) ApplyKnnAnswer(*knn[r], options[o], &a);
           }
           acc[o].Add(q.truth, a.location);
         }
@@ -282,21 +295,46 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
   scored = ScoreAnswers(folds, positions, threads);
   best = LeastMeanError(scored);
   // At that position setting, the share of the voters' kNN position (answer.h) and of the raw-RSSI
-  // kNN position (knn_position.h), chosen together: the two pull toward neighbouring estimates, so
-  // each one's best share depends on the other's.
+  // kNN position (knn_position.h), with the range of the kNN answer's search for the phone's gain
+  // (knn_gain_offset.h), chosen together: the two shares pull toward neighbouring estimates, so
+  // each one's best share depends on the other's, and on how good the kNN answer is. Range 0 comes
+  // first, so that it wins where the range changes nothing (share 0).
+  constexpr double kOffsetRangesDb[] = {0.0, 5.0, 10.0};
   std::vector<AnswerOptions> blends;
-  for (double voters : {0.0, 0.25, 0.5, 0.75}) {
-    for (double raw : {0.0, 0.25, 0.5, 0.75, 1.0}) {
-      AnswerOptions o = positions[best];
-      o.position_knn_blend = voters;
-      o.raw_knn_share = raw;
-      blends.push_back(o);
+  for (double range : kOffsetRangesDb) {
+    for (double voters : {0.0, 0.25, 0.5, 0.75}) {
+      for (double raw : {0.0, 0.25, 0.5, 0.75, 1.0}) {
+        AnswerOptions o = positions[best];
+        o.position_knn_blend = voters;
+        o.raw_knn_share = raw;
+        o.knn_offset_range_db = range;
+        blends.push_back(o);
+      }
     }
   }
   scored = ScoreAnswers(folds, blends, threads);
   best = LeastMeanError(scored);
+  // Then the weight of the raw-RSSI kNN floor vote (knn_floor_vote.h), with the kNN answer's range
+  // again (the floor vote may want another), by building-and-floor accuracy first: it moves floors,
+  // and a moved answer takes kNN's position. The answer chosen so far (weight 0) wins ties.
+  std::vector<AnswerOptions> floor_votes{blends[best]};
+  for (double range : kOffsetRangesDb) {
+    for (double weight : {0.25, 0.5, 0.75}) {
+      AnswerOptions o = blends[best];
+      o.knn_floor_weight = weight;
+      o.knn_offset_range_db = range;
+      floor_votes.push_back(o);
+    }
+  }
+  scored = ScoreAnswers(folds, floor_votes, threads);
+  best = 0;
+  for (size_t o = 1; o < floor_votes.size(); ++o) {
+    const EvalMetrics& m = scored[o];
+    const EvalMetrics& b = scored[best];
+    if (m.score > b.score || (m.score == b.score && m.mean_error_m < b.mean_error_m)) best = o;
+  }
   *metrics = scored[best];
-  return blends[best];
+  return floor_votes[best];
 }
 
 // Whether `places` holds a place on the floor of `truth` within kMappedRadiusM of it.
