@@ -16,9 +16,7 @@
 #include <atomic>
 #include <charconv>
 #include <chrono>
-#include <condition_variable>
 #include <cstdlib>
-#include <mutex>
 #include <thread>
 #include <string_view>
 #include <vector>
@@ -38,28 +36,28 @@ namespace {
 constexpr const char* kJson = "application/json";
 constexpr const char* kSitePattern = "([^/:]+)";
 
-// An answer that arrives on another thread; the httplib thread waits for it.
+// An answer that arrives on another thread; the httplib thread waits for it. One futex word and
+// no mutex: under load the answer always comes from a pool thread, and a condition variable
+// notified under its lock made the woken thread block again on that lock, a second sleep and wake
+// per request.
 class PendingStatus {
  public:
   LocalizerService::Done Callback(std::shared_ptr<PendingStatus> self) {
     return [self](const Status& s) {
-      std::lock_guard<std::mutex> lock(self->mu_);
       self->status_ = s;
-      self->done_ = true;
-      self->cv_.notify_all();
+      // Sequentially consistent, so the waker cannot miss a waiter that is just going to sleep.
+      self->done_.store(1);
+      self->done_.notify_one();
     };
   }
   Status Wait() {
-    std::unique_lock<std::mutex> lock(mu_);
-    cv_.wait(lock, [this] { return done_; });
+    done_.wait(0);
     return status_;
   }
 
  private:
-  std::mutex mu_;
-  std::condition_variable cv_;
-  bool done_ = false;
-  Status status_;
+  std::atomic<int> done_{0};
+  Status status_;  // written before done_ is set, read after it is seen
 };
 
 Status WaitFor(const std::function<void(LocalizerService::Done)>& start) {
