@@ -16,7 +16,9 @@
 #include <atomic>
 #include <charconv>
 #include <chrono>
+#include <condition_variable>
 #include <cstdlib>
+#include <mutex>
 #include <thread>
 #include <string_view>
 #include <vector>
@@ -36,28 +38,32 @@ namespace {
 constexpr const char* kJson = "application/json";
 constexpr const char* kSitePattern = "([^/:]+)";
 
-// An answer that arrives on another thread; the httplib thread waits for it. One futex word and
-// no mutex: under load the answer always comes from a pool thread, and a condition variable
-// notified under its lock made the woken thread block again on that lock, a second sleep and wake
-// per request.
+// An answer that arrives on another thread; the httplib thread waits for it. The answering thread
+// wakes the waiter after releasing the lock (the callback's shared_ptr keeps this alive): woken
+// under the lock, the waiter would block again on it at once, a second sleep and wake per request.
 class PendingStatus {
  public:
   LocalizerService::Done Callback(std::shared_ptr<PendingStatus> self) {
     return [self](const Status& s) {
-      self->status_ = s;
-      // Sequentially consistent, so the waker cannot miss a waiter that is just going to sleep.
-      self->done_.store(1);
-      self->done_.notify_one();
+      {
+        std::lock_guard<std::mutex> lock(self->mu_);
+        self->status_ = s;
+        self->done_ = true;
+      }
+      self->cv_.notify_one();
     };
   }
   Status Wait() {
-    done_.wait(0);
+    std::unique_lock<std::mutex> lock(mu_);
+    cv_.wait(lock, [this] { return done_; });
     return status_;
   }
 
  private:
-  std::atomic<int> done_{0};
-  Status status_;  // written before done_ is set, read after it is seen
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool done_ = false;
+  Status status_;
 };
 
 Status WaitFor(const std::function<void(LocalizerService::Done)>& start) {
