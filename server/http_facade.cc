@@ -38,15 +38,19 @@ namespace {
 constexpr const char* kJson = "application/json";
 constexpr const char* kSitePattern = "([^/:]+)";
 
-// An answer that arrives on another thread; the httplib thread waits for it.
+// An answer that arrives on another thread; the httplib thread waits for it. The answering thread
+// wakes the waiter after releasing the lock (the callback's shared_ptr keeps this alive): woken
+// under the lock, the waiter would block again on it at once, a second sleep and wake per request.
 class PendingStatus {
  public:
   LocalizerService::Done Callback(std::shared_ptr<PendingStatus> self) {
     return [self](const Status& s) {
-      std::lock_guard<std::mutex> lock(self->mu_);
-      self->status_ = s;
-      self->done_ = true;
-      self->cv_.notify_all();
+      {
+        std::lock_guard<std::mutex> lock(self->mu_);
+        self->status_ = s;
+        self->done_ = true;
+      }
+      self->cv_.notify_one();
     };
   }
   Status Wait() {
