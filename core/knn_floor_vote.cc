@@ -22,6 +22,7 @@ bool VoteKnnFloor(const KnnAnswer& knn, double weight, LocalizeResult* result) {
   const double theirs = (1.0 - weight) * answer_other + weight * KnnShare(knn, other);
   if (!(theirs > own)) return false;
   answer = knn.location;
+  result->floor_from_knn_vote = true;
   return true;
 }
 

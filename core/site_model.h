@@ -91,6 +91,9 @@ struct LocalizeResult {
   double floor_share = 0.0;
   int32_t runner_up_floor = 0;
   double runner_up_share = 0.0;
+  // The raw-RSSI kNN floor vote took kNN's floor over the answer's own (knn_floor_vote.h). The
+  // tracked posterior weighs FAB-MAP's evidence only, so a tracked answer keeps such a scan's answer.
+  bool floor_from_knn_vote = false;
   std::vector<PlaceMatch> matches;     // best first, LocalizeOptions::top_k of them
   int32_t unknown_bssids = 0;
   int32_t known_readings = 0;

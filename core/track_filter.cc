@@ -346,10 +346,12 @@ Status TrackParams::Validate() const {
   return Status::Ok();
 }
 
-bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
-                  const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
-                  int position_places, LocalizeResult* answer, TrackState* next,
-                  const AccuracyCalibration* calibration, const std::vector<float>* place_headings) {
+// AdvanceTrack for every answer but one whose floor the kNN floor vote chose.
+static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
+                                 const TrackState& previous, double elapsed_s, int64_t timestamp_ms,
+                                 const TrackParams& params, int position_places, LocalizeResult* answer,
+                                 TrackState* next, const AccuracyCalibration* calibration,
+                                 const std::vector<float>* place_headings) {
   thread_local std::vector<TrackPlace> posterior, averaged;
   averaged.clear();
   const LocalizeResult single = *answer;
@@ -408,6 +410,23 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
   BlendTowardsSingle(single.location, params.single_share, &answer->location);
   calibrate();
   CarryAnchor(previous, single.location, restarted, params, next);
+  return restarted;
+}
+
+bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
+                  const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
+                  int position_places, LocalizeResult* answer, TrackState* next,
+                  const AccuracyCalibration* calibration, const std::vector<float>* place_headings) {
+  const LocalizeResult single = *answer;
+  const bool restarted = AdvanceFilteredTrack(locations, evidence, previous, elapsed_s, timestamp_ms, params,
+                                              position_places, answer, next, calibration, place_headings);
+  if (single.floor_from_knn_vote) {
+    // The filter's posterior never saw the vote that chose this floor: the scan's answer stands,
+    // and the track goes on from its evidence.
+    answer->location = single.location;
+    answer->confidence = single.confidence;
+    answer->accuracy_m = single.accuracy_m;
+  }
   return restarted;
 }
 

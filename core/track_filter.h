@@ -95,6 +95,8 @@ struct TrackState {
 // none) and a heading_weight, a track with an anchor on the scan's floor weighs each place's
 // evidence by how well the place's heading agrees with the track's (TrackParams::heading_weight). `next` receives the state to carry. Returns
 // true when the prediction did not support the evidence and the track restarted from this scan.
+// A scan whose floor the raw-RSSI kNN floor vote chose (LocalizeResult::floor_from_knn_vote) keeps
+// its own location, confidence and accuracy_m: the filter weighs FAB-MAP's evidence only.
 bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
                   int position_places, LocalizeResult* answer, TrackState* next,

@@ -216,6 +216,28 @@ TEST(TrackFilterTest, AScanSureOfItsFloorKeepsItAndAnUnsureOneFollowsTheTrack) {
   EXPECT_EQ(unsure.location.floor, 0);  // the floor penalty outweighs a scan this unsure
 }
 
+TEST(TrackFilterTest, AFloorTheKnnVoteChoseKeepsTheScansAnswer) {
+  const std::vector<Location> places = Corridor();
+  const TrackState state = WalkOnFloorZero(places);
+  // FAB-MAP's evidence stays on floor 0, but the raw-RSSI kNN vote moved the answer to floor 1.
+  const std::vector<PlaceEvidence> evidence = EvidenceAround(places, 36.0, 0);
+  LocalizeResult voted;
+  voted.location = Location{0, 1, 37.5, 0.0};
+  voted.confidence = 0.3;
+  voted.accuracy_m = 4.0;
+  voted.floor_from_knn_vote = true;
+  LocalizeResult plain = voted;
+  plain.floor_from_knn_vote = false;
+  TrackState next;
+  ASSERT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 10000, WalkParams(), 4, &voted, &next));
+  EXPECT_EQ(voted.location.floor, 1);
+  EXPECT_EQ(voted.location.x, 37.5);
+  EXPECT_EQ(voted.accuracy_m, 4.0);
+  EXPECT_FALSE(next.empty());  // the track goes on from the scan's evidence
+  ASSERT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 10000, WalkParams(), 4, &plain, &next));
+  EXPECT_EQ(plain.location.floor, 0);  // without the vote, the track decides this unsure scan's floor
+}
+
 TEST(TrackFilterTest, TrackedAccuracyIsTheCalibratedRadiusOfTheAveragedPlaces) {
   const std::vector<Location> places = Corridor();
   const TrackState state = WalkOnFloorZero(places);
