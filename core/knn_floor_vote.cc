@@ -1,6 +1,8 @@
 // The answer's floor against the raw-RSSI kNN floor vote; see knn_floor_vote.h.
 #include "core/knn_floor_vote.h"
 
+#include <algorithm>
+
 namespace fabloc {
 namespace {
 
@@ -22,6 +24,10 @@ bool VoteKnnFloor(const KnnAnswer& knn, double weight, LocalizeResult* result) {
   const double theirs = (1.0 - weight) * answer_other + weight * KnnShare(knn, other);
   if (!(theirs > own)) return false;
   answer = knn.location;
+  // The confidence is the answered floor's mass: the building's mass times the winning floor's
+  // blended share, no longer the share of the floor the answer left.
+  const double building_mass = result->floor_share > 0.0 ? result->confidence / result->floor_share : 1.0;
+  result->confidence = std::min(1.0, building_mass * theirs);
   result->floor_from_knn_vote = true;
   return true;
 }

@@ -20,7 +20,9 @@
 
 namespace fabloc {
 
-// Whether `result` takes `knn`'s floor and position at weight `weight` (above); true moves it.
+// Whether `result` takes `knn`'s floor and position at weight `weight` (above); true moves it, sets
+// its confidence to the building's mass times the new floor's blended score, and marks it
+// (LocalizeResult::floor_from_knn_vote).
 bool VoteKnnFloor(const KnnAnswer& knn, double weight, LocalizeResult* result);
 
 }  // namespace fabloc

@@ -44,6 +44,21 @@ TEST(KnnFloorVoteTest, WeightZeroAndAnotherBuildingKeepTheAnswer) {
   EXPECT_EQ(r.location.x, 10.0);
 }
 
+TEST(KnnFloorVoteTest, AMovedAnswersConfidenceIsItsNewFloorsMass) {
+  // The building holds 0.8 of the mass: floor 2 at 0.6 of it (confidence 0.48), floor 3 at 0.4.
+  const KnnAnswer knn = Knn(1, 3, {{3, 0.8}, {2, 0.2}});
+  LocalizeResult moved = Answer(2, 0.6, 3, 0.4);
+  moved.confidence = 0.48;
+  ASSERT_TRUE(VoteKnnFloor(knn, 0.3, &moved));
+  // Floor 3 scores 0.7 * 0.4 + 0.3 * 0.8 = 0.52 of the building's 0.8.
+  EXPECT_NEAR(moved.confidence, 0.416, 1e-12);
+  LocalizeResult sure_knn = Answer(2, 0.6, 3, 0.4);
+  sure_knn.confidence = 0.48;
+  ASSERT_TRUE(VoteKnnFloor(Knn(1, 3, {{3, 1.0}}), 0.75, &sure_knn));
+  // 0.25 * 0.4 + 0.75 * 1.0 = 0.85 of 0.8.
+  EXPECT_NEAR(sure_knn.confidence, 0.68, 1e-12);
+}
+
 TEST(KnnFloorVoteTest, TheWeightedSharesDecide) {
   // The answer: floor 2 at 0.6, floor 3 at 0.4; kNN: floor 3 at 0.8, floor 2 at 0.2. At weight w
   // floor 3 wins when 0.4 + 0.4 w > 0.6 - 0.4 w, that is w > 0.25.
@@ -57,6 +72,8 @@ TEST(KnnFloorVoteTest, TheWeightedSharesDecide) {
   EXPECT_EQ(moved.location.floor, 3);
   EXPECT_EQ(moved.location.x, 30.0);
   EXPECT_EQ(moved.location.y, 40.0);
+  EXPECT_TRUE(moved.floor_from_knn_vote);
+  EXPECT_FALSE(kept.floor_from_knn_vote);
   // kNN's floor that is not the answer's runner-up has share 0 for the answer: floor 3 wins when
   // 0.8 w > 0.6 - 0.4 w, that is w > 0.5.
   LocalizeResult third = Answer(2, 0.6, 4, 0.4);
