@@ -7,7 +7,9 @@ StatusOr<KnnAnswer> LocalizeAtBestOffset(const KnnLocalizer& knn, const std::vec
                                          double range_db) {
   StatusOr<KnnAnswer> best = knn.Localize(readings);
   if (!best.ok() || !(range_db > 0.0)) return best;
-  std::vector<Reading> shifted = readings;
+  // Per-thread, so that the shifted copies reuse their storage from query to query.
+  thread_local std::vector<Reading> shifted;
+  shifted = readings;
   for (double step : {-1.0, -0.5, 0.5, 1.0}) {
     for (size_t i = 0; i < readings.size(); ++i) shifted[i].rssi_dbm = readings[i].rssi_dbm + step * range_db;
     StatusOr<KnnAnswer> answer = knn.Localize(shifted);

@@ -256,6 +256,18 @@ size_t LeastMeanError(const std::vector<EvalMetrics>& scored) {
   return best;
 }
 
+// The first of `scored` with the highest building-and-floor score, the least mean 2D error among
+// those (the earlier candidate wins a tie).
+size_t BestScoreThenMeanError(const std::vector<EvalMetrics>& scored) {
+  size_t best = 0;
+  for (size_t o = 1; o < scored.size(); ++o) {
+    const EvalMetrics& m = scored[o];
+    const EvalMetrics& b = scored[best];
+    if (m.score > b.score || (m.score == b.score && m.mean_error_m < b.mean_error_m)) best = o;
+  }
+  return best;
+}
+
 // Fits the posterior answer to the site, at a fixed detector setting, in two stages scored on the
 // held-out scans of `folds`: first the building-and-floor decision (the fingerprint weight and the
 // temperature; building-and-floor accuracy first, then the mean 2D error), then the position at that
@@ -276,12 +288,7 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
     }
   }
   std::vector<EvalMetrics> scored = ScoreAnswers(folds, decisions, threads);
-  size_t best = 0;
-  for (size_t o = 1; o < decisions.size(); ++o) {
-    const EvalMetrics& m = scored[o];
-    const EvalMetrics& b = scored[best];
-    if (m.score > b.score || (m.score == b.score && m.mean_error_m < b.mean_error_m)) best = o;
-  }
+  size_t best = BestScoreThenMeanError(scored);
   const AnswerOptions decided = decisions[best];
   std::vector<AnswerOptions> positions{decided};
   for (double temperature : {0.02, 0.05, 0.1, 0.2}) {
@@ -327,12 +334,7 @@ AnswerOptions TuneAnswer(const std::vector<const Fold*>& folds, const AnswerOpti
     }
   }
   scored = ScoreAnswers(folds, floor_votes, threads);
-  best = 0;
-  for (size_t o = 1; o < floor_votes.size(); ++o) {
-    const EvalMetrics& m = scored[o];
-    const EvalMetrics& b = scored[best];
-    if (m.score > b.score || (m.score == b.score && m.mean_error_m < b.mean_error_m)) best = o;
-  }
+  best = BestScoreThenMeanError(scored);
   *metrics = scored[best];
   return floor_votes[best];
 }
