@@ -168,6 +168,8 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
                    {"smooth", fit.params.smooth},
                    {"single_share", fit.params.single_share},
                    {"heading_weight", fit.params.heading_weight},
+                   {"folds", fit.folds},
+                   {"worst_fold_ratio", fit.worst_fold_ratio},
                    {"held_out_steps", fit.held_out_steps},
                    {"single_scan_mean_error_m", fit.single_mean_error_m},
                    {"single_scan_score", fit.single_score},

@@ -16,9 +16,14 @@ namespace {
 
 constexpr double kHeldOutShare = 0.25;
 constexpr size_t kMinSteps = 30;          // fewer held-out steps than this fit nothing
-constexpr size_t kMaxReplayedScans = 6000;  // bounds the fit's time on large sites
+constexpr size_t kMaxReplayedScans = 6000;  // per fold: bounds the fit's time on large sites
 constexpr size_t kEvidencePlaces = 64;
-constexpr double kRequiredGain = 0.01;    // of the single-scan mean error
+constexpr double kRequiredGain = 0.01;    // of the single-scan mean error, on every fold
+// Folds, each holding out other users (or phones) drawn with its own seed. One fold's users can
+// be unlike the site's next users (UJIIndoorLoc's each surveyed their own part of the building):
+// a filter fitted to one fold gained 13 % there and lost 3 % on the test users of a split.
+constexpr size_t kFolds = 3;
+constexpr uint64_t kFoldSeedStep = 0x9e3779b97f4a7c15ULL;
 
 // One held-out scan, localized once: its truth, timestamp, single-scan answer and evidence.
 struct Replay {
@@ -33,24 +38,61 @@ struct Score {
   double score = 0.0;
 };
 
-Score ReplayTracks(const std::vector<std::vector<Replay>>& tracks, const std::vector<Location>& locations,
-                   const std::vector<float>& place_headings, const TrackParams& params, int position_places) {
+// One fold: its model's places (and their headings), its held-out tracks replayed, and how its
+// scans answered alone score.
+struct FoldReplays {
+  std::vector<Location> locations;
+  std::vector<float> place_headings;
+  int position_places = 1;
+  std::vector<std::vector<Replay>> tracks;
+  size_t scans = 0, steps = 0;
+  Score single;
+};
+
+Score ReplayTracks(const FoldReplays& fold, const TrackParams& params) {
   MetricsAccumulator metrics;
-  for (const std::vector<Replay>& track : tracks) {
+  for (const std::vector<Replay>& track : fold.tracks) {
     TrackState state;
     for (size_t k = 0; k < track.size(); ++k) {
       const Replay& r = track[k];
       LocalizeResult answer = r.single;
       const double elapsed = k == 0 ? 0.0 : static_cast<double>(r.timestamp_s - track[k - 1].timestamp_s);
       TrackState next;
-      AdvanceTrack(locations, r.evidence, state, elapsed, r.timestamp_s * 1000, params, position_places, &answer,
-                   &next, nullptr, &place_headings);
+      AdvanceTrack(fold.locations, r.evidence, state, elapsed, r.timestamp_s * 1000, params, fold.position_places,
+                   &answer, &next, nullptr, &fold.place_headings);
       state = std::move(next);
       metrics.Add(r.truth, answer.location);
     }
   }
   const EvalMetrics m = metrics.Finish();
   return Score{m.mean_error_m, m.score};
+}
+
+// A setting replayed on every fold: the worst fold's tracked mean error as a share of its single-scan
+// one (what the fit minimises: a setting must not lose on any fold's users), whether every fold's
+// score is no lower than its single scans', and the scans' pooled figures.
+struct FoldedScore {
+  double worst_ratio = 1.0;
+  bool scores_held = true;
+  Score pooled;
+};
+
+FoldedScore ReplayFolds(const std::vector<FoldReplays>& folds, const TrackParams& params) {
+  FoldedScore out;
+  out.worst_ratio = 0.0;
+  double error_sum = 0.0, score_sum = 0.0;
+  size_t scans = 0;
+  for (const FoldReplays& fold : folds) {
+    const Score s = ReplayTracks(fold, params);
+    out.worst_ratio = std::max(out.worst_ratio, s.mean_error_m / fold.single.mean_error_m);
+    if (s.score + 1e-12 < fold.single.score) out.scores_held = false;
+    const double n = static_cast<double>(fold.scans);
+    error_sum += n * s.mean_error_m;
+    score_sum += n * s.score;
+    scans += fold.scans;
+  }
+  out.pooled = Score{error_sum / static_cast<double>(scans), score_sum / static_cast<double>(scans)};
+  return out;
 }
 
 std::vector<TrackParams> PlaceGrid() {
@@ -71,45 +113,42 @@ std::vector<TrackParams> PlaceGrid() {
   return grid;
 }
 
-}  // namespace
-
-StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const TrainOptions& options,
-                                  const DetectorParams& detector, const AnswerOptions& answer) {
-  TrackFit fit;
-  const HeldOutSplit split = SplitByUserOrPhone(scans, kHeldOutShare, options.split.seed ^ 0x7ac4ULL);
-  if (split.held_out.empty() || split.train.size() < 2) return fit;
+// The fold holding out the users `seed` draws: a model built from the other scans and the held-out
+// tracks replayed once through it. No tracks (and no error) when the fold teaches nothing: too few
+// held-out steps, or a model the kept scans cannot build (its users hear nothing the others do).
+StatusOr<FoldReplays> MakeFold(const std::vector<LabelledScan>& scans, const TrainOptions& options,
+                               const DetectorParams& detector, const AnswerOptions& answer, uint64_t seed) {
+  FoldReplays fold;
+  const HeldOutSplit split = SplitByUserOrPhone(scans, kHeldOutShare, seed);
+  if (split.held_out.empty() || split.train.size() < 2) return fold;
   std::vector<LabelledScan> held_out;
   for (size_t i : split.held_out) held_out.push_back(scans[i]);
   std::vector<std::vector<size_t>> tracks = SplitIntoTracks(held_out);
   // Whole tracks, longest first, until the replay budget is spent: single scans teach nothing.
   std::stable_sort(tracks.begin(), tracks.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
-  size_t replayed = 0, steps = 0;
   size_t used = 0;
-  for (; used < tracks.size() && tracks[used].size() > 1 && replayed < kMaxReplayedScans; ++used) {
-    replayed += tracks[used].size();
-    steps += tracks[used].size() - 1;
+  for (; used < tracks.size() && tracks[used].size() > 1 && fold.scans < kMaxReplayedScans; ++used) {
+    fold.scans += tracks[used].size();
+    fold.steps += tracks[used].size() - 1;
   }
   tracks.resize(used);
-  if (steps < kMinSteps) return fit;
+  if (fold.steps < kMinSteps) return FoldReplays();
 
   std::vector<LabelledScan> train;
   train.reserve(split.train.size());
   for (size_t i : split.train) train.push_back(scans[i]);
   TrainOptions fold_options = options;
   fold_options.progress = nullptr;
-  // A held-out fold the model cannot be built from (its users hear nothing the others do) teaches
-  // nothing: the defaults stay.
   auto model = BuildModelImpl(train, fold_options, detector);
-  if (!model.ok()) return fit;
+  if (!model.ok()) return FoldReplays();
   std::vector<LabelledScan>().swap(train);
   SiteModel::Impl& impl = **model;
   impl.answer = answer;
 
-  std::vector<std::vector<Replay>> replays;
   std::vector<double> ll;
   FingerprintMatches matches;
   for (const std::vector<size_t>& track : tracks) {
-    std::vector<Replay>& out = replays.emplace_back();
+    std::vector<Replay>& out = fold.tracks.emplace_back();
     for (size_t i : track) {
       auto query = impl.encoder.Encode(held_out[i].readings);
       if (!query.ok()) return query.status().WithContext("tracking fit: held-out scan");
@@ -123,23 +162,49 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
       out.push_back(std::move(r));
     }
   }
-
-  const std::vector<Location>& locations = impl.places.locations();
+  fold.locations = impl.places.locations();
+  fold.place_headings = impl.place_headings;
+  fold.position_places = answer.position_places;
   TrackParams off;
   off.enabled = false;
-  const Score single = ReplayTracks(replays, locations, impl.place_headings, off, answer.position_places);
+  fold.single = ReplayTracks(fold, off);
+  return fold;
+}
+
+}  // namespace
+
+StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const TrainOptions& options,
+                                  const DetectorParams& detector, const AnswerOptions& answer) {
+  TrackFit fit;
+  std::vector<FoldReplays> folds;
+  for (size_t k = 0; k < kFolds; ++k) {
+    auto fold = MakeFold(scans, options, detector, answer, (options.split.seed ^ 0x7ac4ULL) + k * kFoldSeedStep);
+    if (!fold.ok()) return fold.status();
+    if (fold->tracks.empty() || !(fold->single.mean_error_m > 0.0)) continue;
+    // Another seed may draw the same users: a fold counts once.
+    const bool repeated = std::any_of(folds.begin(), folds.end(), [&](const FoldReplays& f) {
+      return f.scans == fold->scans && f.single.mean_error_m == fold->single.mean_error_m;
+    });
+    if (!repeated) folds.push_back(std::move(fold).value());
+  }
+  if (folds.empty()) return fit;
+
+  TrackParams off;
+  off.enabled = false;
+  const FoldedScore single = ReplayFolds(folds, off);
   fit.fitted = true;
-  fit.held_out_steps = steps;
-  fit.single_mean_error_m = single.mean_error_m;
-  fit.single_score = single.score;
+  fit.folds = folds.size();
+  for (const FoldReplays& fold : folds) fit.held_out_steps += fold.steps;
+  fit.single_mean_error_m = single.pooled.mean_error_m;
+  fit.single_score = single.pooled.score;
   // The place filter first (mix = 1 leaves it out), then the smoother on top of the best of it.
   TrackParams chosen;
   chosen.mix = 1.0;
-  Score best = ReplayTracks(replays, locations, impl.place_headings, chosen, answer.position_places);
+  FoldedScore best = ReplayFolds(folds, chosen);
   auto consider = [&](const TrackParams& candidate) {
-    const Score s = ReplayTracks(replays, locations, impl.place_headings, candidate, answer.position_places);
-    if (s.score + 1e-12 < single.score) return;
-    if (s.mean_error_m < best.mean_error_m) best = s, chosen = candidate;
+    const FoldedScore s = ReplayFolds(folds, candidate);
+    if (!s.scores_held) return;
+    if (s.worst_ratio < best.worst_ratio) best = s, chosen = candidate;
   };
   for (const TrackParams& candidate : PlaceGrid()) consider(candidate);
   const TrackParams places = chosen;
@@ -154,7 +219,7 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
         consider(candidate);
       }
   // Then the weight of the places' headings, where the site's places have them.
-  if (!impl.place_headings.empty()) {
+  if (std::all_of(folds.begin(), folds.end(), [](const FoldReplays& f) { return !f.place_headings.empty(); })) {
     const TrackParams unheaded = chosen;
     for (double weight : {0.5, 1.0, 2.0, 4.0, 8.0}) {
       TrackParams candidate = unheaded;
@@ -163,19 +228,19 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
     }
   }
   // Last, the answer's share of the scan's own single-scan position: it changes no carried state,
-  // so it is fitted on the chosen filter alone.
+  // so it is fitted on the chosen filter alone. At 1 the position is the scan's own wherever the
+  // track keeps its floor, and the filter decides only the floors of unsure scans.
   const TrackParams filtered = chosen;
-  for (double share : {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8}) {
+  for (double share : {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0}) {
     TrackParams candidate = filtered;
     candidate.single_share = share;
     consider(candidate);
   }
-  if (!(best.mean_error_m <= single.mean_error_m * (1.0 - kRequiredGain)) || best.score + 1e-12 < single.score) {
-    chosen = off, best = single;
-  }
+  if (!(best.worst_ratio <= 1.0 - kRequiredGain) || !best.scores_held) chosen = off, best = single;
   fit.params = chosen;
-  fit.tracked_mean_error_m = best.mean_error_m;
-  fit.tracked_score = best.score;
+  fit.worst_fold_ratio = best.worst_ratio;
+  fit.tracked_mean_error_m = best.pooled.mean_error_m;
+  fit.tracked_score = best.pooled.score;
   return fit;
 }
 

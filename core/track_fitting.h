@@ -1,13 +1,15 @@
 // Fitting the tracking filter's parameters (track_filter.h) on a site's own training sequences.
 //
-// Whole users (or phones) are held out of the training scans (SplitByUserOrPhone), a model is built
-// from the rest with the site's detector and answer settings, and the held-out scans, cut into
-// tracks (track_sequences.h), are replayed through the filter for every setting of a grid. The
-// setting with the lowest mean error whose building-and-floor score is no lower than answering each
-// scan alone wins, if it beats single scans by at least 1 %; otherwise the filter is switched off,
-// so a site whose sequences are not walks is answered scan by scan. Training data without
-// sequences (no timestamps, or too few steps within the gap), or whose held-out fold cannot train
-// a model, keeps the defaults.
+// Whole users (or phones) are held out of the training scans (SplitByUserOrPhone), in several
+// folds that each hold out others; for each fold a model is built from the rest with the site's
+// detector and answer settings, and its held-out scans, cut into tracks (track_sequences.h), are
+// replayed through the filter for every setting of a grid. The setting whose worst fold gains most
+// (the lowest ratio of tracked to single-scan mean error), with every fold's building-and-floor
+// score no lower than answering each scan alone, wins if that worst fold gains at least 1 %;
+// otherwise the filter is switched off, so a site whose sequences are not walks, or whose users
+// disagree on what helps, is answered scan by scan. Training data without sequences (no
+// timestamps, or too few steps within the gap), or whose held-out folds cannot train a model,
+// keeps the defaults.
 #pragma once
 
 #include <memory>
@@ -22,8 +24,10 @@ namespace fabloc {
 struct TrackFit {
   TrackParams params;
   bool fitted = false;  // false: too few held-out steps; params are the defaults
-  size_t held_out_steps = 0;
-  double single_mean_error_m = 0.0, tracked_mean_error_m = 0.0;  // on the held-out tracks
+  size_t folds = 0;           // held-out folds replayed (each holding out other users)
+  size_t held_out_steps = 0;  // over all folds
+  double worst_fold_ratio = 1.0;  // the chosen setting's worst fold: tracked / single mean error
+  double single_mean_error_m = 0.0, tracked_mean_error_m = 0.0;  // over all folds' held-out tracks
   double single_score = 0.0, tracked_score = 0.0;
 };
 

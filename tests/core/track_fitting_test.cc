@@ -43,5 +43,24 @@ TEST(RefitTrackFilterTest, FitsWhatTrainingFittedByteForByte) {
   EXPECT_EQ((*refit)->impl().track_key, (*trained)->impl().track_key);
 }
 
+// The fit replays several folds, each holding out other users, and keeps a filter only where every
+// fold's held-out tracks gain from it.
+TEST(FitTrackParamsTest, AChosenFilterGainsOnEveryFold) {
+  const std::vector<LabelledScan> scans = BundledScans(3000);
+  ASSERT_FALSE(scans.empty());
+  const TrainOptions options = FixedDetector();
+  auto fit = FitTrackParams(scans, options, *options.detector, AnswerOptions());
+  ASSERT_TRUE(fit.ok()) << fit.status().ToString();
+  ASSERT_TRUE(fit->fitted);
+  EXPECT_GE(fit->folds, 2u);
+  if (fit->params.enabled) {
+    EXPECT_LE(fit->worst_fold_ratio, 0.99);
+    EXPECT_LT(fit->tracked_mean_error_m, fit->single_mean_error_m);
+    EXPECT_GE(fit->tracked_score + 1e-12, fit->single_score);
+  } else {
+    EXPECT_EQ(fit->tracked_mean_error_m, fit->single_mean_error_m);
+  }
+}
+
 }  // namespace
 }  // namespace fabloc
