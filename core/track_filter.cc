@@ -22,6 +22,16 @@ bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
 // answers. Chosen on WiFine's validation walks (0.75 and 0.85 do alike, 0.6 and 0.92 worse).
 constexpr double kAnchorKept = 0.8;
 
+// The power the carried posterior's weights are raised to before they predict the next scan: a
+// fading memory. Consecutive scans of one spot are not independent evidence (UJIIndoorLoc's users
+// scanned each reference point about ten times within seconds, and a scan's error drifts slowly
+// along a walk); multiplied in at full weight, scan after scan, the same evidence counts again and
+// again until the posterior collapses onto a few places. At 0.5 a repeated scan counts at most
+// twice (1 / (1 - 0.5)). Chosen on held-out training folds: on UJIIndoorLoc's users seed 11 split,
+// the one whose fit uses the place filter, the worst fold's ratio of tracked to single-scan mean
+// error was 0.949 / 0.948 / 0.940 / 0.946 for powers 1 / 0.75 / 0.5 / 0.25.
+constexpr double kCarriedPower = 0.5;
+
 // How much the transition lets a phone at `from` be at `to` after the spread `sigma`: a Gaussian of
 // the distance, times the floor and building penalties. At most 1.
 double Reach(const Location& from, const Location& to, double inverse_two_sigma2, const TrackParams& params) {
@@ -140,11 +150,21 @@ bool FilterStep(const std::vector<Location>& locations, const std::vector<PlaceE
   thread_local std::vector<double> predicted;
   predicted.assign(posterior->size(), 0.0);
   double support = 0.0;
+  // The carried weights, faded (kCarriedPower) before they predict.
+  thread_local std::vector<double> carried;
+  carried.clear();
+  double carried_total = 0.0;
+  for (const TrackPlace& from : previous.places) {
+    carried.push_back(std::pow(from.weight, kCarriedPower));
+    carried_total += carried.back();
+  }
+  for (double& c : carried) c /= carried_total;
   for (size_t j = 0; j < posterior->size(); ++j) {
     const Location& to = locations[(*posterior)[j].place];
     double reach = 0.0;
-    for (const TrackPlace& from : previous.places) {
-      reach += from.weight * Reach(locations[from.place], to, inverse_two_sigma2, params);
+    for (size_t f = 0; f < previous.places.size(); ++f) {
+      const TrackPlace& from = previous.places[f];
+      reach += carried[f] * Reach(locations[from.place], to, inverse_two_sigma2, params);
     }
     predicted[j] = reach;
     support += (*posterior)[j].weight * reach;

@@ -94,6 +94,45 @@ TEST(TrackFilterTest, FilteringANoisyWalkLowersItsError) {
   EXPECT_LT(e.tracked_m, 0.7 * e.single_m) << "single " << e.single_m << " m, tracked " << e.tracked_m;
 }
 
+// Where a phone that stands still ends up after `scans` identical scans, elapsed 0 s apart (as
+// UJIIndoorLoc's users scanned each reference point about ten times): the evidence peaks at 50 m
+// with a shoulder at 53-57 m.
+double StandingStillAnswer(int scans, double* heaviest_weight) {
+  const std::vector<Location> places = Corridor();
+  std::vector<PlaceEvidence> evidence = EvidenceAround(places, 50.0, 0);
+  for (PlaceEvidence& e : evidence) {
+    if (places[e.place].floor == 0 && places[e.place].x >= 53.0 && places[e.place].x <= 57.0) e.log_weight += 1.5;
+  }
+  std::sort(evidence.begin(), evidence.end(), [](const PlaceEvidence& a, const PlaceEvidence& b) {
+    return a.log_weight > b.log_weight || (a.log_weight == b.log_weight && a.place < b.place);
+  });
+  // No spread at no elapsed time: nothing but the filter's memory bounds how often the scan counts.
+  TrackParams params = WalkParams();
+  params.min_sigma_m = 0.01;
+  TrackState state;
+  LocalizeResult answer;
+  for (int k = 0; k < scans; ++k) {
+    answer = SingleAnswer(places, evidence);
+    TrackState next;
+    AdvanceTrack(places, evidence, state, 0.0, 1000, params, 8, &answer, &next);
+    state = next;
+  }
+  *heaviest_weight = state.places.front().weight;
+  return answer.location.x;
+}
+
+// The same scan's evidence, repeated, is not new evidence: the filter's memory fades, so that the
+// posterior settles after a few repeats instead of collapsing, scan after scan, onto its heaviest
+// place (which moved the tracked answer ever further from the scan's own).
+TEST(TrackFilterTest, RepeatedScansOfOneSpotSettleInsteadOfCollapsing) {
+  double weight_8 = 0.0, weight_40 = 0.0;
+  const double after_8 = StandingStillAnswer(8, &weight_8);
+  const double after_40 = StandingStillAnswer(40, &weight_40);
+  EXPECT_NEAR(after_40, after_8, 0.01);
+  EXPECT_NEAR(weight_40, weight_8, 0.001);
+  EXPECT_LT(weight_40, 0.5);
+}
+
 TEST(TrackFilterTest, SmoothingTheWalkLowersItsErrorFurther) {
   TrackParams smooth = WalkParams();
   smooth.smooth = true;
