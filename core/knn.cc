@@ -11,11 +11,19 @@
 // readings left unvisited in the lists cut short before. Postings are strongest first, so once a
 // reading cannot qualify, neither can the rest of its list; once the weight left cannot, the
 // search stops. Ties in distance go to the lower scan index, as with a full sort.
+//
+// A query at several RSSI shifts (LocalizeAtBestShift) is searched in one visit of the postings:
+// per scan met it sums M at every shift, the bounds are kept per shift, each list is visited as
+// far as the shift that needs most of it, the visit stops once no shift can still meet a new scan,
+// and a scan is scored at every shift at once (one walk of its readings). The bound U above holds
+// for any order and any cuts, so each shift's k nearest are exactly those of its own search.
 #include "core/knn.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
+#include <span>
 #include <string_view>
 #include <utility>
 
@@ -35,11 +43,21 @@ struct Neighbour {
   }
 };
 
-// A known access point of the query and its powed value.
-struct Term {
+// A reading of the query on a known access point.
+struct KnownReading {
   uint32_t ap;
-  double value;
+  double rssi_dbm;
 };
+
+// A neighbour's weight in the votes and the position.
+double NeighbourWeight(double distance) { return 1.0 / (distance + 1e-6); }
+
+// The mean distance of the k nearest (`nearest`, nearest first), summed nearest first.
+double MeanDistance(const std::vector<Neighbour>& nearest) {
+  double sum = 0.0;
+  for (const Neighbour& n : nearest) sum += n.distance;
+  return nearest.empty() ? 1.0 : sum / static_cast<double>(nearest.size());
+}
 
 // Checks a scan's readings for non-finite RSSI and duplicate BSSIDs; `what` names the scan.
 Status ValidateReadings(const std::vector<Reading>& readings, const std::string& what) {
@@ -105,15 +123,22 @@ struct KnnLocalizer::Impl {
   std::vector<Location> locations;
 
   double Powed(double rssi_dbm) const { return PowedRssi(rssi_dbm, options.min_rssi_dbm, options.beta); }
-  // The query's known terms (in reading order) and its count of unknown BSSIDs; names what is wrong.
-  Status Terms(const std::vector<Reading>& readings, std::vector<Term>* terms, int32_t* unknown) const;
-  // The k nearest scans to the query `terms` (sum `query_sum`), nearest first, into `out`.
-  void Nearest(const std::vector<Term>& terms, double query_sum, std::vector<Neighbour>* out) const;
-  // The exact distance of scan s to the query whose powed values per access point are `query_value`.
-  double Distance(uint32_t s, const std::vector<double>& query_value, double query_sum) const;
-  // The nearest of `readings` with their weights.
-  Status Search(const std::vector<Reading>& readings, std::vector<Neighbour>* nearest, std::vector<double>* weights,
-                int32_t* unknown) const;
+  // The query's known access points (in reading order) and its count of unknown BSSIDs; names what
+  // is wrong.
+  Status Known(const std::vector<Reading>& readings, std::vector<KnownReading>* known, int32_t* unknown) const;
+  // The k nearest scans to the query `known` at each of `shifts` (dB added to every RSSI), nearest
+  // first, into nearest[0 .. shifts.size()).
+  void Nearest(const std::vector<KnownReading>& known, std::span<const double> shifts,
+               std::vector<Neighbour>* nearest) const;
+  // Nearest for kShifts shifts (compiled per count, so that the loops over the shifts unroll).
+  template <size_t kShifts>
+  void NearestAt(const std::vector<KnownReading>& known, const double* shift_dbs, std::vector<Neighbour>* nearest) const;
+  // The exact distances of scan s to the query at each of kShifts shifts: query_value[a * kShifts + j]
+  // is its powed value on access point a at shift j (0: not heard), query_sums[j] its sum.
+  template <size_t kShifts>
+  void Distances(uint32_t s, const double* query_value, const double* query_sums, double* out) const;
+  // The answer whose k nearest are `nearest` (nearest first).
+  KnnAnswer Answer(const std::vector<Neighbour>& nearest, int32_t unknown) const;
 };
 
 KnnLocalizer::KnnLocalizer(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -187,10 +212,10 @@ StatusOr<std::unique_ptr<KnnLocalizer>> KnnLocalizer::Build(const std::vector<La
   return std::unique_ptr<KnnLocalizer>(new KnnLocalizer(std::move(impl)));
 }
 
-Status KnnLocalizer::Impl::Terms(const std::vector<Reading>& readings, std::vector<Term>* terms,
+Status KnnLocalizer::Impl::Known(const std::vector<Reading>& readings, std::vector<KnownReading>* known,
                                  int32_t* unknown) const {
   FABLOC_RETURN_IF_ERROR(ValidateReadings(readings, "scan"));
-  terms->clear();
+  known->clear();
   *unknown = 0;
   for (const Reading& r : readings) {
     const int32_t ap = vocabulary.Find(r.bssid);
@@ -198,195 +223,247 @@ Status KnnLocalizer::Impl::Terms(const std::vector<Reading>& readings, std::vect
       ++*unknown;
       continue;
     }
-    terms->push_back(Term{static_cast<uint32_t>(ap), Powed(r.rssi_dbm)});
+    known->push_back(KnownReading{static_cast<uint32_t>(ap), r.rssi_dbm});
   }
-  if (terms->empty()) {
+  if (known->empty()) {
     return Status::InvalidArgument("scan: none of its " + std::to_string(readings.size()) +
                                    " BSSIDs is known to the site");
   }
   return Status::Ok();
 }
 
-double KnnLocalizer::Impl::Distance(uint32_t s, const std::vector<double>& query_value, double query_sum) const {
-  double overlap = 0.0;  // sum over shared access points of |q - b| - q - b
+template <size_t kShifts>
+void KnnLocalizer::Impl::Distances(uint32_t s, const double* query_value, const double* query_sums, double* out) const {
+  constexpr size_t shifts = kShifts;
+  double overlap[kShifts] = {};  // per shift, the sum over shared access points of |q - b| - q - b
   for (uint32_t i = scan_offsets[s]; i < scan_offsets[s + 1]; ++i) {
-    const double q = query_value[scan_aps[i]];
-    if (q > 0.0) {
-      const double b = scan_values[i];
-      overlap += std::abs(q - b) - q - b;
-    }
+    // Where the query does not hear the access point (q = 0), the term is exactly +0: no branch.
+    const double* q = query_value + static_cast<size_t>(scan_aps[i]) * shifts;
+    const double b = scan_values[i];
+    for (size_t j = 0; j < shifts; ++j) overlap[j] += std::abs(q[j] - b) - q[j] - b;
   }
-  const double total = query_sum + scan_sums[s];
-  return (total + overlap) / total;
+  for (size_t j = 0; j < shifts; ++j) {
+    const double total = query_sums[j] + scan_sums[s];
+    out[j] = (total + overlap[j]) / total;
+  }
 }
 
-void KnnLocalizer::Impl::Nearest(const std::vector<Term>& terms, double query_sum, std::vector<Neighbour>* out) const {
+template <size_t kShifts>
+void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const double* shift_dbs,
+                                   std::vector<Neighbour>* nearest) const {
   // Per-thread scratch, left as found after every query except `stamp`: the query's value per
-  // access point; per scan the M summed so far over the visited postings (0: not met) and a stamp
-  // marking the scans scored exactly; the scans met; the visiting order.
+  // access point and shift; per scan and shift the M summed so far over the visited postings (0:
+  // not met) and per scan a stamp marking the scans scored exactly (at every shift at once); the
+  // scans met; the visiting order.
   thread_local std::vector<double> query_value;
   thread_local std::vector<double> partial;
   thread_local std::vector<uint32_t> stamp;
   thread_local uint32_t generation = 0;
   thread_local std::vector<uint32_t> met;
-  thread_local std::vector<Term> order;
+  thread_local std::vector<uint32_t> order;
+  thread_local std::vector<double> ordered_value;
   thread_local std::vector<double> weight_left;
   thread_local std::vector<std::pair<double, uint32_t>> leaders;
   const size_t n = locations.size();
-  if (query_value.size() < vocabulary.size()) query_value.resize(vocabulary.size(), 0.0);
-  if (partial.size() < n) partial.resize(n, 0.0);
+  constexpr size_t shifts = kShifts;
+  if (query_value.size() < vocabulary.size() * shifts) query_value.resize(vocabulary.size() * shifts, 0.0);
+  if (partial.size() < n * shifts) partial.resize(n * shifts, 0.0);
   if (stamp.size() < n) stamp.resize(n, 0);
   if (++generation == 0) {
     std::fill(stamp.begin(), stamp.end(), 0);
     generation = 1;
   }
-  for (const Term& t : terms) query_value[t.ap] = t.value;
-  order.assign(terms.begin(), terms.end());
-  std::sort(order.begin(), order.end(),
-            [](const Term& a, const Term& b) { return a.value > b.value || (a.value == b.value && a.ap < b.ap); });
-  weight_left.assign(order.size() + 1, 0.0);  // weight_left[j]: the query's weight on order[j ..]
-  for (size_t j = order.size(); j-- > 0;) weight_left[j] = weight_left[j + 1] + order[j].value;
-  met.clear();
+  // The query's values and sums per shift, the sums in reading order as Localize of a shifted copy
+  // adds them.
+  double query_sum[kShifts] = {};
+  for (const KnownReading& r : known) {
+    double* value = query_value.data() + static_cast<size_t>(r.ap) * shifts;
+    for (size_t j = 0; j < shifts; ++j) {
+      value[j] = Powed(r.rssi_dbm + shift_dbs[j]);
+      query_sum[j] += value[j];
+    }
+  }
+  // Access points strongest first at the first shift (the order serves the bounds at every shift:
+  // any order keeps them valid).
+  order.resize(known.size());
+  for (size_t i = 0; i < known.size(); ++i) order[i] = known[i].ap;
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
+    const double va = query_value[a * shifts], vb = query_value[b * shifts];
+    return va > vb || (va == vb && a < b);
+  });
+  const size_t terms = order.size();
+  ordered_value.resize(terms * shifts);
+  for (size_t v = 0; v < terms; ++v) {
+    std::copy_n(query_value.data() + static_cast<size_t>(order[v]) * shifts, shifts, ordered_value.data() + v * shifts);
+  }
+  // weight_left[v * shifts + j]: the query's weight at shift j on order[v ..].
+  weight_left.assign((terms + 1) * shifts, 0.0);
+  for (size_t v = terms; v-- > 0;) {
+    for (size_t j = 0; j < shifts; ++j) {
+      weight_left[v * shifts + j] = weight_left[(v + 1) * shifts + j] + ordered_value[v * shifts + j];
+    }
+  }
+  size_t met_count = 0;  // the scans met are met[0 .. met_count)
 
   const size_t k = std::min(static_cast<size_t>(options.k), n);
-  std::vector<Neighbour>& heap = *out;  // a max-heap: the farthest of the nearest so far on top
-  heap.clear();
-  // A scan of sum B whose M is at most U cannot enter the k nearest when 2 min(U, B) / (Q + B)
-  // falls short of `reach`, 1 - d for the k-th nearest so far less the margin (-1 while fewer
-  // than k: nothing is hopeless then), that is, for unknown B, when U < `unmet_reach`.
-  double reach = -1.0, unmet_reach = -1.0;
-  auto hopeless = [&](double bound, double scan_sum) {
-    return 2.0 * std::min(bound, scan_sum) < reach * (query_sum + scan_sum);
-  };
-  auto update_reach = [&]() {
-    if (heap.size() < k) return;
-    reach = 1.0 - heap.front().distance - kPruneMargin;
-    unmet_reach = reach * query_sum / (2.0 - reach);
+  for (size_t j = 0; j < shifts; ++j) nearest[j].clear();  // max-heaps: the farthest of the nearest so far on top
+  // Per shift: a scan of sum B whose M is at most U cannot enter the k nearest when
+  // 2 min(U, B) / (Q + B) falls short of `reach`, 1 - d for the k-th nearest so far less the margin
+  // (-1 while fewer than k: nothing is hopeless then), that is, for unknown B, when U < `unmet_reach`.
+  double reach[kShifts], unmet_reach[kShifts];
+  std::fill_n(reach, shifts, -1.0);
+  std::fill_n(unmet_reach, shifts, -1.0);
+  auto hopeless = [&](size_t j, double bound, double scan_sum) {
+    return 2.0 * std::min(bound, scan_sum) < reach[j] * (query_sum[j] + scan_sum);
   };
   auto score = [&](uint32_t s) {
     if (stamp[s] == generation) return;
     stamp[s] = generation;
-    const Neighbour candidate{Distance(s, query_value, query_sum), s};
-    if (heap.size() < k) {
-      heap.push_back(candidate);
-      std::push_heap(heap.begin(), heap.end());
-    } else if (candidate < heap.front()) {
-      std::pop_heap(heap.begin(), heap.end());
-      heap.back() = candidate;
-      std::push_heap(heap.begin(), heap.end());
-    }
-    update_reach();
-  };
-  // Scores the k scans met with the largest M so far: the likely nearest, whose distances let the
-  // bounds prune the rest.
-  auto score_leaders = [&]() {
-    leaders.clear();
-    auto greater = [](const auto& x, const auto& y) { return x > y; };
-    for (uint32_t s : met) {
-      if (leaders.size() < k) {
-        leaders.emplace_back(partial[s], s);
-        std::push_heap(leaders.begin(), leaders.end(), greater);
-      } else if (partial[s] > leaders.front().first) {
-        std::pop_heap(leaders.begin(), leaders.end(), greater);
-        leaders.back() = {partial[s], s};
-        std::push_heap(leaders.begin(), leaders.end(), greater);
+    double distance[kShifts];
+    Distances<kShifts>(s, query_value.data(), query_sum, distance);
+    for (size_t j = 0; j < shifts; ++j) {
+      std::vector<Neighbour>& heap = nearest[j];
+      const Neighbour candidate{distance[j], s};
+      if (heap.size() < k) {
+        heap.push_back(candidate);
+        std::push_heap(heap.begin(), heap.end());
+      } else if (candidate < heap.front()) {
+        std::pop_heap(heap.begin(), heap.end());
+        heap.back() = candidate;
+        std::push_heap(heap.begin(), heap.end());
+      }
+      if (heap.size() == k) {
+        reach[j] = 1.0 - heap.front().distance - kPruneMargin;
+        unmet_reach[j] = reach[j] * query_sum[j] / (2.0 - reach[j]);
       }
     }
-    for (const auto& leader : leaders) score(leader.second);
+  };
+  // Scores, per shift, the k scans met with the largest M so far: the likely nearest, whose
+  // distances let the bounds prune the rest.
+  auto score_leaders = [&]() {
+    auto greater = [](const auto& x, const auto& y) { return x > y; };
+    for (size_t j = 0; j < shifts; ++j) {
+      leaders.clear();
+      for (size_t i = 0; i < met_count; ++i) {
+        const uint32_t s = met[i];
+        const double m = partial[s * shifts + j];
+        if (leaders.size() < k) {
+          leaders.emplace_back(m, s);
+          std::push_heap(leaders.begin(), leaders.end(), greater);
+        } else if (m > leaders.front().first) {
+          std::pop_heap(leaders.begin(), leaders.end(), greater);
+          leaders.back() = {m, s};
+          std::push_heap(leaders.begin(), leaders.end(), greater);
+        }
+      }
+      for (const auto& leader : leaders) score(leader.second);
+    }
   };
 
-  // First a few scans likely near: those that heard the strongest access point as loud as the
-  // query did, or nearest to it. Their distances let the bounds prune from the first postings on.
-  if (!order.empty()) {
-    const uint32_t ap = order[0].ap;
+  // First, per shift, a few scans likely near: those that heard the strongest access point as loud
+  // as the query did, or nearest to it. Their distances let the bounds prune from the first
+  // postings on.
+  if (terms > 0) {
+    const uint32_t ap = order[0];
     const float* first = posting_values.data() + ap_offsets[ap];
     const float* last = posting_values.data() + ap_offsets[ap + 1];
-    const double q = order[0].value;
-    const float* mid = std::partition_point(first, last, [&](float b) { return b > q; });
-    const float* from = mid - std::min<ptrdiff_t>(static_cast<ptrdiff_t>(k + 1) / 2, mid - first);
-    const float* to = std::min(last, from + static_cast<ptrdiff_t>(k));
-    for (const float* b = from; b != to; ++b) score(posting_scans[static_cast<size_t>(b - posting_values.data())]);
+    for (size_t j = 0; j < shifts; ++j) {
+      const double q = ordered_value[j];
+      const float* mid = std::partition_point(first, last, [&](float b) { return b > q; });
+      const float* from = mid - std::min<ptrdiff_t>(static_cast<ptrdiff_t>(k + 1) / 2, mid - first);
+      const float* to = std::min(last, from + static_cast<ptrdiff_t>(k));
+      for (const float* b = from; b != to; ++b) score(posting_scans[static_cast<size_t>(b - posting_values.data())]);
+    }
   }
-  double unvisited = 0.0;  // the most that the postings cut short can add to a scan's M
-  size_t visited = 0;      // the access points order[0 .. visited) have been visited
-  for (; visited < order.size(); ++visited) {
-    // A scan not met yet shares at most the access points from here on and the cut-short postings.
-    if (unvisited + weight_left[visited] < unmet_reach) break;
-    const double q = order[visited].value;
-    const double after = unvisited + weight_left[visited + 1];
-    const uint32_t ap = order[visited].ap;
-    // The postings whose min(q, b) + after reaches unmet_reach: a prefix, the values descending.
+  // Per shift, the most that the postings cut short can add to a scan's M.
+  double unvisited[kShifts] = {};
+  size_t visited = 0;  // the access points order[0 .. visited) have been visited
+  for (; visited < terms; ++visited) {
+    const double* q = ordered_value.data() + visited * shifts;
+    const uint32_t ap = order[visited];
     const float* first = posting_values.data() + ap_offsets[ap];
     const float* last = posting_values.data() + ap_offsets[ap + 1];
-    const double need = unmet_reach - after;
-    const float* cut = need > q ? first
-                                : std::partition_point(first, last, [&](float b) { return !(b < need); });
-    if (cut != last) unvisited += std::min(q, static_cast<double>(*cut));
+    // Per shift still searching (a scan not met yet could still enter its k nearest: it shares at
+    // most the access points from here on and the cut-short postings), the postings whose
+    // min(q, b) plus what comes after reaches unmet_reach: a prefix, the values descending. The
+    // visit takes the longest of those prefixes.
+    const float* cut = first;
+    bool searching = false;
+    for (size_t j = 0; j < shifts; ++j) {
+      if (unvisited[j] + weight_left[visited * shifts + j] < unmet_reach[j]) continue;
+      searching = true;
+      const double need = unmet_reach[j] - (unvisited[j] + weight_left[(visited + 1) * shifts + j]);
+      if (need > q[j]) continue;
+      cut = std::partition_point(cut, last, [&](float b) { return !(b < need); });
+    }
+    if (!searching) break;
+    if (met.size() < met_count + static_cast<size_t>(cut - first)) met.resize(met_count + static_cast<size_t>(cut - first));
+    if (cut != last) {
+      for (size_t j = 0; j < shifts; ++j) unvisited[j] += std::min(q[j], static_cast<double>(*cut));
+    }
     for (const float* b = first; b != cut; ++b) {
       const uint32_t s = posting_scans[static_cast<size_t>(b - posting_values.data())];
-      if (partial[s] == 0.0) met.push_back(s);
-      partial[s] += std::min(q, static_cast<double>(*b));
+      double* m = partial.data() + static_cast<size_t>(s) * shifts;
+      met[met_count] = s;  // kept only if s is met here first (no branch to mispredict)
+      met_count += m[0] == 0.0;
+      for (size_t j = 0; j < shifts; ++j) m[j] += std::min(q[j], static_cast<double>(*b));
     }
     if (visited == 0) score_leaders();
   }
-  // Every scan that can still enter the k nearest has been met; score those whose bound allows.
-  const double rest = unvisited + weight_left[visited];
-  for (uint32_t s : met) {
-    if (!hopeless(partial[s] + rest, scan_sums[s])) score(s);
-    partial[s] = 0.0;
-  }
-  for (const Term& t : terms) query_value[t.ap] = 0.0;
-  // Fewer than k scans share an access point (nothing was pruned then): the first scans that share
-  // none complete the k, at distance 1.
-  for (uint32_t s = 0; s < n && heap.size() < k; ++s) {
-    if (stamp[s] != generation) {
-      heap.push_back(Neighbour{1.0, s});
-      std::push_heap(heap.begin(), heap.end());
+  // Every scan that can still enter a shift's k nearest has been met; score those whose bound
+  // allows at some shift.
+  double rest[kShifts];
+  for (size_t j = 0; j < shifts; ++j) rest[j] = unvisited[j] + weight_left[visited * shifts + j];
+  for (size_t i = 0; i < met_count; ++i) {
+    const uint32_t s = met[i];
+    double* m = partial.data() + static_cast<size_t>(s) * shifts;
+    for (size_t j = 0; j < shifts; ++j) {
+      if (!hopeless(j, m[j] + rest[j], scan_sums[s])) {
+        score(s);
+        break;
+      }
     }
+    std::fill_n(m, shifts, 0.0);
   }
-  std::sort_heap(heap.begin(), heap.end());
+  for (const KnownReading& r : known) std::fill_n(query_value.data() + static_cast<size_t>(r.ap) * shifts, shifts, 0.0);
+  for (size_t j = 0; j < shifts; ++j) {
+    std::vector<Neighbour>& heap = nearest[j];
+    // Fewer than k scans share an access point (nothing was pruned then): the first scans that
+    // share none complete the k, at distance 1.
+    for (uint32_t s = 0; s < n && heap.size() < k; ++s) {
+      if (stamp[s] != generation) {
+        heap.push_back(Neighbour{1.0, s});
+        std::push_heap(heap.begin(), heap.end());
+      }
+    }
+    std::sort_heap(heap.begin(), heap.end());
+  }
 }
 
-Status KnnLocalizer::Impl::Search(const std::vector<Reading>& readings, std::vector<Neighbour>* nearest,
-                                  std::vector<double>* weights, int32_t* unknown) const {
-  thread_local std::vector<Term> terms;
-  FABLOC_RETURN_IF_ERROR(Terms(readings, &terms, unknown));
-  double query_sum = 0.0;
-  for (const Term& t : terms) query_sum += t.value;
-  Nearest(terms, query_sum, nearest);
-  weights->resize(nearest->size());
-  for (size_t i = 0; i < nearest->size(); ++i) (*weights)[i] = 1.0 / ((*nearest)[i].distance + 1e-6);
-  return Status::Ok();
+void KnnLocalizer::Impl::Nearest(const std::vector<KnownReading>& known, std::span<const double> shifts,
+                                 std::vector<Neighbour>* nearest) const {
+  static constexpr auto kByCount = []<size_t... kCounts>(std::index_sequence<kCounts...>) {
+    return std::array{&Impl::NearestAt<kCounts + 1>...};
+  }(std::make_index_sequence<kMaxShifts>());
+  (this->*kByCount[shifts.size() - 1])(known, shifts.data(), nearest);
 }
 
-StatusOr<std::vector<KnnNeighbour>> KnnLocalizer::Neighbours(const std::vector<Reading>& readings) const {
-  std::vector<Neighbour> nearest;
-  std::vector<double> weights;
-  int32_t unknown = 0;
-  FABLOC_RETURN_IF_ERROR(impl_->Search(readings, &nearest, &weights, &unknown));
-  std::vector<KnnNeighbour> out(nearest.size());
-  for (size_t i = 0; i < nearest.size(); ++i) out[i] = KnnNeighbour{nearest[i].scan, nearest[i].distance, weights[i]};
-  return out;
-}
-
-StatusOr<KnnAnswer> KnnLocalizer::Localize(const std::vector<Reading>& readings) const {
-  const Impl& m = *impl_;
-  thread_local std::vector<Neighbour> nearest;
+KnnAnswer KnnLocalizer::Impl::Answer(const std::vector<Neighbour>& nearest, int32_t unknown) const {
   thread_local std::vector<double> weights;
+  weights.resize(nearest.size());
+  for (size_t i = 0; i < nearest.size(); ++i) weights[i] = NeighbourWeight(nearest[i].distance);
   KnnAnswer answer;
-  FABLOC_RETURN_IF_ERROR(m.Search(readings, &nearest, &weights, &answer.unknown_bssids));
-  double distance_sum = 0.0;
-  for (const Neighbour& n : nearest) distance_sum += n.distance;
-  answer.mean_distance = nearest.empty() ? 1.0 : distance_sum / static_cast<double>(nearest.size());
+  answer.unknown_bssids = unknown;
+  answer.mean_distance = MeanDistance(nearest);
   int32_t building = WeightedVote(nearest, weights, [&](uint32_t s) {
-    return std::make_pair(true, m.locations[s].building);
+    return std::make_pair(true, locations[s].building);
   });
   int32_t floor = WeightedVote(nearest, weights, [&](uint32_t s) {
-    return std::make_pair(m.locations[s].building == building, m.locations[s].floor);
+    return std::make_pair(locations[s].building == building, locations[s].floor);
   });
   double wx = 0.0, wy = 0.0, wsum = 0.0, building_weight = 0.0;
   for (size_t i = 0; i < nearest.size(); ++i) {
-    const Location& loc = m.locations[nearest[i].scan];
+    const Location& loc = locations[nearest[i].scan];
     if (loc.building != building) continue;
     building_weight += weights[i];
     auto vote = std::find_if(answer.floor_votes.begin(), answer.floor_votes.end(),
@@ -404,6 +481,58 @@ StatusOr<KnnAnswer> KnnLocalizer::Localize(const std::vector<Reading>& readings)
   for (auto& vote : answer.floor_votes) vote.second /= building_weight;
   answer.location = Location{building, floor, wx / wsum, wy / wsum};
   return answer;
+}
+
+StatusOr<std::vector<KnnNeighbour>> KnnLocalizer::Neighbours(const std::vector<Reading>& readings) const {
+  thread_local std::vector<KnownReading> known;
+  std::vector<Neighbour> nearest;
+  int32_t unknown = 0;
+  FABLOC_RETURN_IF_ERROR(impl_->Known(readings, &known, &unknown));
+  constexpr double kUnshifted[] = {0.0};
+  impl_->Nearest(known, kUnshifted, &nearest);
+  std::vector<KnnNeighbour> out(nearest.size());
+  for (size_t i = 0; i < nearest.size(); ++i) {
+    out[i] = KnnNeighbour{nearest[i].scan, nearest[i].distance, NeighbourWeight(nearest[i].distance)};
+  }
+  return out;
+}
+
+StatusOr<KnnAnswer> KnnLocalizer::Localize(const std::vector<Reading>& readings) const {
+  constexpr double kUnshifted[] = {0.0};
+  return LocalizeAtBestShift(readings, kUnshifted);
+}
+
+StatusOr<KnnAnswer> KnnLocalizer::LocalizeAtBestShift(const std::vector<Reading>& readings,
+                                                      std::span<const double> shifts_db) const {
+  if (shifts_db.empty() || shifts_db.size() > kMaxShifts) {
+    return Status::InvalidArgument("kNN: between 1 and " + std::to_string(kMaxShifts) + " RSSI shifts, got " +
+                                   std::to_string(shifts_db.size()));
+  }
+  thread_local std::vector<KnownReading> known;
+  int32_t unknown = 0;
+  FABLOC_RETURN_IF_ERROR(impl_->Known(readings, &known, &unknown));
+  // The shifts under which every reading stays finite (a shifted copy with a non-finite reading
+  // is refused by Localize).
+  double tried[kMaxShifts];
+  size_t tries = 0;
+  for (double shift : shifts_db) {
+    const bool finite = std::all_of(readings.begin(), readings.end(),
+                                    [&](const Reading& r) { return std::isfinite(r.rssi_dbm + shift); });
+    if (finite) tried[tries++] = shift;
+  }
+  if (tries == 0) return Status::InvalidArgument("scan: every RSSI shift tried makes a reading non-finite");
+  thread_local std::vector<Neighbour> nearest[kMaxShifts];
+  impl_->Nearest(known, std::span<const double>(tried, tries), nearest);
+  size_t best = 0;
+  double best_mean = MeanDistance(nearest[0]);
+  for (size_t j = 1; j < tries; ++j) {
+    const double mean = MeanDistance(nearest[j]);
+    if (mean < best_mean) {
+      best = j;
+      best_mean = mean;
+    }
+  }
+  return impl_->Answer(nearest[best], unknown);
 }
 
 }  // namespace fabloc

@@ -9,6 +9,7 @@
 #pragma once
 
 #include <memory>
+#include <span>
 #include <utility>
 #include <vector>
 
@@ -56,6 +57,14 @@ class KnnLocalizer {
 
   // Rejects NaN/Inf RSSI and duplicate BSSIDs; a scan with no known BSSID is an error.
   StatusOr<KnnAnswer> Localize(const std::vector<Reading>& readings) const;
+  // The answer at the best of `shifts_db` (dB added to every reading's RSSI, as phones of another
+  // gain read the same signals): the first of them, in order, whose k nearest have the least
+  // mean_distance. Exactly Localize's answer to that shifted copy of the readings, found in one
+  // search for all the shifts (knn.cc). The errors are Localize's on `readings` as given; a shift
+  // that makes a reading non-finite is not tried. 1 to kMaxShifts shifts.
+  static constexpr size_t kMaxShifts = 8;
+  StatusOr<KnnAnswer> LocalizeAtBestShift(const std::vector<Reading>& readings,
+                                          std::span<const double> shifts_db) const;
   // The k nearest training scans behind Localize's answer, nearest first (ties: lower index
   // first); the same errors.
   StatusOr<std::vector<KnnNeighbour>> Neighbours(const std::vector<Reading>& readings) const;

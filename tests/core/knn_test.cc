@@ -422,6 +422,144 @@ TEST(KnnTest, ScansSharingNoAccessPointCompleteTheKAtDistanceOne) {
   EXPECT_GT(ExpectNeighboursOfFullPass(*with_twins, twins_full_pass, near_40), 0);
 }
 
+// LocalizeAtBestShift as knn.h states it: Localize on a shifted copy of the readings per shift,
+// keeping the first answer of least mean distance; shifts whose copy Localize refuses are skipped.
+StatusOr<KnnAnswer> BestOfLocalizeAtEachShift(const KnnLocalizer& knn, const std::vector<Reading>& readings,
+                                              const std::vector<double>& shifts) {
+  StatusOr<KnnAnswer> best = Status::InvalidArgument("no shift tried");
+  std::vector<Reading> shifted = readings;
+  for (size_t j = 0; j < shifts.size(); ++j) {
+    for (size_t i = 0; i < readings.size(); ++i) shifted[i].rssi_dbm = readings[i].rssi_dbm + shifts[j];
+    StatusOr<KnnAnswer> answer = knn.Localize(shifted);
+    if (j == 0 && !answer.ok()) return answer;
+    if (answer.ok() && (!best.ok() || answer->mean_distance < best->mean_distance)) best = std::move(answer);
+  }
+  return best;
+}
+
+// Every field of the one-search answer equals the per-shift answer's, bit for bit.
+void ExpectSameAnswer(const StatusOr<KnnAnswer>& got, const StatusOr<KnnAnswer>& want, const std::string& what) {
+  ASSERT_EQ(got.ok(), want.ok()) << what << ": " << got.status().ToString() << " / " << want.status().ToString();
+  if (!got.ok()) {
+    EXPECT_EQ(got.status().message(), want.status().message()) << what;
+    return;
+  }
+  EXPECT_EQ(got->location.building, want->location.building) << what;
+  EXPECT_EQ(got->location.floor, want->location.floor) << what;
+  EXPECT_EQ(got->location.x, want->location.x) << what;
+  EXPECT_EQ(got->location.y, want->location.y) << what;
+  EXPECT_EQ(got->unknown_bssids, want->unknown_bssids) << what;
+  EXPECT_EQ(got->floor_votes, want->floor_votes) << what;
+  EXPECT_EQ(got->mean_distance, want->mean_distance) << what;
+}
+
+// The gain search's shifts at range r, and lists of other lengths and orders.
+std::vector<std::vector<double>> ShiftLists() {
+  return {{0.0, -10.0, -5.0, 5.0, 10.0}, {0.0, -4.0, -2.0, 2.0, 4.0}, {0.0, 6.0}, {3.0, -7.0, 0.0, 12.5, -1.5, 20.0, -20.0, 9.0}};
+}
+
+TEST(KnnTest, BestShiftIsTheBestOfLocalizeAtEachShiftOnUjiIndoorLoc) {
+  StatusOr<std::vector<LabelledScan>> all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
+  ASSERT_TRUE(all.ok()) << all.status().ToString();
+  // Held out: every 97th scan; the localizer knows the others.
+  std::vector<LabelledScan> train, held_out;
+  for (size_t i = 0; i < all->size(); ++i) (i % 97 == 0 ? held_out : train).push_back((*all)[i]);
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> jitter(-4.0, 4.0);
+  std::uniform_int_distribution<int> gain(-12, 12);
+  for (int k : {1, 11}) {
+    KnnOptions options;
+    options.k = k;
+    std::unique_ptr<KnnLocalizer> knn = MustBuild(train, options);
+    ASSERT_NE(knn, nullptr);
+    int differing_shifts = 0;
+    for (size_t q = 0; q < held_out.size(); ++q) {
+      // The scan as taken, and jittered and shifted as another phone would read it.
+      std::vector<Reading> phone = held_out[q].readings;
+      const int offset = gain(rng);
+      for (Reading& r : phone) r.rssi_dbm += jitter(rng) + offset;
+      for (const std::vector<Reading>* query : {&held_out[q].readings, &phone}) {
+        for (const std::vector<double>& shifts : ShiftLists()) {
+          const StatusOr<KnnAnswer> want = BestOfLocalizeAtEachShift(*knn, *query, shifts);
+          ExpectSameAnswer(knn->LocalizeAtBestShift(*query, shifts), want,
+                           "k " + std::to_string(k) + " scan " + std::to_string(q));
+          differing_shifts += want.ok() && want->mean_distance < knn->Localize(*query)->mean_distance;
+        }
+      }
+    }
+    // The shifts matter: many answers come from another shift than the first.
+    EXPECT_GT(differing_shifts, 100) << "k " << k;
+  }
+}
+
+TEST(KnnTest, BestShiftIsTheBestOfLocalizeAtEachShiftOnRandomSites) {
+  for (uint32_t seed = 1; seed <= 30; ++seed) {
+    std::mt19937 rng(seed);
+    const int aps = std::uniform_int_distribution<int>(2, 40)(rng);
+    const int scans = std::uniform_int_distribution<int>(1, 300)(rng);
+    std::uniform_int_distribution<int> ap_of(0, aps - 1), heard(1, 8), floor(0, 2);
+    // RSSI beyond both ends of the representation (clamped) and on whole dB (ties).
+    std::uniform_int_distribution<int> rssi(-115, 5);
+    std::uniform_real_distribution<double> where(0.0, 100.0);
+    auto random_readings = [&](int count) {
+      std::vector<Reading> readings;
+      std::vector<bool> used(static_cast<size_t>(aps), false);
+      for (int i = 0; i < count; ++i) {
+        const int ap = ap_of(rng);
+        if (used[static_cast<size_t>(ap)]) continue;
+        used[static_cast<size_t>(ap)] = true;
+        readings.push_back({"ap" + std::to_string(ap), static_cast<double>(rssi(rng))});
+      }
+      return readings;
+    };
+    std::vector<LabelledScan> site;
+    for (int s = 0; s < scans; ++s) {
+      LabelledScan scan;
+      scan.location = Location{floor(rng) % 2, floor(rng), where(rng), where(rng)};
+      scan.readings = random_readings(heard(rng));
+      site.push_back(scan);
+      if (s % 10 == 3) site.push_back(scan);  // a twin: exact ties
+    }
+    KnnOptions options;
+    options.k = std::uniform_int_distribution<int>(1, 20)(rng);
+    std::unique_ptr<KnnLocalizer> knn = MustBuild(site, options);
+    ASSERT_NE(knn, nullptr);
+    for (int q = 0; q < 40; ++q) {
+      std::vector<Reading> query = random_readings(heard(rng));
+      if (q % 5 == 0) query.push_back({"never-surveyed", -60.0});
+      for (const std::vector<double>& shifts : ShiftLists()) {
+        ExpectSameAnswer(knn->LocalizeAtBestShift(query, shifts), BestOfLocalizeAtEachShift(*knn, query, shifts),
+                         "seed " + std::to_string(seed) + " query " + std::to_string(q));
+      }
+    }
+  }
+}
+
+TEST(KnnTest, BestShiftRefusesWhatLocalizeRefusesAndSkipsShiftsThatOverflow) {
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(SyntheticSite(), KnnOptions{});
+  ASSERT_NE(knn, nullptr);
+  const std::vector<double> shifts = {0.0, -5.0, 5.0};
+  for (const std::vector<Reading>& bad : std::vector<std::vector<Reading>>{
+           {{"b0f0ap0", std::numeric_limits<double>::quiet_NaN()}},
+           {{"b0f0ap0", -50.0}, {"b0f0ap0", -60.0}},
+           {{"nowhere", -50.0}}}) {
+    StatusOr<KnnAnswer> answer = knn->LocalizeAtBestShift(bad, shifts);
+    EXPECT_EQ(answer.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_EQ(answer.status().message(), knn->Localize(bad).status().message());
+  }
+  // A reading at the largest double stays finite shifted down, not shifted up.
+  const std::vector<Reading> huge = {{"b0f0ap0", std::numeric_limits<double>::max()}, {"b0f0ap1", -70.0}};
+  const std::vector<double> overflowing = {0.0, -3.0, std::numeric_limits<double>::max()};
+  ExpectSameAnswer(knn->LocalizeAtBestShift(huge, overflowing), BestOfLocalizeAtEachShift(*knn, huge, overflowing),
+                   "largest double");
+  EXPECT_EQ(knn->LocalizeAtBestShift({{"b0f0ap0", -50.0}}, std::vector<double>{}).status().code(),
+            StatusCode::kInvalidArgument);
+  EXPECT_EQ(knn->LocalizeAtBestShift({{"b0f0ap0", -50.0}}, std::vector<double>(KnnLocalizer::kMaxShifts + 1, 0.0))
+                .status()
+                .code(),
+            StatusCode::kInvalidArgument);
+}
+
 TEST(KnnTest, RejectsBadDatabasesAndOptions) {
   EXPECT_EQ(KnnLocalizer::Build({}, KnnOptions{}).status().code(), StatusCode::kInvalidArgument);
   std::vector<LabelledScan> site = SyntheticSite();
