@@ -263,7 +263,7 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   thread_local std::vector<uint32_t> order;
   thread_local std::vector<double> ordered_value;
   thread_local std::vector<double> weight_left;
-  thread_local std::vector<std::pair<double, uint32_t>> leaders;
+  thread_local std::vector<std::pair<double, uint32_t>> leaders[kShifts];
   const size_t n = locations.size();
   constexpr size_t shifts = kShifts;
   if (query_value.size() < vocabulary.size() * shifts) query_value.resize(vocabulary.size() * shifts, 0.0);
@@ -342,21 +342,24 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   // distances let the bounds prune the rest.
   auto score_leaders = [&]() {
     auto greater = [](const auto& x, const auto& y) { return x > y; };
-    for (size_t j = 0; j < shifts; ++j) {
-      leaders.clear();
-      for (size_t i = 0; i < met_count; ++i) {
-        const uint32_t s = met[i];
-        const double m = partial[s * shifts + j];
-        if (leaders.size() < k) {
-          leaders.emplace_back(m, s);
-          std::push_heap(leaders.begin(), leaders.end(), greater);
-        } else if (m > leaders.front().first) {
-          std::pop_heap(leaders.begin(), leaders.end(), greater);
-          leaders.back() = {m, s};
-          std::push_heap(leaders.begin(), leaders.end(), greater);
+    for (size_t j = 0; j < shifts; ++j) leaders[j].clear();
+    for (size_t i = 0; i < met_count; ++i) {
+      const uint32_t s = met[i];
+      const double* m = partial.data() + static_cast<size_t>(s) * shifts;
+      for (size_t j = 0; j < shifts; ++j) {
+        std::vector<std::pair<double, uint32_t>>& top = leaders[j];
+        if (top.size() < k) {
+          top.emplace_back(m[j], s);
+          std::push_heap(top.begin(), top.end(), greater);
+        } else if (m[j] > top.front().first) {
+          std::pop_heap(top.begin(), top.end(), greater);
+          top.back() = {m[j], s};
+          std::push_heap(top.begin(), top.end(), greater);
         }
       }
-      for (const auto& leader : leaders) score(leader.second);
+    }
+    for (size_t j = 0; j < shifts; ++j) {
+      for (const auto& leader : leaders[j]) score(leader.second);
     }
   };
 
@@ -417,10 +420,16 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   for (size_t i = 0; i < met_count; ++i) {
     const uint32_t s = met[i];
     double* m = partial.data() + static_cast<size_t>(s) * shifts;
-    for (size_t j = 0; j < shifts; ++j) {
-      if (!hopeless(j, m[j] + rest[j], scan_sums[s])) {
-        score(s);
-        break;
+    // U < unmet_reach is hopeless whatever B (the test above without min(U, B)): most scans fail
+    // it at every shift without reading their sum.
+    bool may_enter = false;
+    for (size_t j = 0; j < shifts; ++j) may_enter |= !(m[j] + rest[j] < unmet_reach[j]);
+    if (may_enter) {
+      for (size_t j = 0; j < shifts; ++j) {
+        if (!hopeless(j, m[j] + rest[j], scan_sums[s])) {
+          score(s);
+          break;
+        }
       }
     }
     std::fill_n(m, shifts, 0.0);
