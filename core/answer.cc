@@ -866,6 +866,10 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   }
   SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
   if (options.position_knn_blend > 0.0) BlendVotersPosition(places, voters, floor_index, options, result);
+  // The radius by how well the survey explains the scan (answer.h); unlisted places are at distance 1.
+  if (options.nearest_accuracy.calibrated()) {
+    result->accuracy_m = options.nearest_accuracy.Radius(Smallest(evidence.distance, evidence.count, 1.0));
+  }
 }
 
 // Whether the new-place probability is the fitted one on the fingerprint distance (answer.h), which

@@ -62,15 +62,19 @@ struct AnswerOptions {
   double new_place_offset = 0.0;
   double new_place_slope = 0.0;
   // The accuracy radius of each answer mode, fitted on held-out training scans (tuning.h). The
-  // posterior answer's is looked up by the weighted RMS distance of the places it averaged from the
-  // answered position; top-1's has a single bin.
+  // posterior answer with fingerprint evidence looks its radius up in `nearest_accuracy` by the
+  // fingerprint distance to the nearest place (FingerprintMatches::Nearest) when that is calibrated
+  // (model format 9); otherwise, and for tracked answers (track_filter.h), in `accuracy` by the
+  // weighted RMS distance of the places it averaged from the answered position. Top-1's has a single bin.
   AccuracyCalibration accuracy;
+  AccuracyCalibration nearest_accuracy;
   AccuracyCalibration top1_accuracy;
 };
 
 // `log_likelihoods` has one entry per database entry (places, then samples); `distances` one per
 // place (fingerprint_distance.h), or is empty when the answer should use FAB-MAP alone. When
-// `spread_m` is given it receives what the accuracy radius was looked up by (0 for top-1).
+// `spread_m` is given it receives the spread of the places the answer averaged, the key of
+// AnswerOptions::accuracy (0 for top-1).
 LocalizeResult MakeAnswer(const PlaceDatabase& places, const std::vector<double>& log_likelihoods,
                           const std::vector<double>& distances, AnswerMode mode, const AnswerOptions& options,
                           int top_k, double* spread_m = nullptr);

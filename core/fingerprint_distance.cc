@@ -16,6 +16,12 @@
 
 namespace fabloc {
 
+double FingerprintMatches::Nearest() const {
+  double nearest = 1.0;
+  for (double d : distances) nearest = std::min(nearest, d);
+  return nearest;
+}
+
 PlaceFingerprints::PlaceFingerprints(const PlaceDatabase& places, const BinOptions& bins) {
   const KnnOptions knn;
   const int k = bins.ResolvedCount();

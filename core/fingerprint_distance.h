@@ -20,6 +20,9 @@ namespace fabloc {
 struct FingerprintMatches {
   std::vector<uint32_t> places;
   std::vector<double> distances;
+
+  // The distance to the nearest place: the smallest match's, 1 when no place shares an access point.
+  double Nearest() const;
 };
 
 class PlaceFingerprints {

@@ -36,7 +36,9 @@ constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // Version 8 added the weight of the raw-RSSI kNN floor vote (knn_floor_vote.h) and the range of the
 // kNN answer's RSSI shift search (knn_gain_offset.h) after the version 7 fields; older files load
 // with weight 0 and range 0, answering as they did.
-constexpr uint32_t kFormatVersion = 8;
+// Version 9 added the posterior answer's accuracy radii by the nearest fingerprint distance
+// (answer.h) after the version 8 fields; older files load without them, their radii by the spread.
+constexpr uint32_t kFormatVersion = 9;
 // The widest kNN offset range a file may hold: phones' gains differ by far less.
 constexpr double kMaxKnnOffsetRangeDb = 40.0;
 constexpr uint32_t kOldestReadableVersion = 1;
@@ -61,7 +63,7 @@ class Writer {
   }
   void PutCalibration(const AccuracyCalibration& c) {
     Put<uint32_t>(static_cast<uint32_t>(c.radius_m.size()));
-    for (double e : c.spread_edges) Put(e);
+    for (double e : c.key_edges) Put(e);
     for (double r : c.radius_m) Put(r);
   }
   std::string& bytes() { return out_; }
@@ -102,9 +104,9 @@ class Reader {
     uint32_t bins = 0;
     if (!Get(&bins)) return false;
     if (bins > 64) return Fail("accuracy bin count out of range");
-    c->spread_edges.resize(bins > 0 ? bins - 1 : 0);
+    c->key_edges.resize(bins > 0 ? bins - 1 : 0);
     c->radius_m.resize(bins);
-    for (double& e : c->spread_edges) {
+    for (double& e : c->key_edges) {
       if (!Get(&e)) return false;
     }
     for (double& r : c->radius_m) {
@@ -223,6 +225,8 @@ std::string SiteModel::Serialize() const {
   w.PutArray(knn.locations);
   w.Put(m.answer.knn_floor_weight);
   w.Put(m.answer.knn_offset_range_db);
+  w.PutCalibration(m.answer.nearest_accuracy);
+  w.Put(m.answer.nearest_accuracy.top_scale_key);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -397,6 +401,16 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
   } else {
     answer.knn_floor_weight = 0.0;
     answer.knn_offset_range_db = 0.0;
+  }
+  if (version >= 9) {
+    if (!r.GetCalibration(&answer.nearest_accuracy) || !r.Get(&answer.nearest_accuracy.top_scale_key)) {
+      return r.error();
+    }
+    if (!answer.nearest_accuracy.Valid()) {
+      return Status::DataLoss(name + ": corrupt model file: nearest-distance accuracy radii out of range");
+    }
+  } else {
+    answer.nearest_accuracy = AccuracyCalibration();
   }
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");

@@ -39,7 +39,7 @@ constexpr double kMappedRadiusM = 10.0;
 // The posterior answer's temperature while the detector is tuned.
 constexpr double kDetectorTuningTemperature = 0.1;
 constexpr double kLatticeStep = 0.05;
-// Spread bins of the posterior answer's accuracy radius (accuracy_calibration.h).
+// Key bins of the posterior answer's accuracy radii (accuracy_calibration.h).
 constexpr int kAccuracyBins = 4;
 // The paper's grid, in steps of the lattice: ln PzGe in [-4, -0.01], ln PzGne in [-8, -2].
 constexpr double kPzgeLogMax = -0.01, kPzgeLogMin = -4.0, kPzgneLogMax = -2.0, kPzgneLogMin = -8.0;
@@ -351,28 +351,51 @@ bool Mapped(const PlaceDatabase& places, const Location& truth) {
   return false;
 }
 
-// Fits the accuracy radii of both answer modes (answer.h) at `answer` on the held-out scans of
-// `folds`: each fold's model never saw the users (or phones, or trajectories) it answers.
+// Whether `places` holds a place on the floor of `truth`.
+bool FloorMapped(const PlaceDatabase& places, const Location& truth) {
+  const auto& floors = places.floors();
+  return std::find(floors.begin(), floors.end(), std::make_pair(truth.building, truth.floor)) != floors.end();
+}
+
+// Fits the accuracy radii (answer.h) at `answer` on the held-out scans of `folds`: each fold's
+// model never saw the users (or phones, or trajectories) it answers.
+// - The posterior answer's radius by the nearest fingerprint distance is calibrated on every
+//   held-out scan of a floor the fold's model has places on, as a test user's scans are: the
+//   floors are surveyed by others, but some of the user's scans are far from every surveyed place
+//   (UJIIndoorLoc users seed 13: a fifth of the test scans more than kMappedRadiusM from every
+//   place on their floor). Such scans err more, and the survey explains them less well: their
+//   nearest fingerprint distance is larger, so they fall in the wider bins instead of widening every
+//   radius, and a scan further than any calibration scan takes the top bin's radius scaled by its
+//   distance (accuracy_calibration.h). A floor only the held-out users surveyed is left out: there every answer is on another
+//   floor, which is for the new-place probability to tell.
+// - The spread-keyed radius (tracked answers, and the posterior without fingerprint evidence) and
+//   top-1's are calibrated on the held-out scans in the mapped area (Mapped).
 void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* answer) {
-  std::vector<std::pair<double, double>> posterior, top1;
+  std::vector<std::pair<double, double>> by_spread, by_nearest, top1;
   std::vector<double> ll;
   FingerprintMatches matches;
+  const bool fingerprints = answer->fingerprint_weight > 0.0;
   for (const Fold* fold : folds) {
     const SiteModel::Impl& model = *fold->model;
     for (const Query& q : fold->queries) {
-      if (!Mapped(model.places, q.truth)) continue;
+      const bool mapped = Mapped(model.places, q.truth);
+      if (!mapped && !(fingerprints && FloorMapped(model.places, q.truth))) continue;
       FastLogLikelihoods(model, q.scan, &ll);
       const FingerprintMatches* used = model.AnswerMatches(q.scan, AnswerMode::kPosterior, *answer, &matches);
       double spread = 0.0;
       LocalizeResult answered = MakeFastAnswer(model.places, ll, used, AnswerMode::kPosterior, *answer, 0, &spread);
       model.ApplyRawKnn(q.readings, AnswerMode::kPosterior, *answer, &answered);
       const Location& a = answered.location;
-      posterior.emplace_back(spread, std::hypot(a.x - q.truth.x, a.y - q.truth.y));
+      const double error = std::hypot(a.x - q.truth.x, a.y - q.truth.y);
+      if (used) by_nearest.emplace_back(used->Nearest(), error);
+      if (!mapped) continue;
+      by_spread.emplace_back(spread, error);
       const Location b = MakeFastAnswer(model.places, ll, nullptr, AnswerMode::kTop1, *answer, 0).location;
       top1.emplace_back(0.0, std::hypot(b.x - q.truth.x, b.y - q.truth.y));
     }
   }
-  answer->accuracy = AccuracyCalibration::Fit(std::move(posterior), kAccuracyBins);
+  answer->accuracy = AccuracyCalibration::Fit(std::move(by_spread), kAccuracyBins);
+  answer->nearest_accuracy = AccuracyCalibration::Fit(std::move(by_nearest), kAccuracyBins, true);
   answer->top1_accuracy = AccuracyCalibration::Fit(std::move(top1), 1);
 }
 
@@ -464,9 +487,7 @@ void FitNewPlace(const std::vector<LabelledScan>& scans, const TrainOptions& opt
       auto query = (*model)->encoder.Encode(scans[i].readings);
       if (!query.ok()) continue;
       (*model)->fingerprints.Matches((*model)->places, *query, &matches);
-      double d = 1.0;
-      for (double m : matches.distances) d = std::min(d, m);
-      nearest.push_back(d);
+      nearest.push_back(matches.Nearest());
       positive.push_back(group == &unmapped);
     }
   }

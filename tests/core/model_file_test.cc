@@ -39,6 +39,11 @@ size_t VersionSixBytes(const SiteModel& model) {
 // A model whose raw kNN share is 0 stores no scans.
 // The bytes version 8 added at the end: the kNN floor vote's weight and the kNN offset range.
 constexpr size_t kVersionEightBytes = 2 * sizeof(double);
+// The bytes version 9 added at the end: the accuracy radii by the nearest fingerprint distance.
+size_t VersionNineBytes(const SiteModel& model) {
+  const AccuracyCalibration& c = model.impl().answer.nearest_accuracy;
+  return 4 + 8 * (c.key_edges.size() + c.radius_m.size()) + sizeof(double);
+}
 size_t VersionSevenBytes(const SiteModel& model) {
   const KnnScans none;
   const KnnScans& knn = UsesRawKnn(model.impl().answer) ? model.impl().knn_scans : none;
@@ -112,7 +117,7 @@ void Reseal(std::string* bytes) {
 size_t ParentArrayOffset(const SiteModel& model) {
   const AnswerOptions& answer = model.impl().answer;
   auto calibration_bytes = [](const AccuracyCalibration& c) {
-    return 4 + 8 * (c.spread_edges.size() + c.radius_m.size());
+    return 4 + 8 * (c.key_edges.size() + c.radius_m.size());
   };
   // + position_temperature, the exclusion radius and the accuracy radii (version 3)
   size_t offset = kFingerprintWeightOffset + 8 + 8 + 8 + calibration_bytes(answer.accuracy) +
@@ -245,7 +250,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 9u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 10u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -267,9 +272,14 @@ std::string WithoutLastSection(std::string bytes, size_t section, uint32_t versi
   return bytes;
 }
 
-// The model's file as version 7 wrote it: without the kNN floor vote's weight and offset range.
+// The model's file as version 8 wrote it: without the accuracy radii by the nearest distance.
+std::string AsVersionEight(const SiteModel& model) {
+  return WithoutLastSection(model.Serialize(), VersionNineBytes(model), 8);
+}
+
+// The model's file as version 7 wrote it: without the kNN floor vote's weight and offset range either.
 std::string AsVersionSeven(const SiteModel& model) {
-  return WithoutLastSection(model.Serialize(), kVersionEightBytes, 7);
+  return WithoutLastSection(AsVersionEight(model), kVersionEightBytes, 7);
 }
 
 // The model's file as version 6 wrote it: without the raw kNN share and the kNN scans either.
@@ -296,7 +306,7 @@ std::string AsVersionTwo(const SiteModel& model) {
   std::string bytes = AsVersionThree(model);
   const SiteModel::Impl& impl = model.impl();
   auto calibration_bytes = [](const AccuracyCalibration& c) {
-    return 4 + 8 * (c.spread_edges.size() + c.radius_m.size());
+    return 4 + 8 * (c.key_edges.size() + c.radius_m.size());
   };
   const size_t samples = impl.places.size() - impl.places.num_places();
   EXPECT_EQ(impl.places.sample_locations().size(), samples);
@@ -334,13 +344,13 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 8u);
+  EXPECT_EQ(version, 9u);
 }
 
 // The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
 std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
   std::string bytes = model.Serialize();
-  const size_t at = bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model) - kVersionFiveBytes;
+  const size_t at = bytes.size() - kTrailerBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model) - kVersionFiveBytes;
   const double fields[3] = {share, offset, slope};
   std::memcpy(bytes.data() + at, fields, sizeof(fields));
   Reseal(&bytes);
@@ -402,7 +412,7 @@ TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
 // The model's file with its tracked single-scan share rewritten (resealed).
 std::string WithSingleScanShare(const SiteModel& model, double share) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model), &share,
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model), &share,
               sizeof(share));
   Reseal(&bytes);
   return bytes;
@@ -465,7 +475,7 @@ TEST(ModelFileTest, PlaceHeadingsRoundTripAndBadOnesAreRefused) {
   EXPECT_EQ((*loaded)->Serialize(), (*model)->Serialize());
   // The last heading is the array's last element, just before version 7's and 8's fields.
   std::string bytes = (*model)->Serialize();
-  const size_t headings_end = bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(**model);
+  const size_t headings_end = bytes.size() - kTrailerBytes - VersionNineBytes(**model) - kVersionEightBytes - VersionSevenBytes(**model);
   const float out_of_range = 4.0f;
   std::memcpy(bytes.data() + headings_end - sizeof(float), &out_of_range, sizeof(float));
   Reseal(&bytes);
@@ -486,10 +496,13 @@ TEST(ModelFileTest, PlaceHeadingsRoundTripAndBadOnesAreRefused) {
 }
 
 // Version 3 files (before the tracking filter) load with the filter off and answer single scans
-// exactly as before.
+// exactly as before (their radii by the spread: version 9's by the nearest distance are left out).
 TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
-  auto model = TrainSmallSite();
-  ASSERT_NE(model, nullptr);
+  auto trained = TrainSmallSite();
+  ASSERT_NE(trained, nullptr);
+  auto by_spread = std::make_shared<SiteModel::Impl>(trained->impl());
+  by_spread->answer.nearest_accuracy = AccuracyCalibration();
+  auto model = std::make_shared<const SiteModel>(by_spread);
   auto loaded = SiteModel::Deserialize(AsVersionThree(*model), "v3.fabloc");
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   EXPECT_FALSE((*loaded)->impl().track.enabled);
@@ -507,7 +520,7 @@ TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
 // The model's file with its raw kNN share rewritten (resealed).
 std::string WithRawKnnShare(const SiteModel& model, double raw) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(model), &raw, sizeof(raw));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model), &raw, sizeof(raw));
   Reseal(&bytes);
   return bytes;
 }
@@ -569,7 +582,7 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
   // A reading's access point beyond the vocabulary, behind a valid checksum.
   std::string bytes = model->Serialize();
   const KnnScans& knn = model->impl().knn_scans;
-  const size_t aps_at = bytes.size() - kTrailerBytes - kVersionEightBytes - VersionSevenBytes(*model) + sizeof(double) +
+  const size_t aps_at = bytes.size() - kTrailerBytes - VersionNineBytes(*model) - kVersionEightBytes - VersionSevenBytes(*model) + sizeof(double) +
                         sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) + sizeof(uint64_t);
   const uint32_t beyond = static_cast<uint32_t>(model->encoder().vocabulary().size());
   std::memcpy(bytes.data() + aps_at, &beyond, sizeof(beyond));
@@ -584,7 +597,7 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
 std::string WithKnnFloorWeight(const SiteModel& model, double weight, double range_db) {
   std::string bytes = model.Serialize();
   const double fields[2] = {weight, range_db};
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionEightBytes, fields, sizeof(fields));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionNineBytes(model) - kVersionEightBytes, fields, sizeof(fields));
   Reseal(&bytes);
   return bytes;
 }
@@ -629,6 +642,61 @@ TEST(ModelFileTest, VersionSevenFileLoadsWithoutTheKnnFloorVote) {
   }
 }
 
+// The model's file with the f64 `back` f64s before the end of its payload rewritten (resealed): 1
+// is the nearest-distance radii's top scale key, 2 their last radius.
+std::string WithNearestRadiiField(const SiteModel& model, size_t back, double value) {
+  std::string bytes = model.Serialize();
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - back * sizeof(double), &value, sizeof(value));
+  Reseal(&bytes);
+  return bytes;
+}
+
+// Version 8 files (before the accuracy radii by the nearest fingerprint distance) load without them
+// and give the spread's radius, as they answered, at the same positions; the radii round-trip
+// through a version 9 file, and a radius that is negative or not finite is refused.
+TEST(ModelFileTest, VersionEightFileLoadsWithTheSpreadRadii) {
+  auto trained = TrainSmallSite();
+  ASSERT_NE(trained, nullptr);
+  ASSERT_TRUE(trained->impl().answer.nearest_accuracy.calibrated()) << "training calibrates them";
+  // Radii unlike the spread's, so that which one answers shows.
+  auto custom = std::make_shared<SiteModel::Impl>(trained->impl());
+  custom->answer.nearest_accuracy.key_edges = {0.5};
+  custom->answer.nearest_accuracy.radius_m = {3.25, 11.5};
+  custom->answer.nearest_accuracy.top_scale_key = 0.75;
+  auto model = std::make_shared<const SiteModel>(custom);
+  auto nine = SiteModel::Deserialize(model->Serialize(), "v9.fabloc");
+  ASSERT_TRUE(nine.ok()) << nine.status().ToString();
+  EXPECT_EQ((*nine)->impl().answer.nearest_accuracy.key_edges, custom->answer.nearest_accuracy.key_edges);
+  EXPECT_EQ((*nine)->impl().answer.nearest_accuracy.radius_m, custom->answer.nearest_accuracy.radius_m);
+  EXPECT_EQ((*nine)->impl().answer.nearest_accuracy.top_scale_key, 0.75);
+  auto eight = SiteModel::Deserialize(AsVersionEight(*model), "v8.fabloc");
+  ASSERT_TRUE(eight.ok()) << eight.status().ToString();
+  EXPECT_FALSE((*eight)->impl().answer.nearest_accuracy.calibrated());
+  auto by_spread = std::make_shared<SiteModel::Impl>(trained->impl());
+  by_spread->answer.nearest_accuracy = AccuracyCalibration();
+  const SiteModel spread_only(by_spread);
+  auto scans = testing::MakeSyntheticSite({});
+  for (size_t i = 0; i < scans.size(); i += 3) {
+    auto a = (*nine)->Localize(scans[i].readings, LocalizeOptions());
+    auto b = (*eight)->Localize(scans[i].readings, LocalizeOptions());
+    auto c = spread_only.Localize(scans[i].readings, LocalizeOptions());
+    ASSERT_TRUE(a.ok() && b.ok() && c.ok());
+    EXPECT_EQ(a->location.x, b->location.x);
+    EXPECT_EQ(a->location.y, b->location.y);
+    EXPECT_TRUE(a->accuracy_m == 3.25 || a->accuracy_m >= 11.5) << a->accuracy_m;
+    EXPECT_GT(b->accuracy_m, 0.0);
+    EXPECT_EQ(b->accuracy_m, c->accuracy_m);
+  }
+  for (size_t back : {1u, 2u}) {
+    for (double value : {-1.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+      auto bad = SiteModel::Deserialize(WithNearestRadiiField(*model, back, value), "radius.fabloc");
+      EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss) << back << " " << value;
+      EXPECT_THAT(bad.status().message(), HasSubstr("radius.fabloc"));
+      EXPECT_THAT(bad.status().message(), HasSubstr("nearest-distance accuracy radii out of range"));
+    }
+  }
+}
+
 // Version 1 files (before the posterior's fingerprint weight) still load, with the weight 0 they
 // were tuned with, and are written back as the current version.
 TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
@@ -637,7 +705,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 8u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 9u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -647,7 +715,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 8u);
+  EXPECT_EQ(version, 9u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);

@@ -242,7 +242,7 @@ TEST(TrackFilterTest, TrackedAccuracyIsTheCalibratedRadiusOfTheAveragedPlaces) {
   const std::vector<Location> places = Corridor();
   const TrackState state = WalkOnFloorZero(places);
   AccuracyCalibration calibration;
-  calibration.spread_edges = {3.0};
+  calibration.key_edges = {3.0};
   calibration.radius_m = {2.5, 9.0};
   const std::vector<PlaceEvidence> evidence = EvidenceAround(places, 35.0, 0);
   // Averaging 4 places a metre apart: a spread near 1 m, the first bin's radius.
