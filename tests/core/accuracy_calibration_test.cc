@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <memory>
 #include <random>
 #include <utility>
 #include <vector>
@@ -83,29 +84,42 @@ struct Coverage {
   double mean_radius_m = 0.0;
 };
 
-// Trains on every user but the last of a synthetic site with `noise_db` of RSSI noise and measures
-// how often the held-out user's posterior answers fall within their accuracy radius.
-Coverage HeldOutCoverage(double noise_db) {
+// A one-building, two-floor synthetic site of five users with `noise_db` of RSSI noise.
+testing::SyntheticSiteOptions CalibrationSite(double noise_db, int aps_per_floor, int locations_per_floor) {
   testing::SyntheticSiteOptions site;
   site.buildings = 1;
   site.floors = 2;
-  site.aps_per_floor = 10;
-  site.locations_per_floor = 60;
+  site.aps_per_floor = aps_per_floor;
+  site.locations_per_floor = locations_per_floor;
   site.scans_per_location = 5;
   site.users = 5;
   site.noise_db = noise_db;
-  std::vector<LabelledScan> train, test;
-  for (const LabelledScan& s : testing::MakeSyntheticSite(site)) (s.user_id == 4 ? test : train).push_back(s);
+  return site;
+}
+
+// The model trained on every user of `scans` but the last, whose scans go to `test`.
+std::shared_ptr<const SiteModel> TrainWithoutLastUser(const std::vector<LabelledScan>& scans,
+                                                      std::vector<LabelledScan>* test) {
+  std::vector<LabelledScan> train;
+  for (const LabelledScan& s : scans) (s.user_id == 4 ? *test : train).push_back(s);
   TrainOptions options;
   options.detector = DetectorParams{0.61, 0.003};
   options.threads = 1;
   auto model = SiteModel::Train(train, options);
   EXPECT_TRUE(model.ok()) << model.status().ToString();
-  if (!model.ok()) return {};
+  return model.ok() ? *model : nullptr;
+}
+
+// Trains on every user but the last of a synthetic site with `noise_db` of RSSI noise and measures
+// how often the held-out user's posterior answers fall within their accuracy radius.
+Coverage HeldOutCoverage(double noise_db) {
+  std::vector<LabelledScan> test;
+  auto model = TrainWithoutLastUser(testing::MakeSyntheticSite(CalibrationSite(noise_db, 10, 60)), &test);
+  if (!model) return {};
   Coverage c;
   size_t covered = 0;
   for (const LabelledScan& s : test) {
-    auto r = (*model)->Localize(s.readings, LocalizeOptions());
+    auto r = model->Localize(s.readings, LocalizeOptions());
     EXPECT_TRUE(r.ok());
     EXPECT_GT(r->accuracy_m, 0.0);
     covered += std::hypot(r->location.x - s.location.x, r->location.y - s.location.y) <= r->accuracy_m;
@@ -128,15 +142,7 @@ TEST(AccuracyCalibrationTest, RadiiCoverAbout68PercentOfUnseenUsersAndGrowWithNo
 // (shelving, a crowd): the same model answers both halves.
 constexpr double kNoisyFromX = 30.0;
 std::vector<LabelledScan> HalfNoisySite(double extra_noise_db) {
-  testing::SyntheticSiteOptions site;
-  site.buildings = 1;
-  site.floors = 2;
-  site.aps_per_floor = 12;
-  site.locations_per_floor = 150;
-  site.scans_per_location = 5;
-  site.users = 5;
-  site.noise_db = 2.0;
-  std::vector<LabelledScan> scans = testing::MakeSyntheticSite(site);
+  std::vector<LabelledScan> scans = testing::MakeSyntheticSite(CalibrationSite(2.0, 12, 150));
   std::mt19937_64 rng(5);
   std::normal_distribution<double> noise(0.0, extra_noise_db);
   for (LabelledScan& s : scans) {
@@ -153,20 +159,15 @@ struct HalfCoverage {
 // Trains on every user but the last of `scans`; the held-out user's coverage and mean radius in
 // each half.
 HalfCoverage HeldOutHalves(const std::vector<LabelledScan>& scans) {
-  std::vector<LabelledScan> train, test;
-  for (const LabelledScan& s : scans) (s.user_id == 4 ? test : train).push_back(s);
-  TrainOptions options;
-  options.detector = DetectorParams{0.61, 0.003};
-  options.threads = 1;
-  auto trained = SiteModel::Train(train, options);
-  EXPECT_TRUE(trained.ok()) << trained.status().ToString();
-  if (!trained.ok()) return {};
-  const AccuracyCalibration& by_nearest = (*trained)->impl().answer.nearest_accuracy;
+  std::vector<LabelledScan> test;
+  auto trained = TrainWithoutLastUser(scans, &test);
+  if (!trained) return {};
+  const AccuracyCalibration& by_nearest = trained->impl().answer.nearest_accuracy;
   EXPECT_GE(by_nearest.radius_m.size(), 2u);
   if (!by_nearest.radius_m.empty()) {
     EXPECT_GT(by_nearest.radius_m.back(), by_nearest.radius_m.front()) << "further from every place, wider";
   }
-  const SiteModel& model = **trained;
+  const SiteModel& model = *trained;
   HalfCoverage h;
   size_t quiet = 0, noisy = 0;
   for (const LabelledScan& s : test) {
