@@ -174,7 +174,10 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
                    {"single_scan_mean_error_m", fit.single_mean_error_m},
                    {"single_scan_score", fit.single_score},
                    {"tracked_mean_error_m", fit.tracked_mean_error_m},
-                   {"tracked_score", fit.tracked_score}};
+                   {"tracked_score", fit.tracked_score},
+                   {"tracked_radius_answers", fit.tracked_radius_answers},
+                   {"tracked_radius_m", fit.params.accuracy.radius_m},
+                   {"tracked_radius_spread_edges_m", fit.params.accuracy.key_edges}};
     }
     if (!args.save_path.empty()) {
       Status saved = SaveModelFile(*model, args.save_path);

@@ -37,7 +37,8 @@ constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // kNN answer's RSSI shift search (knn_gain_offset.h) after the version 7 fields; older files load
 // with weight 0 and range 0, answering as they did.
 // Version 9 added the posterior answer's accuracy radii by the nearest fingerprint distance
-// (answer.h) after the version 8 fields; older files load without them, their radii by the spread.
+// (answer.h) after the version 8 fields, then the tracked answers' radii by spread (track_filter.h);
+// older files load without them, their radii by the spread the single-scan answers were calibrated on.
 constexpr uint32_t kFormatVersion = 9;
 // The widest kNN offset range a file may hold: phones' gains differ by far less.
 constexpr double kMaxKnnOffsetRangeDb = 40.0;
@@ -227,6 +228,7 @@ std::string SiteModel::Serialize() const {
   w.Put(m.answer.knn_offset_range_db);
   w.PutCalibration(m.answer.nearest_accuracy);
   w.Put(m.answer.nearest_accuracy.top_scale_key);
+  w.PutCalibration(m.track.accuracy);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -408,6 +410,12 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     }
     if (!answer.nearest_accuracy.Valid()) {
       return Status::DataLoss(name + ": corrupt model file: nearest-distance accuracy radii out of range");
+    }
+    // The tracked answers' radii came last, before version 9 was released: a version 9 file written
+    // before them ends here and keeps the spread radii for tracked answers, as it answered.
+    if (!r.done() && !r.GetCalibration(&impl->track.accuracy)) return r.error();
+    if (!impl->track.Validate().ok()) {
+      return Status::DataLoss(name + ": corrupt model file: tracked accuracy radii out of range");
     }
   } else {
     answer.nearest_accuracy = AccuracyCalibration();

@@ -363,6 +363,10 @@ Status TrackParams::Validate() const {
   if (!(heading_weight >= 0.0) || !std::isfinite(heading_weight)) {
     return Status::InvalidArgument("track heading_weight must be finite and not negative");
   }
+  if (!accuracy.Valid() || accuracy.top_scale_key != 0.0) {
+    return Status::InvalidArgument("track accuracy radii must have ascending finite edges, one more radius, "
+                                   "finite radii >= 0 and no scaled top bin");
+  }
   return Status::Ok();
 }
 
@@ -371,7 +375,7 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
                                  const TrackState& previous, double elapsed_s, int64_t timestamp_ms,
                                  const TrackParams& params, int position_places, LocalizeResult* answer,
                                  TrackState* next, const AccuracyCalibration* calibration,
-                                 const std::vector<float>* place_headings) {
+                                 const std::vector<float>* place_headings, double* tracked_spread_m) {
   thread_local std::vector<TrackPlace> posterior, averaged;
   averaged.clear();
   const LocalizeResult single = *answer;
@@ -389,9 +393,14 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
   }
   // Looked up by the places the answer averaged, from where it ended: the tracked answer's radius
   // on the site's own calibrated scale. A restarted or fresh track keeps the single-scan radius.
+  // The radii fitted on held-out tracked answers serve where the fit made them (TrackParams::accuracy).
+  if (params.accuracy.calibrated()) calibration = &params.accuracy;
+  const bool wants_spread = calibration != nullptr || tracked_spread_m != nullptr;
   auto calibrate = [&] {
-    if (calibration == nullptr || averaged.empty()) return;
-    answer->accuracy_m = calibration->Radius(AveragedSpread(locations, averaged, answer->location));
+    if (!wants_spread || averaged.empty()) return;
+    const double spread = AveragedSpread(locations, averaged, answer->location);
+    if (tracked_spread_m != nullptr) *tracked_spread_m = spread;
+    if (calibration != nullptr) answer->accuracy_m = calibration->Radius(spread);
   };
   // An answer that is the scan's own (a fresh or restarted track, the filter off) is left as it is.
   if (!params.enabled || !params.smooth) {
@@ -413,7 +422,7 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
     *next = CarriedState(posterior, timestamp_ms);
     averaged.clear();
   }
-  if (smoothed && averaged.empty() && calibration != nullptr) {
+  if (smoothed && averaged.empty() && wants_spread) {
     // The places' weights were the scan's alone (mix = 1): the smoother moved the scan's answer.
     LocalizeResult scratch = *answer;
     TrackedEstimate(locations, posterior, position_places, &scratch, &averaged);
@@ -436,11 +445,15 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
 bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
                   int position_places, LocalizeResult* answer, TrackState* next,
-                  const AccuracyCalibration* calibration, const std::vector<float>* place_headings) {
+                  const AccuracyCalibration* calibration, const std::vector<float>* place_headings,
+                  double* tracked_spread_m) {
   const LocalizeResult single = *answer;
+  if (tracked_spread_m != nullptr) *tracked_spread_m = -1.0;
   const bool restarted = AdvanceFilteredTrack(locations, evidence, previous, elapsed_s, timestamp_ms, params,
-                                              position_places, answer, next, calibration, place_headings);
+                                              position_places, answer, next, calibration, place_headings,
+                                              tracked_spread_m);
   if (single.floor_from_knn_vote) {
+    if (tracked_spread_m != nullptr) *tracked_spread_m = -1.0;
     // The filter's posterior never saw the vote that chose this floor: the scan's answer stands,
     // and the track goes on from its evidence.
     answer->location = single.location;

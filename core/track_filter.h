@@ -14,6 +14,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "core/accuracy_calibration.h"
 #include "core/answer.h"
 #include "core/scan.h"
 #include "core/site_model.h"
@@ -50,6 +51,11 @@ struct TrackParams {
   // from the track's anchor (TrackState), and weighs by how well those places agree on the axis.
   // 0: headings ignored, and no anchor is carried.
   double heading_weight = 0.0;
+  // The tracked answers' accuracy radii by the spread of the places they averaged (AdvanceTrack),
+  // fitted on the tracked answers of the held-out folds the parameters were chosen on
+  // (track_fitting.h): a tracked answer errs differently from a single scan of the same spread.
+  // Not calibrated (files before it, a filter that is off): the site's single-scan spread radii.
+  AccuracyCalibration accuracy;
   Status Validate() const;
 };
 
@@ -91,7 +97,10 @@ struct TrackState {
 // then stay; the position averaged over that floor's `position_places` heaviest places), and with `smooth` the position is then the smoother's. With a `calibration` (the site's
 // accuracy radii, answer.h) a tracked answer's accuracy_m is its radius for the weighted RMS distance
 // of the places it averaged from where the answer ended; without one it is the posterior's RMS
-// spread (the smoother's, when it moved the answer). With `place_headings` (one per place, NaN for
+// spread (the smoother's, when it moved the answer); where `params.accuracy` is calibrated, it takes
+// the place of `calibration`. `tracked_spread_m` (optional) receives that spread, or -1 when the
+// answer keeps the scan's own radius (a fresh or restarted track, the filter off, a floor the kNN
+// vote chose, or the places' weights the scan's alone without the smoother). With `place_headings` (one per place, NaN for
 // none) and a heading_weight, a track with an anchor on the scan's floor weighs each place's
 // evidence by how well the place's heading agrees with the track's (TrackParams::heading_weight). `next` receives the state to carry. Returns
 // true when the prediction did not support the evidence and the track restarted from this scan.
@@ -101,7 +110,7 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
                   int position_places, LocalizeResult* answer, TrackState* next,
                   const AccuracyCalibration* calibration = nullptr,
-                  const std::vector<float>* place_headings = nullptr);
+                  const std::vector<float>* place_headings = nullptr, double* tracked_spread_m = nullptr);
 
 struct TrackedAnswer {
   LocalizeResult result;

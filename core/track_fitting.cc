@@ -2,6 +2,7 @@
 #include "core/track_fitting.h"
 
 #include <algorithm>
+#include <cmath>
 #include <utility>
 
 #include "core/evaluation.h"
@@ -25,9 +26,13 @@ constexpr double kRequiredGain = 0.01;    // of the single-scan mean error, on e
 constexpr size_t kFolds = 3;
 constexpr uint64_t kFoldSeedStep = 0x9e3779b97f4a7c15ULL;
 
+// The tracked answers' accuracy radii take as many spread bins as the single-scan ones (tuning.cc).
+constexpr int kTrackedAccuracyBins = 4;
+
 // One held-out scan, localized once: its truth, timestamp, single-scan answer and evidence.
 struct Replay {
   Location truth;
+  bool floor_mapped = false;  // the fold's model has places on the truth's floor
   int64_t timestamp_s = 0;
   LocalizeResult single;
   std::vector<PlaceEvidence> evidence;
@@ -49,7 +54,12 @@ struct FoldReplays {
   Score single;
 };
 
-Score ReplayTracks(const FoldReplays& fold, const TrackParams& params) {
+// Replays `fold`'s tracks with `params`. `spread_error` (optional) receives the (spread, 2D error)
+// of each tracked answer that looks its radius up by spread (AdvanceTrack's tracked_spread_m) and
+// whose truth lies on a floor the fold's model has places on, as the single-scan radii are
+// calibrated (tuning.cc): a floor only the held-out users surveyed is the new-place probability's.
+Score ReplayTracks(const FoldReplays& fold, const TrackParams& params,
+                   std::vector<std::pair<double, double>>* spread_error = nullptr) {
   MetricsAccumulator metrics;
   for (const std::vector<Replay>& track : fold.tracks) {
     TrackState state;
@@ -58,10 +68,14 @@ Score ReplayTracks(const FoldReplays& fold, const TrackParams& params) {
       LocalizeResult answer = r.single;
       const double elapsed = k == 0 ? 0.0 : static_cast<double>(r.timestamp_s - track[k - 1].timestamp_s);
       TrackState next;
+      double spread = -1.0;
       AdvanceTrack(fold.locations, r.evidence, state, elapsed, r.timestamp_s * 1000, params, fold.position_places,
-                   &answer, &next, nullptr, &fold.place_headings);
+                   &answer, &next, nullptr, &fold.place_headings, spread_error != nullptr ? &spread : nullptr);
       state = std::move(next);
       metrics.Add(r.truth, answer.location);
+      if (spread >= 0.0 && r.floor_mapped) {
+        spread_error->emplace_back(spread, std::hypot(answer.location.x - r.truth.x, answer.location.y - r.truth.y));
+      }
     }
   }
   const EvalMetrics m = metrics.Finish();
@@ -147,6 +161,7 @@ StatusOr<FoldReplays> MakeFold(const std::vector<LabelledScan>& scans, const Tra
 
   std::vector<double> ll;
   FingerprintMatches matches;
+  const auto& floors = impl.places.floors();
   for (const std::vector<size_t>& track : tracks) {
     std::vector<Replay>& out = fold.tracks.emplace_back();
     for (size_t i : track) {
@@ -155,6 +170,8 @@ StatusOr<FoldReplays> MakeFold(const std::vector<LabelledScan>& scans, const Tra
       const FingerprintMatches* used_matches = impl.FastEvidence(*query, AnswerMode::kPosterior, answer, &ll, &matches);
       Replay r;
       r.truth = held_out[i].location;
+      r.floor_mapped = std::find(floors.begin(), floors.end(), std::make_pair(r.truth.building, r.truth.floor)) !=
+                       floors.end();
       r.timestamp_s = held_out[i].timestamp;
       r.single = MakeFastAnswer(impl.places, ll, used_matches, AnswerMode::kPosterior, answer, 0);
       impl.ApplyRawKnn(held_out[i].readings, AnswerMode::kPosterior, answer, &r.single);
@@ -237,6 +254,13 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
     consider(candidate);
   }
   if (!(best.worst_ratio <= 1.0 - kRequiredGain) || !best.scores_held) chosen = off, best = single;
+  // The chosen filter's own radii, on its tracked answers over every fold: the radius a tracked
+  // answer of a spread needs is not a single scan's of that spread (the filter and the smoother move
+  // the answer away from the places it averaged). The answers' positions do not depend on them.
+  std::vector<std::pair<double, double>> spread_error;
+  for (const FoldReplays& fold : folds) ReplayTracks(fold, chosen, &spread_error);
+  fit.tracked_radius_answers = spread_error.size();
+  chosen.accuracy = AccuracyCalibration::Fit(std::move(spread_error), kTrackedAccuracyBins);
   fit.params = chosen;
   fit.worst_fold_ratio = best.worst_ratio;
   fit.tracked_mean_error_m = best.pooled.mean_error_m;

@@ -9,7 +9,8 @@
 // otherwise the filter is switched off, so a site whose sequences are not walks, or whose users
 // disagree on what helps, is answered scan by scan. Training data without sequences (no
 // timestamps, or too few steps within the gap), or whose held-out folds cannot train a model,
-// keeps the defaults.
+// keeps the defaults. The chosen filter's tracked answers on those folds then calibrate its own
+// accuracy radii (TrackParams::accuracy).
 #pragma once
 
 #include <memory>
@@ -29,6 +30,8 @@ struct TrackFit {
   double worst_fold_ratio = 1.0;  // the chosen setting's worst fold: tracked / single mean error
   double single_mean_error_m = 0.0, tracked_mean_error_m = 0.0;  // over all folds' held-out tracks
   double single_score = 0.0, tracked_score = 0.0;
+  // The held-out tracked answers params.accuracy was calibrated on (0: not calibrated).
+  size_t tracked_radius_answers = 0;
 };
 
 StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const TrainOptions& options,

@@ -39,10 +39,16 @@ size_t VersionSixBytes(const SiteModel& model) {
 // A model whose raw kNN share is 0 stores no scans.
 // The bytes version 8 added at the end: the kNN floor vote's weight and the kNN offset range.
 constexpr size_t kVersionEightBytes = 2 * sizeof(double);
-// The bytes version 9 added at the end: the accuracy radii by the nearest fingerprint distance.
+// The tracked answers' accuracy radii, the last field of version 9.
+size_t TrackedRadiiBytes(const SiteModel& model) {
+  const AccuracyCalibration& c = model.impl().track.accuracy;
+  return 4 + 8 * (c.key_edges.size() + c.radius_m.size());
+}
+// The bytes version 9 added at the end: the accuracy radii by the nearest fingerprint distance and
+// the tracked answers' radii.
 size_t VersionNineBytes(const SiteModel& model) {
   const AccuracyCalibration& c = model.impl().answer.nearest_accuracy;
-  return 4 + 8 * (c.key_edges.size() + c.radius_m.size()) + sizeof(double);
+  return 4 + 8 * (c.key_edges.size() + c.radius_m.size()) + sizeof(double) + TrackedRadiiBytes(model);
 }
 size_t VersionSevenBytes(const SiteModel& model) {
   const KnnScans none;
@@ -646,7 +652,8 @@ TEST(ModelFileTest, VersionSevenFileLoadsWithoutTheKnnFloorVote) {
 // is the nearest-distance radii's top scale key, 2 their last radius.
 std::string WithNearestRadiiField(const SiteModel& model, size_t back, double value) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - back * sizeof(double), &value, sizeof(value));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - TrackedRadiiBytes(model) - back * sizeof(double), &value,
+              sizeof(value));
   Reseal(&bytes);
   return bytes;
 }
@@ -693,6 +700,46 @@ TEST(ModelFileTest, VersionEightFileLoadsWithTheSpreadRadii) {
       EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss) << back << " " << value;
       EXPECT_THAT(bad.status().message(), HasSubstr("radius.fabloc"));
       EXPECT_THAT(bad.status().message(), HasSubstr("nearest-distance accuracy radii out of range"));
+    }
+  }
+}
+
+// The tracked answers' own radii (the last field of version 9) round-trip; a version 9 file written
+// before they were added (ending after the nearest-distance radii) loads without them, and its
+// tracked answers take the spread radii, as they did; a radius that is negative or not finite, or
+// edges out of order, are refused.
+TEST(ModelFileTest, TrackedRadiiRoundTripAndAFileWithoutThemLoads) {
+  auto trained = TrainSmallSite();
+  ASSERT_NE(trained, nullptr);
+  auto custom = std::make_shared<SiteModel::Impl>(trained->impl());
+  custom->track.accuracy.key_edges = {2.0, 5.0};
+  custom->track.accuracy.radius_m = {1.5, 4.25, 9.0};
+  const SiteModel model(custom);
+  auto nine = SiteModel::Deserialize(model.Serialize(), "v9.fabloc");
+  ASSERT_TRUE(nine.ok()) << nine.status().ToString();
+  EXPECT_EQ((*nine)->impl().track.accuracy.key_edges, custom->track.accuracy.key_edges);
+  EXPECT_EQ((*nine)->impl().track.accuracy.radius_m, custom->track.accuracy.radius_m);
+  EXPECT_EQ((*nine)->Serialize(), model.Serialize());
+
+  std::string before_field = model.Serialize();
+  before_field.erase(before_field.size() - kTrailerBytes - TrackedRadiiBytes(model), TrackedRadiiBytes(model));
+  Reseal(&before_field);
+  auto early = SiteModel::Deserialize(before_field, "early-v9.fabloc");
+  ASSERT_TRUE(early.ok()) << early.status().ToString();
+  EXPECT_FALSE((*early)->impl().track.accuracy.calibrated());
+  EXPECT_EQ((*early)->impl().answer.nearest_accuracy.radius_m, custom->answer.nearest_accuracy.radius_m);
+
+  const size_t radii_end = model.Serialize().size() - kTrailerBytes;
+  for (size_t back : {1u, 3u, 4u}) {  // the last radius, the first radius, the second edge
+    for (double value : {-1.0, std::numeric_limits<double>::quiet_NaN(), 1.0}) {
+      if (value == 1.0 && back != 4u) continue;  // 1.0 is a fine radius; as the second edge it is out of order
+      std::string bytes = model.Serialize();
+      std::memcpy(bytes.data() + radii_end - back * sizeof(double), &value, sizeof(value));
+      Reseal(&bytes);
+      auto bad = SiteModel::Deserialize(bytes, "tracked.fabloc");
+      EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss) << back << " " << value;
+      EXPECT_THAT(bad.status().message(), HasSubstr("tracked.fabloc"));
+      EXPECT_THAT(bad.status().message(), HasSubstr("tracked accuracy radii out of range"));
     }
   }
 }

@@ -301,6 +301,44 @@ TEST(TrackFilterTest, TrackedAccuracyIsTheCalibratedRadiusOfTheAveragedPlaces) {
   EXPECT_EQ(fresh.accuracy_m, 42.0);
 }
 
+// Radii the fit calibrated on tracked answers (TrackParams::accuracy) take the place of the site's
+// single-scan ones, at the same position, and the spread they were looked up by is reported; an
+// answer that keeps the scan's own radius reports none.
+TEST(TrackFilterTest, TheFilterOwnRadiiTakeThePlaceOfTheSingleScanOnes) {
+  const std::vector<Location> places = Corridor();
+  const TrackState state = WalkOnFloorZero(places);
+  AccuracyCalibration single;
+  single.key_edges = {3.0};
+  single.radius_m = {2.5, 9.0};
+  TrackParams own = WalkParams();
+  own.accuracy.key_edges = {3.0};
+  own.accuracy.radius_m = {4.0, 12.0};
+  const std::vector<PlaceEvidence> evidence = EvidenceAround(places, 35.0, 0);
+  LocalizeResult by_single = SingleAnswer(places, evidence), by_own = by_single;
+  TrackState next;
+  double spread_single = -2.0, spread_own = -2.0;
+  ASSERT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 10000, WalkParams(), 4, &by_single, &next, &single,
+                            nullptr, &spread_single));
+  ASSERT_FALSE(
+      AdvanceTrack(places, evidence, state, 2.0, 10000, own, 4, &by_own, &next, &single, nullptr, &spread_own));
+  EXPECT_EQ(by_single.accuracy_m, 2.5);
+  EXPECT_EQ(by_own.accuracy_m, 4.0);
+  EXPECT_EQ(by_own.location.x, by_single.location.x);
+  EXPECT_EQ(by_own.location.y, by_single.location.y);
+  EXPECT_GT(spread_own, 0.0);
+  EXPECT_LT(spread_own, 3.0);
+  EXPECT_EQ(spread_own, spread_single);
+  // A fresh track's answer is the scan's own, radius included.
+  LocalizeResult fresh = SingleAnswer(places, evidence);
+  fresh.accuracy_m = 42.0;
+  AdvanceTrack(places, evidence, TrackState(), 0.0, 0, own, 4, &fresh, &next, &single, nullptr, &spread_own);
+  EXPECT_EQ(fresh.accuracy_m, 42.0);
+  EXPECT_EQ(spread_own, -1.0);
+  // A track parameter set whose radii are malformed is refused.
+  own.accuracy.radius_m = {4.0};
+  EXPECT_FALSE(own.Validate().ok());
+}
+
 // A walk whose place evidence trails the walker by 3 m (the fingerprint of where the scan's
 // readings were gathered) while the scan's own answer, placed by more than the evidence (the kNN
 // share of a real answer), is unbiased but noisier. Returns the tracked mean error with `share`.

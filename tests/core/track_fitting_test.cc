@@ -4,11 +4,15 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <random>
 #include <string>
 #include <vector>
 
 #include "core/csv_dataset.h"
+#include "core/evaluation.h"
 #include "core/site_model_impl.h"
+#include "core/track_sequences.h"
 
 namespace fabloc {
 namespace {
@@ -60,6 +64,97 @@ TEST(FitTrackParamsTest, AChosenFilterGainsOnEveryFold) {
   } else {
     EXPECT_EQ(fit->tracked_mean_error_m, fit->single_mean_error_m);
   }
+}
+
+// Walkers on a rectangular corridor loop (80 x 30 m) past 14 access points, one scan every 2 s at
+// 1 m/s from a random start, each walking one way, with 5 dB of noise on every reading: walks whose
+// single-scan errors a filter can smooth. `first_user` numbers the walkers; the same seed gives the
+// same access points, so that walkers drawn with other seeds walk the same site.
+std::vector<LabelledScan> CorridorWalks(int walkers, int first_user, uint64_t seed) {
+  constexpr double kWidth = 80.0, kHeight = 30.0, kPerimeter = 2.0 * (kWidth + kHeight);
+  std::mt19937_64 site(7);
+  std::uniform_real_distribution<double> ap_x(0.0, kWidth), ap_y(0.0, kHeight);
+  std::vector<std::pair<double, double>> aps;
+  for (int a = 0; a < 14; ++a) aps.emplace_back(ap_x(site), ap_y(site));
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> start(0.0, kPerimeter);
+  std::normal_distribution<double> noise(0.0, 5.0);
+  auto at = [&](double s) {
+    s = std::fmod(std::fmod(s, kPerimeter) + kPerimeter, kPerimeter);
+    if (s < kWidth) return std::make_pair(s, 0.0);
+    if (s < kWidth + kHeight) return std::make_pair(kWidth, s - kWidth);
+    if (s < 2.0 * kWidth + kHeight) return std::make_pair(kWidth - (s - kWidth - kHeight), kHeight);
+    return std::make_pair(0.0, kHeight - (s - 2.0 * kWidth - kHeight));
+  };
+  std::vector<LabelledScan> scans;
+  for (int w = 0; w < walkers; ++w) {
+    const double s0 = start(rng), direction = w % 2 == 0 ? 1.0 : -1.0;
+    for (int k = 0; k < 80; ++k) {
+      const auto [x, y] = at(s0 + direction * 2.0 * k);
+      LabelledScan scan;
+      scan.location = Location{0, 0, x, y};
+      scan.user_id = scan.phone_id = first_user + w;
+      scan.timestamp = 1'765'000'000 + 10'000 * w + 2 * k;
+      for (size_t a = 0; a < aps.size(); ++a) {
+        const double d = std::hypot(aps[a].first - x, aps[a].second - y) + 1.0;
+        const double rssi = -35.0 - 30.0 * std::log10(d) + noise(rng);
+        if (rssi > -95.0) scan.readings.push_back({"ap-" + std::to_string(a), std::round(rssi)});
+      }
+      scans.push_back(std::move(scan));
+    }
+  }
+  return scans;
+}
+
+// The share of `model`'s answers over the walks in `scans` (one track per user) within their
+// accuracy_m, over the answers of tracks going on (not restarted); `answers` receives how many.
+double TrackedCoverage(const SiteModel& model, const std::vector<LabelledScan>& scans, size_t* answers) {
+  size_t covered = 0;
+  *answers = 0;
+  for (const std::vector<size_t>& track : SplitIntoTracks(scans)) {
+    TrackState state;
+    for (size_t k = 0; k < track.size(); ++k) {
+      const LabelledScan& scan = scans[track[k]];
+      const double elapsed = k == 0 ? 0.0 : static_cast<double>(scan.timestamp - scans[track[k - 1]].timestamp);
+      auto answer = LocalizeTracked(model, scan.readings, LocalizeOptions(), state, elapsed, scan.timestamp * 1000);
+      EXPECT_TRUE(answer.ok()) << answer.status().ToString();
+      if (!answer.ok()) return 0.0;
+      state = answer->state;
+      if (k == 0 || answer->motion_reset) continue;
+      const Location& a = answer->result.location;
+      ++*answers;
+      covered += std::hypot(a.x - scan.location.x, a.y - scan.location.y) <= answer->result.accuracy_m;
+    }
+  }
+  return *answers > 0 ? static_cast<double>(covered) / static_cast<double>(*answers) : 0.0;
+}
+
+// The tracked answers' radii are calibrated on the held-out folds' tracked answers: on walks the
+// model never saw, about 68 % of the tracked answers fall within their accuracy_m, and closer to it
+// on the whole than with the single-scan spread radii the tracked answers had before. Four sites'
+// worth of walkers (each a training and a test draw), as one draw's coverage varies by a few points.
+TEST(FitTrackParamsTest, TrackedRadiiCoverTwoThirdsOfUnseenWalks) {
+  double off_new = 0.0, off_before = 0.0;
+  for (uint64_t draw = 0; draw < 4; ++draw) {
+    const std::vector<LabelledScan> train = CorridorWalks(12, 0, 2 * draw + 1);
+    const std::vector<LabelledScan> test = CorridorWalks(12, 100, 2 * draw + 2);
+    auto model = SiteModel::Train(train, FixedDetector());
+    ASSERT_TRUE(model.ok()) << model.status().ToString();
+    const TrackParams& params = (*model)->impl().track;
+    ASSERT_TRUE(params.enabled) << "draw " << draw << ": the fit turned the filter off, nothing to calibrate";
+    ASSERT_TRUE(params.accuracy.calibrated()) << "draw " << draw;
+    size_t answers = 0;
+    const double coverage = TrackedCoverage(**model, test, &answers);
+    ASSERT_GE(answers, 500u) << "draw " << draw;
+    EXPECT_NEAR(coverage, AccuracyCalibration::kCoverage, 0.08) << "draw " << draw;
+
+    auto single_radii = std::make_shared<SiteModel::Impl>((*model)->impl());
+    single_radii->track.accuracy = AccuracyCalibration();
+    const double before = TrackedCoverage(SiteModel(single_radii), test, &answers);
+    off_new += std::abs(coverage - AccuracyCalibration::kCoverage);
+    off_before += std::abs(before - AccuracyCalibration::kCoverage);
+  }
+  EXPECT_LT(off_new, 0.5 * off_before) << "mean distance from 0.68: " << off_new / 4 << " against " << off_before / 4;
 }
 
 }  // namespace
