@@ -176,7 +176,10 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
                    {"tracked_mean_error_m", fit.tracked_mean_error_m},
                    {"tracked_score", fit.tracked_score},
                    {"tracked_radius_answers", fit.tracked_radius_answers},
-                   {"tracked_radius_m", fit.params.accuracy.radius_m},
+                   {"tracked_radius_relative", fit.params.accuracy_relative},
+                   {"tracked_radius_left_out_miss", fit.tracked_radius_miss_m},
+                   {"tracked_radius_left_out_miss_relative", fit.tracked_radius_miss_relative},
+                   {"tracked_radii", fit.params.accuracy.radius_m},
                    {"tracked_radius_spread_edges_m", fit.params.accuracy.key_edges}};
     }
     if (!args.save_path.empty()) {

@@ -29,7 +29,7 @@ bool AccuracyCalibration::Valid() const {
 }
 
 AccuracyCalibration AccuracyCalibration::Fit(std::vector<std::pair<double, double>> key_error, int bins,
-                                             bool scale_top_bin) {
+                                             bool scale_top_bin, double min_radius) {
   AccuracyCalibration c;
   const size_t n = key_error.size();
   if (n == 0) return c;
@@ -51,7 +51,7 @@ AccuracyCalibration AccuracyCalibration::Fit(std::vector<std::pair<double, doubl
     // The smallest error that at least kCoverage of the bin's errors do not exceed.
     const size_t rank = static_cast<size_t>(std::ceil(kCoverage * static_cast<double>(errors.size()))) - 1;
     std::nth_element(errors.begin(), errors.begin() + static_cast<std::ptrdiff_t>(rank), errors.end());
-    c.radius_m.push_back(std::max(errors[rank], kMinRadiusM));
+    c.radius_m.push_back(std::max(errors[rank], min_radius));
     // The edge between this bin and the next: the midpoint of the keys on either side.
     if (b + 1 < k) c.key_edges.push_back(0.5 * (key_error[last - 1].first + key_error[last].first));
   }

@@ -43,9 +43,10 @@ struct AccuracyCalibration {
 
   // Fits `bins` equally populated key bins (fewer when there are fewer than kMinPerBin samples per
   // bin) to (key, 2D error) pairs of held-out answers, the top bin scaled as above when
-  // `scale_top_bin` (and its median key is above 0). No samples: not calibrated.
+  // `scale_top_bin` (and its median key is above 0), no radius below `min_radius`. No samples: not
+  // calibrated.
   static AccuracyCalibration Fit(std::vector<std::pair<double, double>> key_error, int bins,
-                                 bool scale_top_bin = false);
+                                 bool scale_top_bin = false, double min_radius = kMinRadiusM);
 
   static constexpr size_t kMinPerBin = 50;
   // No radius is fitted below this: answers are averages of surveyed positions, never exact, and a

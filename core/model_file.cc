@@ -229,6 +229,7 @@ std::string SiteModel::Serialize() const {
   w.PutCalibration(m.answer.nearest_accuracy);
   w.Put(m.answer.nearest_accuracy.top_scale_key);
   w.PutCalibration(m.track.accuracy);
+  w.Put<uint8_t>(m.track.accuracy_relative ? 1 : 0);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -413,7 +414,10 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     }
     // The tracked answers' radii came last, before version 9 was released: a version 9 file written
     // before them ends here and keeps the spread radii for tracked answers, as it answered.
-    if (!r.done() && !r.GetCalibration(&impl->track.accuracy)) return r.error();
+    uint8_t relative = 0;
+    if (!r.done() && (!r.GetCalibration(&impl->track.accuracy) || !r.Get(&relative))) return r.error();
+    if (relative > 1) return Status::DataLoss(name + ": corrupt model file: tracked radius kind is not 0 or 1");
+    impl->track.accuracy_relative = relative == 1;
     if (!impl->track.Validate().ok()) {
       return Status::DataLoss(name + ": corrupt model file: tracked accuracy radii out of range");
     }

@@ -400,7 +400,9 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
     if (!wants_spread || averaged.empty()) return;
     const double spread = AveragedSpread(locations, averaged, answer->location);
     if (tracked_spread_m != nullptr) *tracked_spread_m = spread;
-    if (calibration != nullptr) answer->accuracy_m = calibration->Radius(spread);
+    if (calibration == nullptr) return;
+    answer->accuracy_m = calibration->Radius(spread);
+    if (calibration == &params.accuracy && params.accuracy_relative) answer->accuracy_m *= single.accuracy_m;
   };
   // An answer that is the scan's own (a fresh or restarted track, the filter off) is left as it is.
   if (!params.enabled || !params.smooth) {

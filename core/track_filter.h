@@ -56,6 +56,9 @@ struct TrackParams {
   // (track_fitting.h): a tracked answer errs differently from a single scan of the same spread.
   // Not calibrated (files before it, a filter that is off): the site's single-scan spread radii.
   AccuracyCalibration accuracy;
+  // The radii above are factors of the scan's own single-scan radius (which the site keys on how
+  // well the survey explains the scan, answer.h) rather than metres; the fit chooses which.
+  bool accuracy_relative = false;
   Status Validate() const;
 };
 
@@ -98,7 +101,7 @@ struct TrackState {
 // accuracy radii, answer.h) a tracked answer's accuracy_m is its radius for the weighted RMS distance
 // of the places it averaged from where the answer ended; without one it is the posterior's RMS
 // spread (the smoother's, when it moved the answer); where `params.accuracy` is calibrated, it takes
-// the place of `calibration`. `tracked_spread_m` (optional) receives that spread, or -1 when the
+// the place of `calibration` (its radius times the scan's own accuracy_m when accuracy_relative). `tracked_spread_m` (optional) receives that spread, or -1 when the
 // answer keeps the scan's own radius (a fresh or restarted track, the filter off, a floor the kNN
 // vote chose, or the places' weights the scan's alone without the smoother). With `place_headings` (one per place, NaN for
 // none) and a heading_weight, a track with an anchor on the scan's floor weighs each place's

@@ -54,12 +54,18 @@ struct FoldReplays {
   Score single;
 };
 
-// Replays `fold`'s tracks with `params`. `spread_error` (optional) receives the (spread, 2D error)
-// of each tracked answer that looks its radius up by spread (AdvanceTrack's tracked_spread_m) and
-// whose truth lies on a floor the fold's model has places on, as the single-scan radii are
-// calibrated (tuning.cc): a floor only the held-out users surveyed is the new-place probability's.
+// A tracked answer that looks its radius up by spread: the spread, its 2D error and the radius the
+// scan's own single-scan answer had.
+struct TrackedRadiusSample {
+  double spread_m = 0.0, error_m = 0.0, single_radius_m = 0.0;
+};
+
+// Replays `fold`'s tracks with `params`. `samples` (optional) receives each tracked answer that
+// looks its radius up by spread (AdvanceTrack's tracked_spread_m) and whose truth lies on a floor
+// the fold's model has places on, as the single-scan radii are calibrated (tuning.cc): a floor only
+// the held-out users surveyed is the new-place probability's.
 Score ReplayTracks(const FoldReplays& fold, const TrackParams& params,
-                   std::vector<std::pair<double, double>>* spread_error = nullptr) {
+                   std::vector<TrackedRadiusSample>* samples = nullptr) {
   MetricsAccumulator metrics;
   for (const std::vector<Replay>& track : fold.tracks) {
     TrackState state;
@@ -70,11 +76,12 @@ Score ReplayTracks(const FoldReplays& fold, const TrackParams& params,
       TrackState next;
       double spread = -1.0;
       AdvanceTrack(fold.locations, r.evidence, state, elapsed, r.timestamp_s * 1000, params, fold.position_places,
-                   &answer, &next, nullptr, &fold.place_headings, spread_error != nullptr ? &spread : nullptr);
+                   &answer, &next, nullptr, &fold.place_headings, samples != nullptr ? &spread : nullptr);
       state = std::move(next);
       metrics.Add(r.truth, answer.location);
       if (spread >= 0.0 && r.floor_mapped) {
-        spread_error->emplace_back(spread, std::hypot(answer.location.x - r.truth.x, answer.location.y - r.truth.y));
+        samples->push_back(TrackedRadiusSample{
+            spread, std::hypot(answer.location.x - r.truth.x, answer.location.y - r.truth.y), r.single.accuracy_m});
       }
     }
   }
@@ -188,6 +195,64 @@ StatusOr<FoldReplays> MakeFold(const std::vector<LabelledScan>& scans, const Tra
   return fold;
 }
 
+// The tracked radii of `samples` (all folds but `left_out`, none = every fold): metres by spread,
+// or (`relative`) factors of the scan's own radius by spread.
+AccuracyCalibration FitTrackedRadii(const std::vector<std::vector<TrackedRadiusSample>>& samples, bool relative,
+                                    size_t left_out) {
+  std::vector<std::pair<double, double>> key_error;
+  for (size_t f = 0; f < samples.size(); ++f) {
+    if (f == left_out) continue;
+    for (const TrackedRadiusSample& t : samples[f]) {
+      key_error.emplace_back(t.spread_m, relative ? t.error_m / t.single_radius_m : t.error_m);
+    }
+  }
+  // A factor may shrink the scan's radius; metres keep the single-scan radii's floor.
+  return AccuracyCalibration::Fit(std::move(key_error), kTrackedAccuracyBins, false,
+                                  relative ? 0.0 : AccuracyCalibration::kMinRadiusM);
+}
+
+// How far from kCoverage the radii fitted without each fold cover that fold, at worst.
+double WorstLeftOutMiss(const std::vector<std::vector<TrackedRadiusSample>>& samples, bool relative) {
+  double worst = 0.0;
+  for (size_t f = 0; f < samples.size(); ++f) {
+    const AccuracyCalibration c = FitTrackedRadii(samples, relative, f);
+    if (!c.calibrated() || samples[f].empty()) return 1.0;
+    size_t covered = 0;
+    for (const TrackedRadiusSample& t : samples[f]) {
+      covered += t.error_m <= c.Radius(t.spread_m) * (relative ? t.single_radius_m : 1.0);
+    }
+    const double coverage = static_cast<double>(covered) / static_cast<double>(samples[f].size());
+    worst = std::max(worst, std::abs(coverage - AccuracyCalibration::kCoverage));
+  }
+  return worst;
+}
+
+// Calibrates `params`' tracked radii on the folds' tracked answers. Which kind (metres, or factors
+// of the scan's own radius, which follows how well the survey explains each scan and so a user
+// who errs more than others) is chosen by the folds: the one whose radii, fitted without a fold,
+// cover that fold closest to kCoverage at worst. Factors need every scan's own radius.
+void CalibrateTrackedRadii(const std::vector<std::vector<TrackedRadiusSample>>& samples, TrackParams* params,
+                           TrackFit* fit) {
+  params->accuracy = AccuracyCalibration();
+  params->accuracy_relative = false;
+  size_t answers = 0;
+  bool single_radii = true;
+  for (const auto& fold : samples) {
+    answers += fold.size();
+    for (const TrackedRadiusSample& t : fold) single_radii = single_radii && t.single_radius_m > 0.0;
+  }
+  fit->tracked_radius_answers = answers;
+  if (answers == 0) return;
+  bool relative = false;
+  if (single_radii && samples.size() > 1) {
+    fit->tracked_radius_miss_m = WorstLeftOutMiss(samples, false);
+    fit->tracked_radius_miss_relative = WorstLeftOutMiss(samples, true);
+    relative = fit->tracked_radius_miss_relative < fit->tracked_radius_miss_m;
+  }
+  params->accuracy = FitTrackedRadii(samples, relative, samples.size());
+  params->accuracy_relative = relative;
+}
+
 }  // namespace
 
 StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const TrainOptions& options,
@@ -257,10 +322,9 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
   // The chosen filter's own radii, on its tracked answers over every fold: the radius a tracked
   // answer of a spread needs is not a single scan's of that spread (the filter and the smoother move
   // the answer away from the places it averaged). The answers' positions do not depend on them.
-  std::vector<std::pair<double, double>> spread_error;
-  for (const FoldReplays& fold : folds) ReplayTracks(fold, chosen, &spread_error);
-  fit.tracked_radius_answers = spread_error.size();
-  chosen.accuracy = AccuracyCalibration::Fit(std::move(spread_error), kTrackedAccuracyBins);
+  std::vector<std::vector<TrackedRadiusSample>> samples(folds.size());
+  for (size_t f = 0; f < folds.size(); ++f) ReplayTracks(folds[f], chosen, &samples[f]);
+  CalibrateTrackedRadii(samples, &chosen, &fit);
   fit.params = chosen;
   fit.worst_fold_ratio = best.worst_ratio;
   fit.tracked_mean_error_m = best.pooled.mean_error_m;

@@ -10,7 +10,8 @@
 // disagree on what helps, is answered scan by scan. Training data without sequences (no
 // timestamps, or too few steps within the gap), or whose held-out folds cannot train a model,
 // keeps the defaults. The chosen filter's tracked answers on those folds then calibrate its own
-// accuracy radii (TrackParams::accuracy).
+// accuracy radii (TrackParams::accuracy), in metres or as factors of the scan's own radius,
+// whichever covers a fold left out of their fit closer to 68 % at worst.
 #pragma once
 
 #include <memory>
@@ -30,8 +31,11 @@ struct TrackFit {
   double worst_fold_ratio = 1.0;  // the chosen setting's worst fold: tracked / single mean error
   double single_mean_error_m = 0.0, tracked_mean_error_m = 0.0;  // over all folds' held-out tracks
   double single_score = 0.0, tracked_score = 0.0;
-  // The held-out tracked answers params.accuracy was calibrated on (0: not calibrated).
+  // The held-out tracked answers params.accuracy was calibrated on (0: not calibrated), and how far
+  // from 68 % the radii fitted without each fold covered it at worst, in metres and as factors of
+  // the scan's own radius (TrackParams::accuracy_relative: the smaller wins; 1 = not tried).
   size_t tracked_radius_answers = 0;
+  double tracked_radius_miss_m = 1.0, tracked_radius_miss_relative = 1.0;
 };
 
 StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const TrainOptions& options,

@@ -42,7 +42,7 @@ constexpr size_t kVersionEightBytes = 2 * sizeof(double);
 // The tracked answers' accuracy radii, the last field of version 9.
 size_t TrackedRadiiBytes(const SiteModel& model) {
   const AccuracyCalibration& c = model.impl().track.accuracy;
-  return 4 + 8 * (c.key_edges.size() + c.radius_m.size());
+  return 4 + 8 * (c.key_edges.size() + c.radius_m.size()) + 1;  // and whether they are factors
 }
 // The bytes version 9 added at the end: the accuracy radii by the nearest fingerprint distance and
 // the tracked answers' radii.
@@ -714,11 +714,13 @@ TEST(ModelFileTest, TrackedRadiiRoundTripAndAFileWithoutThemLoads) {
   auto custom = std::make_shared<SiteModel::Impl>(trained->impl());
   custom->track.accuracy.key_edges = {2.0, 5.0};
   custom->track.accuracy.radius_m = {1.5, 4.25, 9.0};
+  custom->track.accuracy_relative = true;
   const SiteModel model(custom);
   auto nine = SiteModel::Deserialize(model.Serialize(), "v9.fabloc");
   ASSERT_TRUE(nine.ok()) << nine.status().ToString();
   EXPECT_EQ((*nine)->impl().track.accuracy.key_edges, custom->track.accuracy.key_edges);
   EXPECT_EQ((*nine)->impl().track.accuracy.radius_m, custom->track.accuracy.radius_m);
+  EXPECT_TRUE((*nine)->impl().track.accuracy_relative);
   EXPECT_EQ((*nine)->Serialize(), model.Serialize());
 
   std::string before_field = model.Serialize();
@@ -729,7 +731,7 @@ TEST(ModelFileTest, TrackedRadiiRoundTripAndAFileWithoutThemLoads) {
   EXPECT_FALSE((*early)->impl().track.accuracy.calibrated());
   EXPECT_EQ((*early)->impl().answer.nearest_accuracy.radius_m, custom->answer.nearest_accuracy.radius_m);
 
-  const size_t radii_end = model.Serialize().size() - kTrailerBytes;
+  const size_t radii_end = model.Serialize().size() - kTrailerBytes - 1;
   for (size_t back : {1u, 3u, 4u}) {  // the last radius, the first radius, the second edge
     for (double value : {-1.0, std::numeric_limits<double>::quiet_NaN(), 1.0}) {
       if (value == 1.0 && back != 4u) continue;  // 1.0 is a fine radius; as the second edge it is out of order
@@ -742,6 +744,12 @@ TEST(ModelFileTest, TrackedRadiiRoundTripAndAFileWithoutThemLoads) {
       EXPECT_THAT(bad.status().message(), HasSubstr("tracked accuracy radii out of range"));
     }
   }
+  std::string kind = model.Serialize();
+  kind[radii_end] = 2;
+  Reseal(&kind);
+  auto bad_kind = SiteModel::Deserialize(kind, "kind.fabloc");
+  EXPECT_EQ(bad_kind.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(bad_kind.status().message(), HasSubstr("tracked radius kind"));
 }
 
 // Version 1 files (before the posterior's fingerprint weight) still load, with the weight 0 they
