@@ -94,19 +94,27 @@ struct TrackState {
 
 // One step of a track on a scan's evidence already collected (CollectPlaceEvidence, heaviest
 // first): `previous` is the state after the last scan (empty: a fresh track), `elapsed_s` the time
-// since it. `answer` holds the scan's single-scan answer on entry; when the filter is on and the
-// track goes on, its location, confidence and accuracy_m become the tracked posterior's (the
-// heaviest building and floor, unless the scan put at least half its own mass on its answer's, which
-// then stay; the position averaged over that floor's `position_places` heaviest places), and with `smooth` the position is then the smoother's. With a `calibration` (the site's
-// accuracy radii, answer.h) a tracked answer's accuracy_m is its radius for the weighted RMS distance
-// of the places it averaged from where the answer ended; without one it is the posterior's RMS
-// spread (the smoother's, when it moved the answer); where `params.accuracy` is calibrated, it takes
-// the place of `calibration` (its radius times the scan's own accuracy_m when accuracy_relative). `tracked_spread_m` (optional) receives that spread, or -1 when the
-// answer keeps the scan's own radius (a fresh or restarted track, the filter off, a floor the kNN
-// vote chose, or the places' weights the scan's alone without the smoother). With `place_headings` (one per place, NaN for
-// none) and a heading_weight, a track with an anchor on the scan's floor weighs each place's
-// evidence by how well the place's heading agrees with the track's (TrackParams::heading_weight). `next` receives the state to carry. Returns
-// true when the prediction did not support the evidence and the track restarted from this scan.
+// since it. `next` receives the state to carry. Returns true when the prediction did not support
+// the evidence and the track restarted from this scan.
+//
+// `answer` holds the scan's single-scan answer on entry. When the filter is on and the track goes
+// on, its location, confidence and accuracy_m become the tracked posterior's: the heaviest building
+// and floor (unless the scan put at least half its own mass on its answer's, which then stay), the
+// position averaged over that floor's `position_places` heaviest places, and with `smooth` the
+// position is then the smoother's.
+//
+// accuracy_m: with a `calibration` (the site's accuracy radii, answer.h), a tracked answer's radius
+// is looked up by the weighted RMS distance of the places it averaged from where the answer ended;
+// without one it is the posterior's RMS spread (the smoother's, when it moved the answer). Where
+// `params.accuracy` is calibrated it takes the place of `calibration` (its radius times the scan's
+// own accuracy_m when accuracy_relative). `tracked_spread_m` (optional) receives that spread, or -1
+// when the answer keeps the scan's own radius: a fresh or restarted track, the filter off, a floor
+// the kNN vote chose, or the places' weights the scan's alone without the smoother.
+//
+// With `place_headings` (one per place, NaN for none) and a heading_weight, a track with an anchor
+// on the scan's floor weighs each place's evidence by how well the place's heading agrees with the
+// track's (TrackParams::heading_weight).
+//
 // A scan whose floor the raw-RSSI kNN floor vote chose (LocalizeResult::floor_from_knn_vote) keeps
 // its own location, confidence and accuracy_m: the filter weighs FAB-MAP's evidence only.
 bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
