@@ -73,6 +73,10 @@ void PlaceDatabase::BuildIndex() {
   }
 }
 
+bool PlaceDatabase::HasFloor(int32_t building, int32_t floor) const {
+  return std::find(floors_.begin(), floors_.end(), std::make_pair(building, floor)) != floors_.end();
+}
+
 size_t PlaceDatabase::MemoryBytes() const {
   return offsets_.capacity() * sizeof(uint32_t) + levels_.capacity() * sizeof(ApLevel) +
          (locations_.capacity() + sample_locations_.capacity()) * sizeof(Location) + (ap_offsets_.capacity() + places_end_.capacity()) * sizeof(uint32_t) +

@@ -41,6 +41,8 @@ class PlaceDatabase {
   // into them of each place's: the answer sums and filters places by floor through these.
   const std::vector<std::pair<int32_t, int32_t>>& floors() const { return floors_; }
   const uint32_t* floor_of_place() const { return floor_of_place_.data(); }
+  // Whether some place lies on this building's floor.
+  bool HasFloor(int32_t building, int32_t floor) const;
   // Locations of the samples (entry num_places() + i), or empty when unknown (older model files).
   const std::vector<Location>& sample_locations() const { return sample_locations_; }
 

@@ -168,7 +168,6 @@ StatusOr<FoldReplays> MakeFold(const std::vector<LabelledScan>& scans, const Tra
 
   std::vector<double> ll;
   FingerprintMatches matches;
-  const auto& floors = impl.places.floors();
   for (const std::vector<size_t>& track : tracks) {
     std::vector<Replay>& out = fold.tracks.emplace_back();
     for (size_t i : track) {
@@ -177,8 +176,7 @@ StatusOr<FoldReplays> MakeFold(const std::vector<LabelledScan>& scans, const Tra
       const FingerprintMatches* used_matches = impl.FastEvidence(*query, AnswerMode::kPosterior, answer, &ll, &matches);
       Replay r;
       r.truth = held_out[i].location;
-      r.floor_mapped = std::find(floors.begin(), floors.end(), std::make_pair(r.truth.building, r.truth.floor)) !=
-                       floors.end();
+      r.floor_mapped = impl.places.HasFloor(r.truth.building, r.truth.floor);
       r.timestamp_s = held_out[i].timestamp;
       r.single = MakeFastAnswer(impl.places, ll, used_matches, AnswerMode::kPosterior, answer, 0);
       impl.ApplyRawKnn(held_out[i].readings, AnswerMode::kPosterior, answer, &r.single);

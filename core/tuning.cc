@@ -351,12 +351,6 @@ bool Mapped(const PlaceDatabase& places, const Location& truth) {
   return false;
 }
 
-// Whether `places` holds a place on the floor of `truth`.
-bool FloorMapped(const PlaceDatabase& places, const Location& truth) {
-  const auto& floors = places.floors();
-  return std::find(floors.begin(), floors.end(), std::make_pair(truth.building, truth.floor)) != floors.end();
-}
-
 // Fits the accuracy radii (answer.h) at `answer` on the held-out scans of `folds`: each fold's
 // model never saw the users (or phones, or trajectories) it answers.
 // - The posterior answer's radius by the nearest fingerprint distance is calibrated on every
@@ -379,7 +373,7 @@ void CalibrateAccuracy(const std::vector<const Fold*>& folds, AnswerOptions* ans
     const SiteModel::Impl& model = *fold->model;
     for (const Query& q : fold->queries) {
       const bool mapped = Mapped(model.places, q.truth);
-      if (!mapped && !(fingerprints && FloorMapped(model.places, q.truth))) continue;
+      if (!mapped && !(fingerprints && model.places.HasFloor(q.truth.building, q.truth.floor))) continue;
       FastLogLikelihoods(model, q.scan, &ll);
       const FingerprintMatches* used = model.AnswerMatches(q.scan, AnswerMode::kPosterior, *answer, &matches);
       double spread = 0.0;
