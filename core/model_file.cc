@@ -39,7 +39,10 @@ constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // Version 9 added the posterior answer's accuracy radii by the nearest fingerprint distance
 // (answer.h) after the version 8 fields, then the tracked answers' radii by spread (track_filter.h);
 // older files load without them, their radii by the spread the single-scan answers were calibrated on.
-constexpr uint32_t kFormatVersion = 9;
+// Version 10 added the tracking smoother's answer error in single-scan accuracy radii
+// (TrackParams::noise_per_radius) after the version 9 fields; older files load with 0 (one error
+// for every scan), as they answered.
+constexpr uint32_t kFormatVersion = 10;
 // The widest kNN offset range a file may hold: phones' gains differ by far less.
 constexpr double kMaxKnnOffsetRangeDb = 40.0;
 constexpr uint32_t kOldestReadableVersion = 1;
@@ -230,6 +233,7 @@ std::string SiteModel::Serialize() const {
   w.Put(m.answer.nearest_accuracy.top_scale_key);
   w.PutCalibration(m.track.accuracy);
   w.Put<uint8_t>(m.track.accuracy_relative ? 1 : 0);
+  w.Put(m.track.noise_per_radius);
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -415,7 +419,9 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     // The tracked answers' radii came last, before version 9 was released: a version 9 file written
     // before them ends here and keeps the spread radii for tracked answers, as it answered.
     uint8_t relative = 0;
-    if (!r.done() && (!r.GetCalibration(&impl->track.accuracy) || !r.Get(&relative))) return r.error();
+    if ((version >= 10 || !r.done()) && (!r.GetCalibration(&impl->track.accuracy) || !r.Get(&relative))) {
+      return r.error();
+    }
     if (relative > 1) return Status::DataLoss(name + ": corrupt model file: tracked radius kind is not 0 or 1");
     impl->track.accuracy_relative = relative == 1;
     if (!impl->track.Validate().ok()) {
@@ -423,6 +429,14 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     }
   } else {
     answer.nearest_accuracy = AccuracyCalibration();
+  }
+  if (version >= 10) {
+    if (!r.Get(&impl->track.noise_per_radius)) return r.error();
+    if (!impl->track.Validate().ok()) {
+      return Status::DataLoss(name + ": corrupt model file: tracked answer error per radius out of range");
+    }
+  } else {
+    impl->track.noise_per_radius = 0.0;
   }
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");

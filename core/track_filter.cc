@@ -301,16 +301,26 @@ TrackMotion StartMotion(const Location& at, const TrackParams& params) {
   return m;
 }
 
+// The answer's own error the smoother weighs a scan with: measurement_sigma_m, or with
+// noise_per_radius that many of the scan's own accuracy radii (its 68 % radius, answer.h), so that a
+// scan the survey explains well pulls the track more than a doubtful one.
+constexpr double kMinMeasurementSigma = 0.5;
+double MeasurementSigma(const LocalizeResult& single, const TrackParams& params) {
+  if (!(params.noise_per_radius > 0.0) || !(single.accuracy_m > 0.0)) return params.measurement_sigma_m;
+  return std::max(kMinMeasurementSigma, params.noise_per_radius * single.accuracy_m);
+}
+
 // One constant-velocity Kalman step on both axes towards the answer `at`, `dt` seconds after
 // `m`. False (and `m` untouched) when `at` lies outside the gate of the prediction.
-bool SmoothTowards(const Location& at, double dt, const TrackParams& params, TrackMotion* m) {
+bool SmoothTowards(const Location& at, double dt, double measurement_sigma_m, const TrackParams& params,
+                   TrackMotion* m) {
   const double q = params.accel_sigma * params.accel_sigma;
   const double px = m->x + m->vx * dt, py = m->y + m->vy * dt;
   const double pp = m->var_position + 2.0 * dt * m->cov_position_velocity + dt * dt * m->var_velocity +
                     q * dt * dt * dt / 3.0;
   const double pv = m->cov_position_velocity + dt * m->var_velocity + q * dt * dt / 2.0;
   const double vv = m->var_velocity + q * dt;
-  const double r = params.measurement_sigma_m * params.measurement_sigma_m;
+  const double r = measurement_sigma_m * measurement_sigma_m;
   const double s = pp + r;
   const double ix = at.x - px, iy = at.y - py;
   if ((ix * ix + iy * iy) / s > params.gate * params.gate) return false;
@@ -362,6 +372,9 @@ Status TrackParams::Validate() const {
   }
   if (!(heading_weight >= 0.0) || !std::isfinite(heading_weight)) {
     return Status::InvalidArgument("track heading_weight must be finite and not negative");
+  }
+  if (!(noise_per_radius >= 0.0) || !std::isfinite(noise_per_radius)) {
+    return Status::InvalidArgument("track noise_per_radius must be finite and not negative");
   }
   if (!accuracy.Valid() || accuracy.top_scale_key != 0.0) {
     return Status::InvalidArgument("track accuracy radii must have ascending finite edges, one more radius, "
@@ -415,7 +428,8 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
   // its gate starts it again at the answer, which is then the scan's own.
   TrackMotion motion = previous.motion;
   const bool smoothed = continues && !restarted && previous.has_motion &&
-                        SmoothTowards(answer->location, std::max(0.0, elapsed_s), params, &motion);
+                        SmoothTowards(answer->location, std::max(0.0, elapsed_s), MeasurementSigma(single, params), params,
+                                      &motion);
   if (continues && previous.has_motion && !smoothed && !restarted) {
     // Outside the gate: the scan is beyond where the walk could be. Restart from the scan alone.
     restarted = true;

@@ -39,6 +39,9 @@ struct TrackParams {
   double accel_sigma = 0.3;         // m/s^2
   double measurement_sigma_m = 6.0;
   double gate = 3.0;
+  // With this above 0, the answers' own error is this many of each scan's single-scan accuracy
+  // radius instead of measurement_sigma_m: a scan the survey explains well pulls the track more.
+  double noise_per_radius = 0.0;
   // The share of the way the tracked position moves to the scan's own single-scan answer when both
   // are on the same floor (0: the filter's alone). The single-scan answer carries what the filter's
   // place average does not (the voters' kNN position share, answer.h); the blend is of the answers

@@ -51,6 +51,7 @@ struct FoldReplays {
   int position_places = 1;
   std::vector<std::vector<Replay>> tracks;
   size_t scans = 0, steps = 0;
+  bool radii = true;  // every held-out scan's single-scan answer has an accuracy radius
   Score single;
 };
 
@@ -181,6 +182,7 @@ StatusOr<FoldReplays> MakeFold(const std::vector<LabelledScan>& scans, const Tra
       r.single = MakeFastAnswer(impl.places, ll, used_matches, AnswerMode::kPosterior, answer, 0);
       impl.ApplyRawKnn(held_out[i].readings, AnswerMode::kPosterior, answer, &r.single);
       CollectPlaceEvidence(impl.places, ll, used_matches, answer, kEvidencePlaces, &r.evidence);
+      fold.radii = fold.radii && r.single.accuracy_m > 0.0;
       out.push_back(std::move(r));
     }
   }
@@ -288,16 +290,27 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
   };
   for (const TrackParams& candidate : PlaceGrid()) consider(candidate);
   const TrackParams places = chosen;
+  // The answers' own error: one for every scan, or (noise_per_radius) a number of each scan's own
+  // accuracy radius, where the site's answers have radii.
+  const bool radii = std::all_of(folds.begin(), folds.end(), [](const FoldReplays& f) { return f.radii; });
   for (double accel : {0.1, 0.3, 1.0})
-    for (double sigma : {3.0, 6.0, 10.0})
-      for (double gate : {2.5, 4.0}) {
-        TrackParams candidate = places;
-        candidate.smooth = true;
-        candidate.accel_sigma = accel;
+    for (double gate : {2.5, 4.0}) {
+      TrackParams candidate = places;
+      candidate.smooth = true;
+      candidate.accel_sigma = accel;
+      candidate.gate = gate;
+      for (double sigma : {3.0, 6.0, 10.0}) {
         candidate.measurement_sigma_m = sigma;
-        candidate.gate = gate;
         consider(candidate);
       }
+      if (!radii) continue;
+      candidate.measurement_sigma_m = TrackParams().measurement_sigma_m;
+      for (double per_radius : {1.0, 2.0, 3.0, 4.0, 6.0, 8.0}) {
+        candidate.noise_per_radius = per_radius;
+        consider(candidate);
+      }
+      candidate.noise_per_radius = 0.0;
+    }
   // Then the weight of the places' headings, where the site's places have them.
   if (std::all_of(folds.begin(), folds.end(), [](const FoldReplays& f) { return !f.place_headings.empty(); })) {
     const TrackParams unheaded = chosen;

@@ -50,6 +50,8 @@ size_t VersionNineBytes(const SiteModel& model) {
   const AccuracyCalibration& c = model.impl().answer.nearest_accuracy;
   return 4 + 8 * (c.key_edges.size() + c.radius_m.size()) + sizeof(double) + TrackedRadiiBytes(model);
 }
+// The bytes version 10 added at the end: the tracking smoother's answer error per accuracy radius.
+constexpr size_t kVersionTenBytes = sizeof(double);
 size_t VersionSevenBytes(const SiteModel& model) {
   const KnnScans none;
   const KnnScans& knn = UsesRawKnn(model.impl().answer) ? model.impl().knn_scans : none;
@@ -256,7 +258,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 10u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 11u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -278,9 +280,14 @@ std::string WithoutLastSection(std::string bytes, size_t section, uint32_t versi
   return bytes;
 }
 
+// The model's file as version 9 wrote it: without the smoother's answer error per radius.
+std::string AsVersionNine(const SiteModel& model) {
+  return WithoutLastSection(model.Serialize(), kVersionTenBytes, 9);
+}
+
 // The model's file as version 8 wrote it: without the accuracy radii by the nearest distance.
 std::string AsVersionEight(const SiteModel& model) {
-  return WithoutLastSection(model.Serialize(), VersionNineBytes(model), 8);
+  return WithoutLastSection(AsVersionNine(model), VersionNineBytes(model), 8);
 }
 
 // The model's file as version 7 wrote it: without the kNN floor vote's weight and offset range either.
@@ -350,13 +357,13 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 9u);
+  EXPECT_EQ(version, 10u);
 }
 
 // The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
 std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
   std::string bytes = model.Serialize();
-  const size_t at = bytes.size() - kTrailerBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model) - kVersionFiveBytes;
+  const size_t at = bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model) - kVersionFiveBytes;
   const double fields[3] = {share, offset, slope};
   std::memcpy(bytes.data() + at, fields, sizeof(fields));
   Reseal(&bytes);
@@ -418,7 +425,7 @@ TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
 // The model's file with its tracked single-scan share rewritten (resealed).
 std::string WithSingleScanShare(const SiteModel& model, double share) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model), &share,
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model), &share,
               sizeof(share));
   Reseal(&bytes);
   return bytes;
@@ -481,7 +488,7 @@ TEST(ModelFileTest, PlaceHeadingsRoundTripAndBadOnesAreRefused) {
   EXPECT_EQ((*loaded)->Serialize(), (*model)->Serialize());
   // The last heading is the array's last element, just before version 7's and 8's fields.
   std::string bytes = (*model)->Serialize();
-  const size_t headings_end = bytes.size() - kTrailerBytes - VersionNineBytes(**model) - kVersionEightBytes - VersionSevenBytes(**model);
+  const size_t headings_end = bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(**model) - kVersionEightBytes - VersionSevenBytes(**model);
   const float out_of_range = 4.0f;
   std::memcpy(bytes.data() + headings_end - sizeof(float), &out_of_range, sizeof(float));
   Reseal(&bytes);
@@ -526,7 +533,7 @@ TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
 // The model's file with its raw kNN share rewritten (resealed).
 std::string WithRawKnnShare(const SiteModel& model, double raw) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model), &raw, sizeof(raw));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model), &raw, sizeof(raw));
   Reseal(&bytes);
   return bytes;
 }
@@ -588,7 +595,7 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
   // A reading's access point beyond the vocabulary, behind a valid checksum.
   std::string bytes = model->Serialize();
   const KnnScans& knn = model->impl().knn_scans;
-  const size_t aps_at = bytes.size() - kTrailerBytes - VersionNineBytes(*model) - kVersionEightBytes - VersionSevenBytes(*model) + sizeof(double) +
+  const size_t aps_at = bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(*model) - kVersionEightBytes - VersionSevenBytes(*model) + sizeof(double) +
                         sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) + sizeof(uint64_t);
   const uint32_t beyond = static_cast<uint32_t>(model->encoder().vocabulary().size());
   std::memcpy(bytes.data() + aps_at, &beyond, sizeof(beyond));
@@ -603,7 +610,7 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
 std::string WithKnnFloorWeight(const SiteModel& model, double weight, double range_db) {
   std::string bytes = model.Serialize();
   const double fields[2] = {weight, range_db};
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionNineBytes(model) - kVersionEightBytes, fields, sizeof(fields));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes, fields, sizeof(fields));
   Reseal(&bytes);
   return bytes;
 }
@@ -652,7 +659,7 @@ TEST(ModelFileTest, VersionSevenFileLoadsWithoutTheKnnFloorVote) {
 // is the nearest-distance radii's top scale key, 2 their last radius.
 std::string WithNearestRadiiField(const SiteModel& model, size_t back, double value) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - TrackedRadiiBytes(model) - back * sizeof(double), &value,
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes - TrackedRadiiBytes(model) - back * sizeof(double), &value,
               sizeof(value));
   Reseal(&bytes);
   return bytes;
@@ -723,7 +730,7 @@ TEST(ModelFileTest, TrackedRadiiRoundTripAndAFileWithoutThemLoads) {
   EXPECT_TRUE((*nine)->impl().track.accuracy_relative);
   EXPECT_EQ((*nine)->Serialize(), model.Serialize());
 
-  std::string before_field = model.Serialize();
+  std::string before_field = AsVersionNine(model);
   before_field.erase(before_field.size() - kTrailerBytes - TrackedRadiiBytes(model), TrackedRadiiBytes(model));
   Reseal(&before_field);
   auto early = SiteModel::Deserialize(before_field, "early-v9.fabloc");
@@ -731,7 +738,7 @@ TEST(ModelFileTest, TrackedRadiiRoundTripAndAFileWithoutThemLoads) {
   EXPECT_FALSE((*early)->impl().track.accuracy.calibrated());
   EXPECT_EQ((*early)->impl().answer.nearest_accuracy.radius_m, custom->answer.nearest_accuracy.radius_m);
 
-  const size_t radii_end = model.Serialize().size() - kTrailerBytes - 1;
+  const size_t radii_end = model.Serialize().size() - kTrailerBytes - kVersionTenBytes - 1;
   for (size_t back : {1u, 3u, 4u}) {  // the last radius, the first radius, the second edge
     for (double value : {-1.0, std::numeric_limits<double>::quiet_NaN(), 1.0}) {
       if (value == 1.0 && back != 4u) continue;  // 1.0 is a fine radius; as the second edge it is out of order
@@ -752,6 +759,38 @@ TEST(ModelFileTest, TrackedRadiiRoundTripAndAFileWithoutThemLoads) {
   EXPECT_THAT(bad_kind.status().message(), HasSubstr("tracked radius kind"));
 }
 
+// The smoother's answer error per accuracy radius (version 10) round-trips; a version 9 file loads
+// with 0 (one error for every scan), as it answered; a value negative or not finite is refused.
+TEST(ModelFileTest, NoisePerRadiusRoundTripsAndAVersionNineFileLoadsWithout) {
+  auto trained = TrainSmallSite();
+  ASSERT_NE(trained, nullptr);
+  auto custom = std::make_shared<SiteModel::Impl>(trained->impl());
+  custom->track.noise_per_radius = 3.0;
+  const SiteModel model(custom);
+  auto ten = SiteModel::Deserialize(model.Serialize(), "v10.fabloc");
+  ASSERT_TRUE(ten.ok()) << ten.status().ToString();
+  EXPECT_EQ((*ten)->impl().track.noise_per_radius, 3.0);
+  EXPECT_EQ((*ten)->Serialize(), model.Serialize());
+  auto nine = SiteModel::Deserialize(AsVersionNine(model), "v9.fabloc");
+  ASSERT_TRUE(nine.ok()) << nine.status().ToString();
+  EXPECT_EQ((*nine)->impl().track.noise_per_radius, 0.0);
+  EXPECT_EQ((*nine)->impl().track.accuracy.radius_m, custom->track.accuracy.radius_m);
+  for (double value : {-1.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
+    std::string bytes = model.Serialize();
+    std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes, &value, sizeof(value));
+    Reseal(&bytes);
+    auto bad = SiteModel::Deserialize(bytes, "noise.fabloc");
+    EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss) << value;
+    EXPECT_THAT(bad.status().message(), HasSubstr("noise.fabloc"));
+    EXPECT_THAT(bad.status().message(), HasSubstr("error per radius out of range"));
+  }
+  // A version 9 file ends after the tracked radii: one more byte is not a version 10 field.
+  std::string truncated = model.Serialize();
+  truncated.erase(truncated.size() - kTrailerBytes - 1, 1);
+  Reseal(&truncated);
+  EXPECT_EQ(SiteModel::Deserialize(truncated, "short.fabloc").status().code(), StatusCode::kDataLoss);
+}
+
 // Version 1 files (before the posterior's fingerprint weight) still load, with the weight 0 they
 // were tuned with, and are written back as the current version.
 TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
@@ -760,7 +799,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 9u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 10u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -770,7 +809,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 9u);
+  EXPECT_EQ(version, 10u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);

@@ -526,6 +526,70 @@ TEST(TrackFilterTest, TheHeadingWeightDoesNotActWithoutAHeading) {
   EXPECT_EQ(LaggedWalkError(2.0, 1.0, &unknown, nullptr), LaggedWalkError(0.0, 1.0, &unknown, nullptr));
 }
 
+// A walk at 1 m/s whose scans alternate between sure ones (off by 1 m, sd; radius 1.5 m) and
+// doubtful ones (off by 10 m; radius 15 m), answered by the smoother alone. `with_radii` false:
+// the scans carry no radius (accuracy_m 0).
+WalkErrors MixedWalk(const TrackParams& params, bool with_radii) {
+  const std::vector<Location> places = Corridor();
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  TrackState state;
+  WalkErrors errors;
+  int steps = 0;
+  for (double t = 0.0; t < 150.0; t += 2.0) {
+    const double truth = 20.0 + 1.0 * t;
+    const bool sure = steps % 2 == 0;
+    const double seen = std::clamp(truth + unit(rng) * (sure ? 1.0 : 10.0), 0.0, 200.0);
+    const std::vector<PlaceEvidence> evidence = EvidenceAround(places, seen, 0);
+    LocalizeResult answer = SingleAnswer(places, evidence);
+    answer.accuracy_m = with_radii ? (sure ? 1.5 : 15.0) : 0.0;
+    errors.single_m += std::abs(answer.location.x - truth);
+    TrackState next;
+    errors.restarts += AdvanceTrack(places, evidence, state, steps == 0 ? 0.0 : 2.0,
+                                    static_cast<int64_t>(t * 1000), params, 4, &answer, &next);
+    errors.tracked_m += std::abs(answer.location.x - truth);
+    state = next;
+    ++steps;
+  }
+  errors.single_m /= steps;
+  errors.tracked_m /= steps;
+  return errors;
+}
+
+TrackParams SmootherAlone() {
+  TrackParams p = WalkParams();
+  p.mix = 1.0;
+  p.smooth = true;
+  p.accel_sigma = 0.3;
+  p.measurement_sigma_m = 5.0;
+  p.gate = 4.0;
+  return p;
+}
+
+// Weighing each answer by its own radius, the smoother follows the sure scans and discounts the
+// doubtful ones: lower error than one error for every scan.
+TEST(TrackFilterTest, TheScansOwnRadiusWeighsItsAnswerInTheSmoother) {
+  TrackParams by_radius = SmootherAlone();
+  by_radius.noise_per_radius = 1.0;
+  const WalkErrors fixed = MixedWalk(SmootherAlone(), true);
+  const WalkErrors weighed = MixedWalk(by_radius, true);
+  EXPECT_EQ(weighed.restarts, 0);
+  EXPECT_LT(fixed.tracked_m, fixed.single_m);
+  EXPECT_LT(weighed.tracked_m, 0.8 * fixed.tracked_m)
+      << "single " << fixed.single_m << " m, one error " << fixed.tracked_m << " m, by radius " << weighed.tracked_m;
+}
+
+// Scans without a radius (a file before the radii) are weighed with measurement_sigma_m, exactly
+// as with noise_per_radius 0.
+TEST(TrackFilterTest, ScansWithoutARadiusKeepTheSmoothersOneError) {
+  TrackParams by_radius = SmootherAlone();
+  by_radius.noise_per_radius = 1.0;
+  const WalkErrors fixed = MixedWalk(SmootherAlone(), false);
+  const WalkErrors weighed = MixedWalk(by_radius, false);
+  EXPECT_EQ(weighed.tracked_m, fixed.tracked_m);
+  EXPECT_EQ(weighed.restarts, fixed.restarts);
+}
+
 TEST(TrackFilterTest, ValidateRefusesOutOfRangeParameters) {
   EXPECT_TRUE(TrackParams{}.Validate().ok());
   TrackParams p;
@@ -542,6 +606,9 @@ TEST(TrackFilterTest, ValidateRefusesOutOfRangeParameters) {
   for (double weight : {-1.0, std::nan(""), HUGE_VAL}) {
     p = TrackParams{};
     p.heading_weight = weight;
+    EXPECT_FALSE(p.Validate().ok()) << weight;
+    p = TrackParams{};
+    p.noise_per_radius = weight;
     EXPECT_FALSE(p.Validate().ok()) << weight;
   }
 }
