@@ -289,45 +289,51 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
     if (s.worst_ratio < best.worst_ratio) best = s, chosen = candidate;
   };
   for (const TrackParams& candidate : PlaceGrid()) consider(candidate);
-  const TrackParams places = chosen;
   // The answers' own error: one for every scan, or (noise_per_radius) a number of each scan's own
   // accuracy radius, where the site's answers have radii.
   const bool radii = std::all_of(folds.begin(), folds.end(), [](const FoldReplays& f) { return f.radii; });
-  for (double accel : {0.1, 0.3, 1.0})
-    for (double gate : {2.5, 4.0}) {
-      TrackParams candidate = places;
-      candidate.smooth = true;
-      candidate.accel_sigma = accel;
-      candidate.gate = gate;
-      for (double sigma : {3.0, 6.0, 10.0}) {
-        candidate.measurement_sigma_m = sigma;
+  const bool headings =
+      std::all_of(folds.begin(), folds.end(), [](const FoldReplays& f) { return !f.place_headings.empty(); });
+  // The smoother, the headings' weight and the single-scan share each depend on the others: two
+  // rounds, the second fitting each again with the others as the first chose them.
+  for (int round = 0; round < 2; ++round) {
+    const TrackParams unsmoothed = chosen;
+    for (double accel : {0.1, 0.3, 1.0})
+      for (double gate : {2.5, 4.0}) {
+        TrackParams candidate = unsmoothed;
+        candidate.smooth = true;
+        candidate.accel_sigma = accel;
+        candidate.gate = gate;
+        candidate.noise_per_radius = 0.0;
+        for (double sigma : {3.0, 6.0, 10.0}) {
+          candidate.measurement_sigma_m = sigma;
+          consider(candidate);
+        }
+        if (!radii) continue;
+        candidate.measurement_sigma_m = TrackParams().measurement_sigma_m;
+        for (double per_radius : {1.0, 2.0, 3.0, 4.0, 6.0, 8.0}) {
+          candidate.noise_per_radius = per_radius;
+          consider(candidate);
+        }
+      }
+    // Then the weight of the places' headings, where the site's places have them.
+    if (headings) {
+      const TrackParams unheaded = chosen;
+      for (double weight : {0.0, 0.5, 1.0, 2.0, 4.0, 8.0}) {
+        TrackParams candidate = unheaded;
+        candidate.heading_weight = weight;
         consider(candidate);
       }
-      if (!radii) continue;
-      candidate.measurement_sigma_m = TrackParams().measurement_sigma_m;
-      for (double per_radius : {1.0, 2.0, 3.0, 4.0, 6.0, 8.0}) {
-        candidate.noise_per_radius = per_radius;
-        consider(candidate);
-      }
-      candidate.noise_per_radius = 0.0;
     }
-  // Then the weight of the places' headings, where the site's places have them.
-  if (std::all_of(folds.begin(), folds.end(), [](const FoldReplays& f) { return !f.place_headings.empty(); })) {
-    const TrackParams unheaded = chosen;
-    for (double weight : {0.5, 1.0, 2.0, 4.0, 8.0}) {
-      TrackParams candidate = unheaded;
-      candidate.heading_weight = weight;
+    // Last, the answer's share of the scan's own single-scan position: it changes no carried state.
+    // At 1 the position is the scan's own wherever the track keeps its floor, and the filter decides
+    // only the floors of unsure scans.
+    const TrackParams filtered = chosen;
+    for (double share : {0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0}) {
+      TrackParams candidate = filtered;
+      candidate.single_share = share;
       consider(candidate);
     }
-  }
-  // Last, the answer's share of the scan's own single-scan position: it changes no carried state,
-  // so it is fitted on the chosen filter alone. At 1 the position is the scan's own wherever the
-  // track keeps its floor, and the filter decides only the floors of unsure scans.
-  const TrackParams filtered = chosen;
-  for (double share : {0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0}) {
-    TrackParams candidate = filtered;
-    candidate.single_share = share;
-    consider(candidate);
   }
   if (!(best.worst_ratio <= 1.0 - kRequiredGain) || !best.scores_held) chosen = off, best = single;
   // The chosen filter's own radii, on its tracked answers over every fold: the radius a tracked
