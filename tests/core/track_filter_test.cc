@@ -59,19 +59,29 @@ struct WalkErrors {
   int restarts = 0;
 };
 
-// A walk at 1 m/s along the corridor with a scan every 2 s whose fingerprint is off by 7 m (sd).
-WalkErrors NoisyWalk(const TrackParams& params) {
+// How a walk's scans err: every other scan (from the first) is a sure one, the rest doubtful; each
+// is off by its kind's sd and carries its kind's accuracy radius (0: none).
+struct ScanNoise {
+  uint64_t seed = 3;
+  double sure_sd_m = 7.0, doubtful_sd_m = 7.0;
+  double sure_radius_m = 0.0, doubtful_radius_m = 0.0;
+};
+
+// A walk at 1 m/s along the corridor with a scan every 2 s, its fingerprints off as `noise` says.
+WalkErrors Walk(const TrackParams& params, const ScanNoise& noise) {
   const std::vector<Location> places = Corridor();
-  std::mt19937_64 rng(3);
-  std::normal_distribution<double> noise(0.0, 7.0);
+  std::mt19937_64 rng(noise.seed);
+  std::normal_distribution<double> unit(0.0, 1.0);
   TrackState state;
   WalkErrors errors;
   int steps = 0;
   for (double t = 0.0; t < 150.0; t += 2.0) {
     const double truth = 20.0 + 1.0 * t;
-    const double seen = std::clamp(truth + noise(rng), 0.0, 200.0);
+    const bool sure = steps % 2 == 0;
+    const double seen = std::clamp(truth + unit(rng) * (sure ? noise.sure_sd_m : noise.doubtful_sd_m), 0.0, 200.0);
     const std::vector<PlaceEvidence> evidence = EvidenceAround(places, seen, 0);
     LocalizeResult answer = SingleAnswer(places, evidence);
+    answer.accuracy_m = sure ? noise.sure_radius_m : noise.doubtful_radius_m;
     errors.single_m += std::abs(answer.location.x - truth);
     TrackState next;
     errors.restarts += AdvanceTrack(places, evidence, state, steps == 0 ? 0.0 : 2.0,
@@ -86,6 +96,9 @@ WalkErrors NoisyWalk(const TrackParams& params) {
   errors.tracked_m /= steps;
   return errors;
 }
+
+// Every scan off by 7 m (sd), without a radius.
+WalkErrors NoisyWalk(const TrackParams& params) { return Walk(params, ScanNoise()); }
 
 TEST(TrackFilterTest, FilteringANoisyWalkLowersItsError) {
   const WalkErrors e = NoisyWalk(WalkParams());
@@ -526,34 +539,16 @@ TEST(TrackFilterTest, TheHeadingWeightDoesNotActWithoutAHeading) {
   EXPECT_EQ(LaggedWalkError(2.0, 1.0, &unknown, nullptr), LaggedWalkError(0.0, 1.0, &unknown, nullptr));
 }
 
-// A walk at 1 m/s whose scans alternate between sure ones (off by 1 m, sd; radius 1.5 m) and
-// doubtful ones (off by 10 m; radius 15 m), answered by the smoother alone. `with_radii` false:
-// the scans carry no radius (accuracy_m 0).
+// A walk whose scans alternate between sure ones (off by 1 m, sd; radius 1.5 m) and doubtful ones
+// (off by 10 m; radius 15 m). `with_radii` false: the scans carry no radius (accuracy_m 0).
 WalkErrors MixedWalk(const TrackParams& params, bool with_radii) {
-  const std::vector<Location> places = Corridor();
-  std::mt19937_64 rng(5);
-  std::normal_distribution<double> unit(0.0, 1.0);
-  TrackState state;
-  WalkErrors errors;
-  int steps = 0;
-  for (double t = 0.0; t < 150.0; t += 2.0) {
-    const double truth = 20.0 + 1.0 * t;
-    const bool sure = steps % 2 == 0;
-    const double seen = std::clamp(truth + unit(rng) * (sure ? 1.0 : 10.0), 0.0, 200.0);
-    const std::vector<PlaceEvidence> evidence = EvidenceAround(places, seen, 0);
-    LocalizeResult answer = SingleAnswer(places, evidence);
-    answer.accuracy_m = with_radii ? (sure ? 1.5 : 15.0) : 0.0;
-    errors.single_m += std::abs(answer.location.x - truth);
-    TrackState next;
-    errors.restarts += AdvanceTrack(places, evidence, state, steps == 0 ? 0.0 : 2.0,
-                                    static_cast<int64_t>(t * 1000), params, 4, &answer, &next);
-    errors.tracked_m += std::abs(answer.location.x - truth);
-    state = next;
-    ++steps;
-  }
-  errors.single_m /= steps;
-  errors.tracked_m /= steps;
-  return errors;
+  ScanNoise noise;
+  noise.seed = 5;
+  noise.sure_sd_m = 1.0;
+  noise.doubtful_sd_m = 10.0;
+  noise.sure_radius_m = with_radii ? 1.5 : 0.0;
+  noise.doubtful_radius_m = with_radii ? 15.0 : 0.0;
+  return Walk(params, noise);
 }
 
 TrackParams SmootherAlone() {
@@ -575,7 +570,7 @@ TEST(TrackFilterTest, TheScansOwnRadiusWeighsItsAnswerInTheSmoother) {
   const WalkErrors weighed = MixedWalk(by_radius, true);
   EXPECT_EQ(weighed.restarts, 0);
   EXPECT_LT(fixed.tracked_m, fixed.single_m);
-  EXPECT_LT(weighed.tracked_m, 0.8 * fixed.tracked_m)
+  EXPECT_LT(weighed.tracked_m, 0.5 * fixed.tracked_m)
       << "single " << fixed.single_m << " m, one error " << fixed.tracked_m << " m, by radius " << weighed.tracked_m;
 }
 
