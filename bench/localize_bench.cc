@@ -15,6 +15,8 @@
 
 #include "bench/bench_support.h"
 #include "core/knn.h"
+#include "core/knn_gain_offset.h"
+#include "core/site_model_impl.h"
 #include "core/site_model.h"
 
 namespace fabloc::bench {
@@ -162,6 +164,62 @@ void BM_RawKnn(benchmark::State& state) {
   state.counters["knn_p99_us"] = Quantile(least, 0.99);
 }
 
+// The served model's raw-RSSI kNN gain search alone (knn_gain_offset.h, at the model's fitted
+// range), beside one unshifted kNN pass on the same database: each query's least latency over
+// `range(0)` rounds, the two alternating. `shifts_differ` counts the queries whose answer is not,
+// bit for bit, the best of one Localize per shift (the search's contract, knn.h).
+void BM_ServedKnnGainSearch(benchmark::State& state) {
+  const SiteModel::Impl& impl = ServedModel().impl();
+  if (!impl.knn) {
+    state.SkipWithError("the served model has no raw-RSSI kNN database");
+    return;
+  }
+  const KnnLocalizer& knn = *impl.knn;
+  const double range = impl.answer.knn_offset_range_db;
+  const auto& queries = Queries();
+  std::vector<double> least_search(queries.size(), INFINITY), least_pass(queries.size(), INFINITY);
+  for (auto _ : state) {
+    for (int64_t round = 0; round < state.range(0); ++round) {
+      for (size_t q = 0; q < queries.size(); ++q) {
+        auto start = std::chrono::steady_clock::now();
+        auto searched = LocalizeAtBestOffset(knn, queries[q], range);
+        least_search[q] = std::min(least_search[q], Microseconds(start));
+        start = std::chrono::steady_clock::now();
+        auto pass = knn.Localize(queries[q]);
+        least_pass[q] = std::min(least_pass[q], Microseconds(start));
+        benchmark::DoNotOptimize(searched);
+        benchmark::DoNotOptimize(pass);
+      }
+    }
+  }
+  size_t differing = 0;
+  const double shifts[] = {0.0, -range, -0.5 * range, 0.5 * range, range};
+  for (const std::vector<Reading>& query : queries) {
+    StatusOr<KnnAnswer> want = knn.Localize(query);
+    std::vector<Reading> shifted = query;
+    for (size_t j = 1; range > 0.0 && want.ok() && j < std::size(shifts); ++j) {
+      for (size_t i = 0; i < query.size(); ++i) shifted[i].rssi_dbm = query[i].rssi_dbm + shifts[j];
+      StatusOr<KnnAnswer> answer = knn.Localize(shifted);
+      if (answer.ok() && answer->mean_distance < want->mean_distance) want = std::move(answer);
+    }
+    StatusOr<KnnAnswer> got = LocalizeAtBestOffset(knn, query, range);
+    if (got.ok() != want.ok()) {
+      ++differing;
+    } else if (got.ok()) {
+      differing += got->location.building != want->location.building || got->location.floor != want->location.floor ||
+                   got->location.x != want->location.x || got->location.y != want->location.y ||
+                   got->floor_votes != want->floor_votes || got->mean_distance != want->mean_distance;
+    }
+  }
+  state.counters["range_db"] = range;
+  state.counters["search_p50_us"] = Quantile(least_search, 0.50);
+  state.counters["search_p99_us"] = Quantile(least_search, 0.99);
+  state.counters["pass_p50_us"] = Quantile(least_pass, 0.50);
+  state.counters["pass_p99_us"] = Quantile(least_pass, 0.99);
+  state.counters["search_over_pass"] = state.counters["search_p50_us"] / state.counters["pass_p50_us"];
+  state.counters["shifts_differ"] = static_cast<double>(differing);
+}
+
 // Fast against reference on the same queries in the same run: mean per-query time of each, the
 // ratio, the largest relative log-likelihood difference over every place, and how many answers
 // (building, floor, position) differ.
@@ -234,6 +292,8 @@ BENCHMARK(BM_LeastOfRounds)->Setup(PrepareBoth)->ArgNames({"rounds", "served"})
     ->Args({8, 0})->Args({8, 1})->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_RawKnn)->Setup([](const benchmark::State&) { Queries(); })->ArgNames({"rounds"})->Arg(8)->Iterations(1)->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+BENCHMARK(BM_ServedKnnGainSearch)->Setup([](const benchmark::State&) { ServedModel(); Queries(); })
+    ->ArgNames({"rounds"})->Arg(8)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_FastVersusReference)->Setup(PrepareBoth)->ArgNames({"queries", "served"})
     ->Args({12, 0})->Args({12, 1})->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_ModelMemory)->Setup(Prepare)->Iterations(3)->Unit(benchmark::kMillisecond);
