@@ -256,18 +256,19 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   // not met) and per scan a stamp marking the scans scored exactly (at every shift at once); the
   // scans met; the visiting order.
   thread_local std::vector<double> query_value;
-  thread_local std::vector<double> partial;
+  thread_local std::vector<float> partial;
   thread_local std::vector<uint32_t> stamp;
   thread_local uint32_t generation = 0;
   thread_local std::vector<uint32_t> met;
   thread_local std::vector<uint32_t> order;
   thread_local std::vector<double> ordered_value;
+  thread_local std::vector<float> ordered_value_above;
   thread_local std::vector<double> weight_left;
   thread_local std::vector<std::pair<double, uint32_t>> leaders[kShifts];
   const size_t n = locations.size();
   constexpr size_t shifts = kShifts;
   if (query_value.size() < vocabulary.size() * shifts) query_value.resize(vocabulary.size() * shifts, 0.0);
-  if (partial.size() < n * shifts) partial.resize(n * shifts, 0.0);
+  if (partial.size() < n * shifts) partial.resize(n * shifts, 0.0f);
   if (stamp.size() < n) stamp.resize(n, 0);
   if (++generation == 0) {
     std::fill(stamp.begin(), stamp.end(), 0);
@@ -293,9 +294,20 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   });
   const size_t terms = order.size();
   ordered_value.resize(terms * shifts);
+  ordered_value_above.resize(terms * shifts);
   for (size_t v = 0; v < terms; ++v) {
     std::copy_n(query_value.data() + static_cast<size_t>(order[v]) * shifts, shifts, ordered_value.data() + v * shifts);
+    for (size_t j = 0; j < shifts; ++j) {
+      const double value = ordered_value[v * shifts + j];
+      float above = static_cast<float>(value);
+      if (static_cast<double>(above) < value) above = std::nextafter(above, std::numeric_limits<float>::infinity());
+      ordered_value_above[v * shifts + j] = above;
+    }
   }
+  // The partial M are summed in floats (half the scratch of doubles) from terms min(q, b) at
+  // least the exact ones: each of the n <= terms additions rounds by at most half an epsilon, so
+  // the exact sum is at most the float sum times `float_slack`.
+  const double float_slack = 1.0 + static_cast<double>(terms + 1) * std::numeric_limits<float>::epsilon();
   // weight_left[v * shifts + j]: the query's weight at shift j on order[v ..].
   weight_left.assign((terms + 1) * shifts, 0.0);
   for (size_t v = terms; v-- > 0;) {
@@ -345,7 +357,7 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
     for (size_t j = 0; j < shifts; ++j) leaders[j].clear();
     for (size_t i = 0; i < met_count; ++i) {
       const uint32_t s = met[i];
-      const double* m = partial.data() + static_cast<size_t>(s) * shifts;
+      const float* m = partial.data() + static_cast<size_t>(s) * shifts;
       for (size_t j = 0; j < shifts; ++j) {
         std::vector<std::pair<double, uint32_t>>& top = leaders[j];
         if (top.size() < k) {
@@ -404,12 +416,13 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
     if (cut != last) {
       for (size_t j = 0; j < shifts; ++j) unvisited[j] += std::min(q[j], static_cast<double>(*cut));
     }
+    const float* q_above = ordered_value_above.data() + visited * shifts;
     for (const float* b = first; b != cut; ++b) {
       const uint32_t s = posting_scans[static_cast<size_t>(b - posting_values.data())];
-      double* m = partial.data() + static_cast<size_t>(s) * shifts;
+      float* m = partial.data() + static_cast<size_t>(s) * shifts;
       met[met_count] = s;  // kept only if s is met here first (no branch to mispredict)
-      met_count += m[0] == 0.0;
-      for (size_t j = 0; j < shifts; ++j) m[j] += std::min(q[j], static_cast<double>(*b));
+      met_count += m[0] == 0.0f;
+      for (size_t j = 0; j < shifts; ++j) m[j] += std::min(q_above[j], *b);
     }
     if (visited == 0) score_leaders();
   }
@@ -419,20 +432,22 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   for (size_t j = 0; j < shifts; ++j) rest[j] = unvisited[j] + weight_left[visited * shifts + j];
   for (size_t i = 0; i < met_count; ++i) {
     const uint32_t s = met[i];
-    double* m = partial.data() + static_cast<size_t>(s) * shifts;
+    float* m = partial.data() + static_cast<size_t>(s) * shifts;
+    double bound[kShifts];
+    for (size_t j = 0; j < shifts; ++j) bound[j] = static_cast<double>(m[j]) * float_slack + rest[j];
     // U < unmet_reach is hopeless whatever B (the test above without min(U, B)): most scans fail
     // it at every shift without reading their sum.
     bool may_enter = false;
-    for (size_t j = 0; j < shifts; ++j) may_enter |= !(m[j] + rest[j] < unmet_reach[j]);
+    for (size_t j = 0; j < shifts; ++j) may_enter |= !(bound[j] < unmet_reach[j]);
     if (may_enter) {
       for (size_t j = 0; j < shifts; ++j) {
-        if (!hopeless(j, m[j] + rest[j], scan_sums[s])) {
+        if (!hopeless(j, bound[j], scan_sums[s])) {
           score(s);
           break;
         }
       }
     }
-    std::fill_n(m, shifts, 0.0);
+    std::fill_n(m, shifts, 0.0f);
   }
   for (const KnownReading& r : known) std::fill_n(query_value.data() + static_cast<size_t>(r.ap) * shifts, shifts, 0.0);
   for (size_t j = 0; j < shifts; ++j) {
