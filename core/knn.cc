@@ -12,11 +12,19 @@
 // reading cannot qualify, neither can the rest of its list; once the weight left cannot, the
 // search stops. Ties in distance go to the lower scan index, as with a full sort.
 //
-// A query at several RSSI shifts (LocalizeAtBestShift) is searched in one visit of the postings:
-// per scan met it sums M at every shift, the bounds are kept per shift, each list is visited as
-// far as the shift that needs most of it, the visit stops once no shift can still meet a new scan,
-// and a scan is scored at every shift at once (one walk of its readings). The bound U above holds
-// for any order and any cuts, so each shift's k nearest are exactly those of its own search.
+// A query at several RSSI shifts (LocalizeAtBestShift) is searched in two passes. The first shift
+// is searched alone, to its end: its mean distance mu is exact. The others share one visit of the
+// postings: per scan met it sums M at every shift, the bounds are kept per shift, each list is
+// visited as far as the shift that needs most of it, the visit stops once no shift can still meet
+// a new scan, and a scan is scored at every shift at once (one walk of its readings). The bound U
+// above holds for any order and any cuts, so each shift's k nearest are exactly those of its own
+// search. But each of these shifts is searched only for the scans nearer than its ceiling c (a
+// little above mu): the cutoff is the lesser of its k-th nearest so far and c. When the k-th
+// nearest ends at or below c, nothing nearer was left out: the shift's k nearest are exact. Else
+// every scan not among its k nearest so far is farther than c, so its final k nearest are, one
+// by one, at least those clipped at c; when their mean exceeds the best mean so far the shift
+// loses, else (rarely) it is searched again to its end. A shift that loses (most do, by far) is so
+// found at a share of its own search's cost, and none that ties or wins is dropped.
 #include "core/knn.h"
 
 #include <algorithm>
@@ -34,6 +42,12 @@ namespace {
 // both summed in doubles, whose rounding (about 1e-16 of the sums) must never prune a scan that
 // ties or wins.
 constexpr double kPruneMargin = 1e-9;
+// The shifts after the first are searched only for the scans nearer than their ceiling, the
+// first shift's mean distance and this share more; the postings are visited as far as for scans
+// kVisitStretch times as far (which meets more scans, but bounds those met closer, so that fewer
+// are scored). Speed settings, chosen on localize_bench: the answers do not depend on them.
+constexpr double kCeilingSlack = 0.05;
+constexpr double kVisitStretch = 2.0;
 
 struct Neighbour {
   double distance;
@@ -115,24 +129,36 @@ struct KnnLocalizer::Impl {
   std::vector<uint32_t> ap_offsets;
   std::vector<uint32_t> posting_scans;
   std::vector<float> posting_values;
-  // Per scan s, its readings as heard: scan_aps/values[scan_offsets[s] .. scan_offsets[s + 1]).
-  std::vector<uint32_t> scan_offsets;
-  std::vector<uint32_t> scan_aps;
-  std::vector<float> scan_values;
-  std::vector<double> scan_sums;  // sum of powed values per scan
+  // Per scan s, its readings as heard, scan_readings[scan_spans[s].begin .. end), and the sum of
+  // their powed values: each side by side in memory, as a scan scored reads them together.
+  struct ScanSpan {
+    uint32_t begin = 0;
+    uint32_t end = 0;
+    double sum = 0.0;
+  };
+  struct ScanReading {
+    uint32_t ap;
+    float value;
+  };
+  std::vector<ScanSpan> scan_spans;
+  std::vector<ScanReading> scan_readings;
   std::vector<Location> locations;
 
   double Powed(double rssi_dbm) const { return PowedRssi(rssi_dbm, options.min_rssi_dbm, options.beta); }
   // The query's known access points (in reading order) and its count of unknown BSSIDs; names what
   // is wrong.
   Status Known(const std::vector<Reading>& readings, std::vector<KnownReading>* known, int32_t* unknown) const;
-  // The k nearest scans to the query `known` at each of `shifts` (dB added to every RSSI), nearest
-  // first, into nearest[0 .. shifts.size()).
-  void Nearest(const std::vector<KnownReading>& known, std::span<const double> shifts,
-               std::vector<Neighbour>* nearest) const;
-  // Nearest for kShifts shifts (compiled per count, so that the loops over the shifts unroll).
+  // The best of `shifts` (dB added to every RSSI) for the query `known`: the first whose k nearest
+  // scans have the least mean distance. Its k nearest are nearest[best], nearest first; the lists
+  // of shifts shown to lose are left incomplete.
+  size_t Nearest(const std::vector<KnownReading>& known, std::span<const double> shifts,
+                 std::vector<Neighbour>* nearest) const;
+  // Nearest for kShifts shifts (compiled per count, so that the loops over the shifts unroll), each
+  // searched only for scans nearer than its ceiling (2: every scan). settled[j] tells whether
+  // nearest[j] are its k nearest; if not, every other scan is farther than the ceiling.
   template <size_t kShifts>
-  void NearestAt(const std::vector<KnownReading>& known, const double* shift_dbs, std::vector<Neighbour>* nearest) const;
+  void NearestAt(const std::vector<KnownReading>& known, const double* shift_dbs, const double* ceilings,
+                 std::vector<Neighbour>* nearest, bool* settled) const;
   // The exact distances of scan s to the query at each of kShifts shifts: query_value[a * kShifts + j]
   // is its powed value on access point a at shift j (0: not heard), query_sums[j] its sum.
   template <size_t kShifts>
@@ -166,23 +192,21 @@ StatusOr<std::unique_ptr<KnnLocalizer>> KnnLocalizer::Build(const std::vector<La
   auto impl = std::make_unique<Impl>();
   impl->options = options;
   impl->vocabulary = VocabularyFromScans(scans);
-  impl->scan_offsets.reserve(scans.size() + 1);
-  impl->scan_offsets.push_back(0);
-  impl->scan_aps.reserve(readings);
-  impl->scan_values.reserve(readings);
-  impl->scan_sums.assign(scans.size(), 0.0);
+  impl->scan_spans.resize(scans.size());
+  impl->scan_readings.reserve(readings);
   impl->locations.reserve(scans.size());
   std::vector<uint32_t> heard(impl->vocabulary.size() + 1, 0);
   for (size_t s = 0; s < scans.size(); ++s) {
+    Impl::ScanSpan& span = impl->scan_spans[s];
+    span.begin = static_cast<uint32_t>(impl->scan_readings.size());
     for (const Reading& r : scans[s].readings) {
       const auto ap = static_cast<uint32_t>(impl->vocabulary.Find(r.bssid));
       const auto value = static_cast<float>(impl->Powed(r.rssi_dbm));
-      impl->scan_aps.push_back(ap);
-      impl->scan_values.push_back(value);
-      impl->scan_sums[s] += value;
+      impl->scan_readings.push_back(Impl::ScanReading{ap, value});
+      span.sum += value;
       ++heard[ap + 1];
     }
-    impl->scan_offsets.push_back(static_cast<uint32_t>(impl->scan_aps.size()));
+    span.end = static_cast<uint32_t>(impl->scan_readings.size());
     impl->locations.push_back(scans[s].location);
   }
   for (size_t a = 0; a + 1 < heard.size(); ++a) heard[a + 1] += heard[a];
@@ -190,10 +214,10 @@ StatusOr<std::unique_ptr<KnnLocalizer>> KnnLocalizer::Build(const std::vector<La
   impl->posting_scans.resize(readings);
   impl->posting_values.resize(readings);
   for (uint32_t s = 0; s < scans.size(); ++s) {
-    for (uint32_t i = impl->scan_offsets[s]; i < impl->scan_offsets[s + 1]; ++i) {
-      const uint32_t slot = heard[impl->scan_aps[i]]++;
+    for (uint32_t i = impl->scan_spans[s].begin; i < impl->scan_spans[s].end; ++i) {
+      const uint32_t slot = heard[impl->scan_readings[i].ap]++;
       impl->posting_scans[slot] = s;
-      impl->posting_values[slot] = impl->scan_values[i];
+      impl->posting_values[slot] = impl->scan_readings[i].value;
     }
   }
   std::vector<std::pair<float, uint32_t>> list;
@@ -236,21 +260,22 @@ template <size_t kShifts>
 void KnnLocalizer::Impl::Distances(uint32_t s, const double* query_value, const double* query_sums, double* out) const {
   constexpr size_t shifts = kShifts;
   double overlap[kShifts] = {};  // per shift, the sum over shared access points of |q - b| - q - b
-  for (uint32_t i = scan_offsets[s]; i < scan_offsets[s + 1]; ++i) {
+  const ScanSpan span = scan_spans[s];
+  for (uint32_t i = span.begin; i < span.end; ++i) {
     // Where the query does not hear the access point (q = 0), the term is exactly +0: no branch.
-    const double* q = query_value + static_cast<size_t>(scan_aps[i]) * shifts;
-    const double b = scan_values[i];
+    const double* q = query_value + static_cast<size_t>(scan_readings[i].ap) * shifts;
+    const double b = scan_readings[i].value;
     for (size_t j = 0; j < shifts; ++j) overlap[j] += std::abs(q[j] - b) - q[j] - b;
   }
   for (size_t j = 0; j < shifts; ++j) {
-    const double total = query_sums[j] + scan_sums[s];
+    const double total = query_sums[j] + span.sum;
     out[j] = (total + overlap[j]) / total;
   }
 }
 
 template <size_t kShifts>
 void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const double* shift_dbs,
-                                   std::vector<Neighbour>* nearest) const {
+                                   const double* ceilings, std::vector<Neighbour>* nearest, bool* settled) const {
   // Per-thread scratch, left as found after every query except `stamp`: the query's value per
   // access point and shift; per scan and shift the M summed so far over the visited postings (0:
   // not met) and per scan a stamp marking the scans scored exactly (at every shift at once); the
@@ -319,12 +344,30 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
 
   const size_t k = std::min(static_cast<size_t>(options.k), n);
   for (size_t j = 0; j < shifts; ++j) nearest[j].clear();  // max-heaps: the farthest of the nearest so far on top
-  // Per shift: a scan of sum B whose M is at most U cannot enter the k nearest when
-  // 2 min(U, B) / (Q + B) falls short of `reach`, 1 - d for the k-th nearest so far less the margin
-  // (-1 while fewer than k: nothing is hopeless then), that is, for unknown B, when U < `unmet_reach`.
-  double reach[kShifts], unmet_reach[kShifts];
-  std::fill_n(reach, shifts, -1.0);
-  std::fill_n(unmet_reach, shifts, -1.0);
+  // Per shift: a scan of sum B whose M is at most U is left out when 2 min(U, B) / (Q + B) falls
+  // short of `reach`, 1 - the cutoff less the margin, that is, for unknown B, when U <
+  // `unmet_reach`. The cutoff is the lesser of the k-th nearest distance so far and the ceiling (2,
+  // no cutoff: reach -1, nothing is left out, while fewer than k and no ceiling). The postings are
+  // visited for `visit_reach`, at a cutoff kVisitStretch times the ceiling (never nearer than the
+  // cutoff, so every scan that passes it is met).
+  double reach[kShifts], unmet_reach[kShifts], visit_reach[kShifts];
+  auto update_reach = [&](size_t j) {
+    const double kth = nearest[j].size() == k ? nearest[j].front().distance : 2.0;
+    const double cutoff = std::min(kth, ceilings[j]);
+    if (cutoff >= 2.0) {
+      reach[j] = unmet_reach[j] = -1.0;
+    } else {
+      reach[j] = 1.0 - cutoff - kPruneMargin;
+      unmet_reach[j] = reach[j] * query_sum[j] / (2.0 - reach[j]);
+    }
+    const double visit_cutoff = std::min(kth, ceilings[j] * kVisitStretch);
+    if (visit_cutoff >= 2.0) {
+      visit_reach[j] = -1.0;
+    } else {
+      const double r = 1.0 - visit_cutoff - kPruneMargin;
+      visit_reach[j] = r * query_sum[j] / (2.0 - r);
+    }
+  };
   auto hopeless = [&](size_t j, double bound, double scan_sum) {
     return 2.0 * std::min(bound, scan_sum) < reach[j] * (query_sum[j] + scan_sum);
   };
@@ -344,14 +387,12 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
         heap.back() = candidate;
         std::push_heap(heap.begin(), heap.end());
       }
-      if (heap.size() == k) {
-        reach[j] = 1.0 - heap.front().distance - kPruneMargin;
-        unmet_reach[j] = reach[j] * query_sum[j] / (2.0 - reach[j]);
-      }
+      update_reach(j);
     }
   };
-  // Scores, per shift, the k scans met with the largest M so far: the likely nearest, whose
-  // distances let the bounds prune the rest.
+  for (size_t j = 0; j < shifts; ++j) update_reach(j);
+  // Scores, per shift without a ceiling (one with a ceiling prunes from the start), the k scans met
+  // with the largest M so far: the likely nearest, whose distances let the bounds prune the rest.
   auto score_leaders = [&]() {
     auto greater = [](const auto& x, const auto& y) { return x > y; };
     for (size_t j = 0; j < shifts; ++j) leaders[j].clear();
@@ -359,6 +400,7 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
       const uint32_t s = met[i];
       const float* m = partial.data() + static_cast<size_t>(s) * shifts;
       for (size_t j = 0; j < shifts; ++j) {
+        if (ceilings[j] < 2.0) continue;
         std::vector<std::pair<double, uint32_t>>& top = leaders[j];
         if (top.size() < k) {
           top.emplace_back(m[j], s);
@@ -371,18 +413,20 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
       }
     }
     for (size_t j = 0; j < shifts; ++j) {
+      if (ceilings[j] < 2.0) continue;
       for (const auto& leader : leaders[j]) score(leader.second);
     }
   };
 
-  // First, per shift, a few scans likely near: those that heard the strongest access point as loud
-  // as the query did, or nearest to it. Their distances let the bounds prune from the first
-  // postings on.
+  // First, per shift without a ceiling, a few scans likely near: those that heard the strongest
+  // access point as loud as the query did, or nearest to it. Their distances let the bounds prune
+  // from the first postings on.
   if (terms > 0) {
     const uint32_t ap = order[0];
     const float* first = posting_values.data() + ap_offsets[ap];
     const float* last = posting_values.data() + ap_offsets[ap + 1];
     for (size_t j = 0; j < shifts; ++j) {
+      if (ceilings[j] < 2.0) continue;
       const double q = ordered_value[j];
       const float* mid = std::partition_point(first, last, [&](float b) { return b > q; });
       const float* from = mid - std::min<ptrdiff_t>(static_cast<ptrdiff_t>(k + 1) / 2, mid - first);
@@ -405,9 +449,9 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
     const float* cut = first;
     bool searching = false;
     for (size_t j = 0; j < shifts; ++j) {
-      if (unvisited[j] + weight_left[visited * shifts + j] < unmet_reach[j]) continue;
+      if (unvisited[j] + weight_left[visited * shifts + j] < visit_reach[j]) continue;
       searching = true;
-      const double need = unmet_reach[j] - (unvisited[j] + weight_left[(visited + 1) * shifts + j]);
+      const double need = visit_reach[j] - (unvisited[j] + weight_left[(visited + 1) * shifts + j]);
       if (need > q[j]) continue;
       cut = std::partition_point(cut, last, [&](float b) { return !(b < need); });
     }
@@ -441,7 +485,7 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
     for (size_t j = 0; j < shifts; ++j) may_enter |= !(bound[j] < unmet_reach[j]);
     if (may_enter) {
       for (size_t j = 0; j < shifts; ++j) {
-        if (!hopeless(j, bound[j], scan_sums[s])) {
+        if (!hopeless(j, bound[j], scan_spans[s].sum)) {
           score(s);
           break;
         }
@@ -452,6 +496,10 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   for (const KnownReading& r : known) std::fill_n(query_value.data() + static_cast<size_t>(r.ap) * shifts, shifts, 0.0);
   for (size_t j = 0; j < shifts; ++j) {
     std::vector<Neighbour>& heap = nearest[j];
+    // Pruned at the cutoff min(k-th nearest, ceiling), which only fell: a scan left out is
+    // farther than the final cutoff, so the list is settled when that is its k-th nearest.
+    settled[j] = ceilings[j] >= (heap.size() == k ? heap.front().distance : 2.0);
+    if (!settled[j]) continue;
     // Fewer than k scans share an access point (nothing was pruned then): the first scans that
     // share none complete the k, at distance 1.
     for (uint32_t s = 0; s < n && heap.size() < k; ++s) {
@@ -464,12 +512,45 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   }
 }
 
-void KnnLocalizer::Impl::Nearest(const std::vector<KnownReading>& known, std::span<const double> shifts,
-                                 std::vector<Neighbour>* nearest) const {
+size_t KnnLocalizer::Impl::Nearest(const std::vector<KnownReading>& known, std::span<const double> shifts,
+                                   std::vector<Neighbour>* nearest) const {
+  // NearestAt for 1 to kMaxShifts - 1 shifts: the shifts after the first.
   static constexpr auto kByCount = []<size_t... kCounts>(std::index_sequence<kCounts...>) {
     return std::array{&Impl::NearestAt<kCounts + 1>...};
-  }(std::make_index_sequence<kMaxShifts>());
-  (this->*kByCount[shifts.size() - 1])(known, shifts.data(), nearest);
+  }(std::make_index_sequence<kMaxShifts - 1>());
+  const size_t k = std::min(static_cast<size_t>(options.k), locations.size());
+  constexpr double kEvery[kMaxShifts] = {2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0};
+  bool settled[kMaxShifts];
+  NearestAt<1>(known, shifts.data(), kEvery, nearest, settled);
+  size_t best = 0;
+  double best_mean = MeanDistance(nearest[0]);
+  if (shifts.size() == 1) return best;
+  // The other shifts, in one search, each only for the scans nearer than its ceiling (knn.cc's top
+  // comment).
+  const double ceiling = std::min(1.0, best_mean * (1.0 + kCeilingSlack) + kPruneMargin);
+  double ceilings[kMaxShifts];
+  std::fill_n(ceilings, shifts.size() - 1, ceiling);
+  (this->*kByCount[shifts.size() - 2])(known, shifts.data() + 1, ceilings, nearest + 1, settled + 1);
+  for (size_t j = 1; j < shifts.size(); ++j) {
+    if (!settled[j]) {
+      // Every scan not among its k nearest so far is farther than the ceiling (at most 1, the
+      // distance of a scan sharing no access point): its final k nearest are, one by one, at
+      // least those clipped at the ceiling. When their mean exceeds the best mean, it is farther
+      // than an earlier shift: it loses (the margin keeps the rounding of both sums, and of the
+      // final mean summed nearest first, from dropping a shift that ties or wins). Else it is
+      // searched again, to its end.
+      double clipped = static_cast<double>(k - nearest[j].size()) * ceiling;
+      for (const Neighbour& h : nearest[j]) clipped += std::min(h.distance, ceiling);
+      if (clipped / static_cast<double>(k) > best_mean + kPruneMargin) continue;
+      NearestAt<1>(known, shifts.data() + j, kEvery, nearest + j, settled + j);
+    }
+    const double mean = MeanDistance(nearest[j]);
+    if (mean < best_mean) {
+      best = j;
+      best_mean = mean;
+    }
+  }
+  return best;
 }
 
 KnnAnswer KnnLocalizer::Impl::Answer(const std::vector<Neighbour>& nearest, int32_t unknown) const {
@@ -546,16 +627,7 @@ StatusOr<KnnAnswer> KnnLocalizer::LocalizeAtBestShift(const std::vector<Reading>
   }
   if (tries == 0) return Status::InvalidArgument("scan: every RSSI shift tried makes a reading non-finite");
   thread_local std::vector<Neighbour> nearest[kMaxShifts];
-  impl_->Nearest(known, std::span<const double>(tried, tries), nearest);
-  size_t best = 0;
-  double best_mean = MeanDistance(nearest[0]);
-  for (size_t j = 1; j < tries; ++j) {
-    const double mean = MeanDistance(nearest[j]);
-    if (mean < best_mean) {
-      best = j;
-      best_mean = mean;
-    }
-  }
+  const size_t best = impl_->Nearest(known, std::span<const double>(tried, tries), nearest);
   return impl_->Answer(nearest[best], unknown);
 }
 

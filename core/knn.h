@@ -59,9 +59,10 @@ class KnnLocalizer {
   StatusOr<KnnAnswer> Localize(const std::vector<Reading>& readings) const;
   // The answer at the best of `shifts_db` (dB added to every reading's RSSI, as phones of another
   // gain read the same signals): the first of them, in order, whose k nearest have the least
-  // mean_distance. Exactly Localize's answer to that shifted copy of the readings, found in one
-  // search for all the shifts (knn.cc). The errors are Localize's on `readings` as given; a shift
-  // that makes a reading non-finite is not tried. 1 to kMaxShifts shifts.
+  // mean_distance. Exactly Localize's answer to that shifted copy of the readings, found by one
+  // search for the first shift and one, cut short where a shift can no longer win, for the others
+  // (knn.cc): list the likeliest shift first. The errors are Localize's on `readings` as given; a
+  // shift that makes a reading non-finite is not tried. 1 to kMaxShifts shifts.
   static constexpr size_t kMaxShifts = 8;
   StatusOr<KnnAnswer> LocalizeAtBestShift(const std::vector<Reading>& readings,
                                           std::span<const double> shifts_db) const;
