@@ -453,9 +453,16 @@ void ExpectSameAnswer(const StatusOr<KnnAnswer>& got, const StatusOr<KnnAnswer>&
   EXPECT_EQ(got->mean_distance, want->mean_distance) << what;
 }
 
-// The gain search's shifts at range r, and lists of other lengths and orders.
+// The gain search's shifts at range r, and lists of other lengths and orders: one whose first
+// shift is far from the best (the others are searched again), and one of shifts so close that the
+// best wins by a hair (mean distances a few ulps to 1e-6 apart: the bounds' margin must not drop it).
 std::vector<std::vector<double>> ShiftLists() {
-  return {{0.0, -10.0, -5.0, 5.0, 10.0}, {0.0, -4.0, -2.0, 2.0, 4.0}, {0.0, 6.0}, {3.0, -7.0, 0.0, 12.5, -1.5, 20.0, -20.0, 9.0}};
+  return {{0.0, -10.0, -5.0, 5.0, 10.0},
+          {0.0, -4.0, -2.0, 2.0, 4.0},
+          {0.0, 6.0},
+          {3.0, -7.0, 0.0, 12.5, -1.5, 20.0, -20.0, 9.0},
+          {25.0, -3.0, 0.0, 3.0},
+          {0.0, 1e-9, -1e-9, 1e-6, -1e-6, 1e-3, -1e-3}};
 }
 
 TEST(KnnTest, BestShiftIsTheBestOfLocalizeAtEachShiftOnUjiIndoorLoc) {
@@ -532,6 +539,46 @@ TEST(KnnTest, BestShiftIsTheBestOfLocalizeAtEachShiftOnRandomSites) {
                          "seed " + std::to_string(seed) + " query " + std::to_string(q));
       }
     }
+  }
+}
+
+// Shifts that tie, each with other neighbours: the first of them in the given order wins, whether
+// the tie is with the first shift (searched to its end) or between later ones (cut at a ceiling).
+TEST(KnnTest, BestShiftTiesGoToTheFirstShiftInOrder) {
+  // Two places, each surveyed twice alike, on one access point heard 10 dB apart; a third far off.
+  std::vector<LabelledScan> site;
+  for (double rssi : {-50.0, -50.0, -60.0, -60.0, -90.0}) {
+    LabelledScan scan;
+    scan.location = Location{0, rssi == -50.0 ? 1 : rssi == -60.0 ? 2 : 3, -rssi, 2.0 * -rssi};
+    scan.readings = {{"ap", rssi}};
+    site.push_back(scan);
+  }
+  // Powed values (r + 128) / 128, exact in floats: a scan read as surveyed is at distance exactly 0.
+  KnnOptions options;
+  options.k = 2;
+  options.min_rssi_dbm = -127.0;
+  options.beta = 1.0;
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(site, options);
+  ASSERT_NE(knn, nullptr);
+  // Read at -55 dBm: +5 dB is the place at -50 exactly, -5 dB the one at -60 (both at distance 0).
+  const std::vector<Reading> query = {{"ap", -55.0}};
+  struct Case {
+    std::vector<double> shifts;
+    int32_t floor;  // the place the first of the tied shifts is
+  };
+  for (const Case& c : std::vector<Case>{{{5.0, -5.0}, 1},
+                                         {{-5.0, 5.0}, 2},
+                                         {{0.0, 5.0, -5.0}, 1},
+                                         {{0.0, -5.0, 5.0}, 2},
+                                         {{1.0, -5.0, 2.0, 5.0}, 2},
+                                         {{-20.0, 5.0, 0.0, -5.0}, 1}}) {
+    std::string what = "shifts";
+    for (double shift : c.shifts) what += " " + std::to_string(shift);
+    const StatusOr<KnnAnswer> got = knn->LocalizeAtBestShift(query, c.shifts);
+    ASSERT_TRUE(got.ok()) << what << ": " << got.status().ToString();
+    EXPECT_EQ(got->mean_distance, 0.0) << what;
+    EXPECT_EQ(got->location.floor, c.floor) << what;
+    ExpectSameAnswer(got, BestOfLocalizeAtEachShift(*knn, query, c.shifts), what);
   }
 }
 
