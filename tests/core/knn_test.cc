@@ -381,7 +381,9 @@ TEST(KnnTest, PrunedSearchFindsTheNearestOfAFullPassOnUjiIndoorLoc) {
       }
     }
     EXPECT_GT(queries, 150);
-    if (k > 1) EXPECT_GT(ties, 0) << "k " << k << ": no exact tie met; the test no longer covers ties";
+    if (k > 1) {
+      EXPECT_GT(ties, 0) << "k " << k << ": no exact tie met; the test no longer covers ties";
+    }
   }
 }
 
