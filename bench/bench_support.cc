@@ -50,6 +50,21 @@ const std::vector<LabelledScan>& UjiScans() {
   return scans;
 }
 
+const std::vector<LabelledScan>* QueryScans() {
+  static const std::unique_ptr<const std::vector<LabelledScan>> scans =
+      []() -> std::unique_ptr<const std::vector<LabelledScan>> {
+    const char* path = std::getenv("FABLOC_BENCH_QUERIES");
+    if (path == nullptr || *path == '\0') return nullptr;
+    auto loaded = LoadUjiCsvFile(path);
+    if (!loaded.ok()) {
+      std::fprintf(stderr, "FABLOC_BENCH_QUERIES=%s: %s\n", path, loaded.status().ToString().c_str());
+      std::exit(1);
+    }
+    return std::make_unique<const std::vector<LabelledScan>>(std::move(loaded).value());
+  }();
+  return scans.get();
+}
+
 void PeakMemoryMeter::Start() {
   malloc_trim(0);
   std::ofstream clear("/proc/self/clear_refs");

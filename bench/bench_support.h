@@ -18,6 +18,11 @@ namespace fabloc::bench {
 // cannot be read: a benchmark without its data has nothing to measure.
 const std::vector<LabelledScan>& UjiScans();
 
+// The benchmark's queries from FABLOC_BENCH_QUERIES, a CSV file in the UJIIndoorLoc layout (plain or
+// gzip), e.g. the held-out scans of the site FABLOC_BENCH_MODEL names, loaded on first use; null
+// when the variable is not set. Aborts with a message when the file cannot be read.
+const std::vector<LabelledScan>* QueryScans();
+
 // The site trained once on UjiScans() with the paper's detector (PzGe 0.3135, PzGne 0.0004) and
 // 5 dBm bins, no tuning; exits the program if training fails.
 const SiteModel& BundledModel();

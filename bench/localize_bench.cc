@@ -23,10 +23,16 @@ namespace {
 constexpr double kMB = 1024.0 * 1024.0;
 
 // Every 19th training scan with each RSSI moved by a deterministic -3..+3 dB, so queries are like
-// the training data but no query is an exact copy of a place.
+// the training data but no query is an exact copy of a place; or, with FABLOC_BENCH_QUERIES
+// (QueryScans), that file's scans as they are, e.g. a site's held-out scans for the model
+// FABLOC_BENCH_MODEL names.
 const std::vector<std::vector<Reading>>& Queries() {
   static const std::vector<std::vector<Reading>> queries = [] {
     std::vector<std::vector<Reading>> out;
+    if (const std::vector<LabelledScan>* held_out = QueryScans()) {
+      for (const LabelledScan& scan : *held_out) out.push_back(scan.readings);
+      return out;
+    }
     uint64_t state = 7;
     const auto& scans = UjiScans();
     for (size_t i = 0; i < scans.size(); i += 19) {
