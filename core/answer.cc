@@ -597,6 +597,7 @@ double VoterBound(const double* distance, size_t count) {
 // The building of the kBuildingVoters places nearest in fingerprint distance (into `voters`, as
 // (-distance, place), nearest first): the listed places, then (when the evidence is not complete)
 // unlisted ones at distance 1 in increasing order while they can still enter.
+// The first voter is then the nearest place of all (NearestDistance).
 int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, double* share,
                      std::vector<std::pair<double, uint32_t>>* nearest_voters) {
   std::vector<std::pair<double, uint32_t>>& voters = *nearest_voters;
@@ -640,6 +641,17 @@ int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, doub
     }
   }
   return TallyVote(places, voters, share);
+}
+
+// The fingerprint distance to the nearest place, from VoteBuilding's voters: the smallest distance of
+// the evidence (NaNs passed over) and 1 (the unlisted places'), as a pass over the evidence would
+// find it. The nearest listed place always enters the vote (it is within the voters' bound and
+// nearer than the farthest voter, or ties every voter), and no voter is nearer than it; an unlisted
+// place votes at 1. 1 when no place voted.
+double NearestDistance(const std::vector<std::pair<double, uint32_t>>& voters) {
+  if (voters.empty()) return 1.0;
+  const double nearest = -voters.front().first;
+  return nearest < 1.0 ? nearest : 1.0;
 }
 
 // The `keep` places of the largest position log-weights (ties to the smaller place), largest first.
@@ -717,6 +729,20 @@ void FabMapPosterior(const PlaceDatabase& places, const std::vector<double>& ll,
   SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
 }
 
+// Whether the new-place probability is the fitted one on the fingerprint distance (answer.h), which
+// then takes the place of FAB-MAP's own.
+bool FittedNewPlace(const AnswerOptions& options) {
+  return options.new_place_slope > 0.0 && options.new_place_prior > 0.0;
+}
+
+// The fitted new-place probability from the nearest place's fingerprint distance (answer.h).
+double FingerprintNewPlace(double nearest, const AnswerOptions& options) {
+  const double prior = options.new_place_prior;
+  const double logit =
+      options.new_place_offset + options.new_place_slope * nearest + std::log(prior) - std::log1p(-prior);
+  return 1.0 / (1.0 + std::exp(-logit));
+}
+
 // The posterior answer with fingerprint evidence (answer.h). Each step runs over the listed places;
 // when the evidence is not complete, the unlisted places (distance 1, so log-weight at most -lambda)
 // join a step only when the listed ones do not prove them too light for it, and then only those
@@ -741,6 +767,9 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   double building_share = 1.0;
   thread_local std::vector<std::pair<double, uint32_t>> voters;
   const int32_t building = VoteBuilding(places, evidence, &building_share, &voters);
+  // The nearest place's distance keys the fitted new-place probability and the accuracy radius.
+  const double nearest_distance = NearestDistance(voters);
+  if (FittedNewPlace(options)) result->new_place_probability = FingerprintNewPlace(nearest_distance, options);
   thread_local std::vector<uint8_t> in_building;  // per floor index
   in_building.resize(floors.size());
   for (size_t f = 0; f < floors.size(); ++f) in_building[f] = floors[f].first == building ? 1 : 0;
@@ -866,26 +895,8 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   }
   SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
   if (options.position_knn_blend > 0.0) BlendVotersPosition(places, voters, floor_index, options, result);
-  // The radius by how well the survey explains the scan (answer.h); unlisted places are at distance 1.
-  if (options.nearest_accuracy.calibrated()) {
-    result->accuracy_m = options.nearest_accuracy.Radius(Smallest(evidence.distance, evidence.count, 1.0));
-  }
-}
-
-// Whether the new-place probability is the fitted one on the fingerprint distance (answer.h), which
-// then takes the place of FAB-MAP's own.
-bool FittedNewPlace(const AnswerOptions& options) {
-  return options.new_place_slope > 0.0 && options.new_place_prior > 0.0;
-}
-
-// The new-place probability from the nearest place's fingerprint distance (answer.h); unlisted
-// places are at distance 1.
-double FingerprintNewPlace(const Evidence& evidence, const AnswerOptions& options) {
-  const double nearest = Smallest(evidence.distance, evidence.count, 1.0);
-  const double prior = options.new_place_prior;
-  const double logit =
-      options.new_place_offset + options.new_place_slope * nearest + std::log(prior) - std::log1p(-prior);
-  return 1.0 / (1.0 + std::exp(-logit));
+  // The radius by how well the survey explains the scan (answer.h).
+  if (options.nearest_accuracy.calibrated()) result->accuracy_m = options.nearest_accuracy.Radius(nearest_distance);
 }
 
 // Every answer from its evidence: null for FAB-MAP alone.
@@ -895,8 +906,8 @@ LocalizeResult Answer(const PlaceDatabase& places, const std::vector<double>& ll
   if (places.num_places() == 0) return result;
   const bool fitted_new_place = evidence && FittedNewPlace(options);
   const bool with_sum = mode == AnswerMode::kTop1 || top_k > 0 || !fitted_new_place;
+  // With fitted_new_place, FingerprintPosterior sets the new-place probability.
   const KnownPosterior post = PosteriorOverKnown(places, ll, options, with_sum, &result);
-  if (fitted_new_place) result.new_place_probability = FingerprintNewPlace(*evidence, options);
   if (mode == AnswerMode::kTop1) {
     result.location = places.location(post.best);
     result.confidence = 1.0 / post.sum;
@@ -966,7 +977,6 @@ LocalizeResult MakeSparseAnswer(const PlaceDatabase& places, const SparseLikelih
   }
   const Evidence matched{ll.matched.places.data(), ll.matched.distances.data(), ll.matched_ll.data(),
                          ll.matched.places.size(), false};
-  result.new_place_probability = FingerprintNewPlace(matched, options);
   FingerprintPosterior(places, top, SparseUnlisted(ll, heaviest_untouched), matched, options, &result, spread_m);
   return result;
 }

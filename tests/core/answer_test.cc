@@ -97,6 +97,15 @@ void ExpectSparseAnswersEqualFast(const SiteModel::Impl& impl, const EncodedScan
     const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, o, 0);
     ExpectSameResult(MakeSparseAnswer(places, sparse, o), fast);
     ExpectSameResult(MakeAnswer(places, ll, distances, AnswerMode::kPosterior, o, 0), fast);
+    // The fitted new-place probability and the calibrated radius are keyed by the nearest place's
+    // distance, the smallest of the matches' (1 without any).
+    const double nearest = matches.Nearest();
+    const double logit = o.new_place_offset + o.new_place_slope * nearest + std::log(o.new_place_prior) -
+                         std::log1p(-o.new_place_prior);
+    EXPECT_DOUBLE_EQ(fast.new_place_probability, 1.0 / (1.0 + std::exp(-logit)));
+    if (o.nearest_accuracy.calibrated()) {
+      EXPECT_EQ(fast.accuracy_m, o.nearest_accuracy.Radius(nearest));
+    }
   }
 }
 
@@ -141,6 +150,10 @@ void ExpectFastAnswersEqualReference(const SiteModel& model, const std::vector<s
     AnswerOptions served = blended;
     served.temperature = 0.02;
     served.fingerprint_weight = 10.0;
+    // A radius by the nearest place's distance, whose top bin grows with it.
+    served.nearest_accuracy.key_edges = {0.2, 0.4, 0.6};
+    served.nearest_accuracy.radius_m = {2.5, 4.0, 7.0, 12.0};
+    served.nearest_accuracy.top_scale_key = 0.7;
     for (const AnswerOptions& options : {impl.answer, defaults, blended, served}) {
       const LocalizeResult plain = MakeAnswer(places, ll, distances, AnswerMode::kPosterior, options, 3);
       const LocalizeResult fast = MakeFastAnswer(places, ll, &matches, AnswerMode::kPosterior, options, 3);
