@@ -24,13 +24,21 @@ class AccessPointPlaces {
   const uint32_t* word_index() const { return word_index_.data(); }
   const uint64_t* word_bits() const { return word_bits_.data(); }
 
-  // The same postings of `ap`'s places, each its place and level in one word (place << 8 | level):
-  // [packed_begin(ap), packed_end(ap)) of packed(), in posting order. One load per posting where
-  // the engine's posting adds are bound by loads (fast_engine.cc). Null when the places do not fit
-  // 24 bits.
-  const uint32_t* packed() const { return packs_ ? packed_.data() : nullptr; }
-  uint32_t packed_begin(uint32_t ap) const { return packed_offsets_[ap]; }
-  uint32_t packed_end(uint32_t ap) const { return packed_offsets_[ap + 1]; }
+  // The same postings of `ap`'s places grouped by the place's level: the runs
+  // [runs_begin(ap), runs_end(ap)) of runs(), each one level and the range [begin, end) of
+  // run_places() that holds that level's places in increasing order. Within one access point a
+  // place appears once, so adding its postings run by run gives each place the same sum as posting
+  // order does, and a run adds one value to all its places: the engine's posting adds load a place
+  // and its sums, nothing else (fast_engine.cc).
+  struct LevelRun {
+    uint32_t begin = 0;
+    uint32_t end = 0;
+    uint32_t level = 0;
+  };
+  uint32_t runs_begin(uint32_t ap) const { return run_offsets_[ap]; }
+  uint32_t runs_end(uint32_t ap) const { return run_offsets_[ap + 1]; }
+  const LevelRun* runs() const { return runs_.data(); }
+  const uint32_t* run_places() const { return run_places_.data(); }
 
   size_t MemoryBytes() const;
 
@@ -38,9 +46,9 @@ class AccessPointPlaces {
   std::vector<uint32_t> offsets_{0};
   std::vector<uint32_t> word_index_;
   std::vector<uint64_t> word_bits_;
-  bool packs_ = false;
-  std::vector<uint32_t> packed_offsets_{0};
-  std::vector<uint32_t> packed_;
+  std::vector<uint32_t> run_offsets_{0};
+  std::vector<LevelRun> runs_;
+  std::vector<uint32_t> run_places_;
 };
 
 }  // namespace fabloc

@@ -54,21 +54,39 @@ inline void AddPair(double* at, const double* add) {
 #endif
 }
 
-// pair[2e] += level_pair[2 * level], pair[2e + 1] += level_pair[2 * level + 1] over the postings
-// [begin, end).
-void AddPairs(const uint32_t* entry, const uint8_t* level, uint32_t begin, uint32_t end, const double* level_pair,
-              double* pair) {
-  for (uint32_t j = begin; j < end; ++j) {
-    AddPair(pair + 2 * static_cast<size_t>(entry[j]), level_pair + 2 * static_cast<size_t>(level[j]));
+// pair[2p] += add[0], pair[2p + 1] += add[1] for the places p of place[0, n), which are distinct:
+// one level run of a heard access point (AccessPointPlaces::runs), whose places all gain the same
+// (likelihood, overlap) pair. Unrolled: each add is a load of the place, a load, an add and a store
+// of its sums, so the loop's own count and branch would be a large share of the instructions.
+void AddRunPairs(const uint32_t* place, uint32_t n, const double* add, double* pair) {
+  uint32_t j = 0;
+#if defined(__SSE2__)
+  const __m128d both = _mm_loadu_pd(add);
+  for (; j + 4 <= n; j += 4) {
+    double* at0 = pair + 2 * static_cast<size_t>(place[j]);
+    double* at1 = pair + 2 * static_cast<size_t>(place[j + 1]);
+    double* at2 = pair + 2 * static_cast<size_t>(place[j + 2]);
+    double* at3 = pair + 2 * static_cast<size_t>(place[j + 3]);
+    _mm_storeu_pd(at0, _mm_add_pd(_mm_loadu_pd(at0), both));
+    _mm_storeu_pd(at1, _mm_add_pd(_mm_loadu_pd(at1), both));
+    _mm_storeu_pd(at2, _mm_add_pd(_mm_loadu_pd(at2), both));
+    _mm_storeu_pd(at3, _mm_add_pd(_mm_loadu_pd(at3), both));
   }
+#endif
+  for (; j < n; ++j) AddPair(pair + 2 * static_cast<size_t>(place[j]), add);
 }
 
-// The same over packed postings [begin, end) (AccessPointPlaces::packed: place << 8 | level): one
-// load fewer per posting, where these adds are bound by loads.
-void AddPackedPairs(const uint32_t* packed, uint32_t begin, uint32_t end, const double* level_pair, double* pair) {
-  for (uint32_t j = begin; j < end; ++j) {
-    AddPair(pair + 2 * static_cast<size_t>(packed[j] >> 8), level_pair + 2 * static_cast<size_t>(packed[j] & 0xFF));
+// pair[2p] += add for the places p of place[0, n): one level run of a touched access point the
+// query does not hear, which adds to the likelihood alone.
+void AddRunLikelihoods(const uint32_t* place, uint32_t n, double add, double* pair) {
+  uint32_t j = 0;
+  for (; j + 4 <= n; j += 4) {
+    pair[2 * static_cast<size_t>(place[j])] += add;
+    pair[2 * static_cast<size_t>(place[j + 1])] += add;
+    pair[2 * static_cast<size_t>(place[j + 2])] += add;
+    pair[2 * static_cast<size_t>(place[j + 3])] += add;
   }
+  for (; j < n; ++j) pair[2 * static_cast<size_t>(place[j])] += add;
 }
 
 // pair[2e] = base[e], pair[2e + 1] = 0 for e in [0, n).
@@ -199,30 +217,26 @@ void FillLevelPairs(const SiteModel::Impl& model, uint8_t query_level, const dou
 }
 
 // Adds touched access point `ap`'s place postings to the (likelihood, overlap) sums `pair`: both
-// for a heard access point, the likelihood alone for another. Leaves the ap's prefix in s.prefix.
+// for a heard access point, the likelihood alone for another, a level run at a time (each place is
+// in one run of the access point, so it gains what its posting would). Leaves the ap's prefix in
+// s.prefix.
 void AddPlacePostings(const SiteModel::Impl& model, uint32_t ap, bool heard, Scratch& s, double* pair) {
-  const PlaceDatabase& db = model.places;
   const uint32_t k = static_cast<uint32_t>(model.encoder.bins_per_ap());
-  const uint32_t* entry = db.posting_entry();
-  const uint8_t* level = db.posting_level();
   double* prefix = s.prefix.data();
   FillPrefix(s, ap, k, prefix);
-  const uint32_t begin = db.posting_begin(ap), places_end = db.posting_places_end(ap);
-  const uint32_t* packed = model.ap_places.packed();
+  const AccessPointPlaces::LevelRun* runs = model.ap_places.runs();
+  const uint32_t* places = model.ap_places.run_places();
+  const uint32_t first = model.ap_places.runs_begin(ap), last = model.ap_places.runs_end(ap);
   if (heard) {
     FillLevelPairs(model, s.query_level[ap], prefix, k, s);
-    if (packed) {
-      AddPackedPairs(packed, model.ap_places.packed_begin(ap), model.ap_places.packed_end(ap), s.level_pair.data(), pair);
-    } else {
-      AddPairs(entry, level, begin, places_end, s.level_pair.data(), pair);
-    }
-  } else if (packed) {
-    const uint32_t end = model.ap_places.packed_end(ap);
-    for (uint32_t j = model.ap_places.packed_begin(ap); j < end; ++j) {
-      pair[2 * static_cast<size_t>(packed[j] >> 8)] += prefix[packed[j] & 0xFF];
+    for (uint32_t r = first; r < last; ++r) {
+      AddRunPairs(places + runs[r].begin, runs[r].end - runs[r].begin, s.level_pair.data() + 2 * size_t{runs[r].level},
+                  pair);
     }
   } else {
-    for (uint32_t j = begin; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
+    for (uint32_t r = first; r < last; ++r) {
+      AddRunLikelihoods(places + runs[r].begin, runs[r].end - runs[r].begin, prefix[runs[r].level], pair);
+    }
   }
 }
 

@@ -1,6 +1,6 @@
 // Tests of AccessPointPlaces (core/access_point_places.h): each access point's bitmap words hold
-// exactly the places of its postings, against a plain set built from the postings, and its packed
-// postings are the places' postings, place and level, in posting order.
+// exactly the places of its postings, against a plain set built from the postings, and its level
+// runs hold the places' postings, each place once at its level, in increasing order within a run.
 #include "core/access_point_places.h"
 
 #include <gtest/gtest.h>
@@ -55,28 +55,43 @@ TEST(AccessPointPlacesTest, WordsHoldExactlyEachAccessPointsPlaces) {
   }
 }
 
-TEST(AccessPointPlacesTest, PackedPostingsAreThePlacesPostingsInOrder) {
+TEST(AccessPointPlacesTest, LevelRunsHoldThePlacesPostingsByLevel) {
   const std::shared_ptr<const SiteModel> model = SyntheticModel(2, 40);
   ASSERT_NE(model, nullptr);
   const PlaceDatabase& places = model->impl().places;
   const AccessPointPlaces postings(places);
-  ASSERT_NE(postings.packed(), nullptr);
-  size_t samples_left_out = 0;
+  size_t samples_left_out = 0, runs = 0;
   for (uint32_t ap = 0; ap < places.num_aps(); ++ap) {
-    std::vector<std::pair<uint32_t, uint32_t>> expected, got;
+    std::set<std::pair<uint32_t, uint32_t>> expected, got;
     for (uint32_t j = places.posting_begin(ap); j < places.posting_end(ap); ++j) {
       if (places.posting_entry()[j] < places.num_places()) {
-        expected.emplace_back(places.posting_entry()[j], places.posting_level()[j]);
+        expected.emplace(places.posting_entry()[j], places.posting_level()[j]);
       } else {
         ++samples_left_out;
       }
     }
-    for (uint32_t j = postings.packed_begin(ap); j < postings.packed_end(ap); ++j) {
-      got.emplace_back(postings.packed()[j] >> 8, postings.packed()[j] & 0xFF);
+    size_t count = 0;
+    for (uint32_t r = postings.runs_begin(ap); r < postings.runs_end(ap); ++r) {
+      const AccessPointPlaces::LevelRun& run = postings.runs()[r];
+      ASSERT_LT(run.begin, run.end) << "ap " << ap << " run " << r;
+      if (r > postings.runs_begin(ap)) {
+        EXPECT_LT(postings.runs()[r - 1].level, run.level) << "ap " << ap;
+        EXPECT_EQ(postings.runs()[r - 1].end, run.begin) << "ap " << ap;
+      }
+      for (uint32_t j = run.begin; j < run.end; ++j) {
+        if (j > run.begin) {
+          EXPECT_LT(postings.run_places()[j - 1], postings.run_places()[j]) << "ap " << ap;
+        }
+        got.emplace(postings.run_places()[j], run.level);
+        ++count;
+      }
+      ++runs;
     }
+    EXPECT_EQ(count, expected.size()) << "ap " << ap << ": each place once";
     EXPECT_EQ(got, expected) << "ap " << ap;
   }
-  EXPECT_GT(samples_left_out, 0u);  // the samples' postings exist and are not among the packed ones
+  EXPECT_GT(runs, places.num_aps()) << "several levels an access point";
+  EXPECT_GT(samples_left_out, 0u);  // the samples' postings exist and are not among the runs
 }
 
 }  // namespace
