@@ -54,39 +54,37 @@ inline void AddPair(double* at, const double* add) {
 #endif
 }
 
-// pair[2p] += add[0], pair[2p + 1] += add[1] for the places p of place[0, n), which are distinct:
+// pair[2p] += add[0], pair[2p + 1] += add[1] for the places p of [place, end), which are distinct:
 // one level run of a heard access point (AccessPointPlaces::runs), whose places all gain the same
 // (likelihood, overlap) pair. Unrolled: each add is a load of the place, a load, an add and a store
 // of its sums, so the loop's own count and branch would be a large share of the instructions.
-void AddRunPairs(const uint32_t* place, uint32_t n, const double* add, double* pair) {
-  uint32_t j = 0;
+void AddRunPairs(const uint32_t* place, const uint32_t* end, const double* add, double* pair) {
 #if defined(__SSE2__)
   const __m128d both = _mm_loadu_pd(add);
-  for (; j + 4 <= n; j += 4) {
-    double* at0 = pair + 2 * static_cast<size_t>(place[j]);
-    double* at1 = pair + 2 * static_cast<size_t>(place[j + 1]);
-    double* at2 = pair + 2 * static_cast<size_t>(place[j + 2]);
-    double* at3 = pair + 2 * static_cast<size_t>(place[j + 3]);
+  for (; place + 4 <= end; place += 4) {
+    double* at0 = pair + 2 * static_cast<size_t>(place[0]);
+    double* at1 = pair + 2 * static_cast<size_t>(place[1]);
+    double* at2 = pair + 2 * static_cast<size_t>(place[2]);
+    double* at3 = pair + 2 * static_cast<size_t>(place[3]);
     _mm_storeu_pd(at0, _mm_add_pd(_mm_loadu_pd(at0), both));
     _mm_storeu_pd(at1, _mm_add_pd(_mm_loadu_pd(at1), both));
     _mm_storeu_pd(at2, _mm_add_pd(_mm_loadu_pd(at2), both));
     _mm_storeu_pd(at3, _mm_add_pd(_mm_loadu_pd(at3), both));
   }
 #endif
-  for (; j < n; ++j) AddPair(pair + 2 * static_cast<size_t>(place[j]), add);
+  for (; place < end; ++place) AddPair(pair + 2 * static_cast<size_t>(*place), add);
 }
 
-// pair[2p] += add for the places p of place[0, n): one level run of a touched access point the
+// pair[2p] += add for the places p of [place, end): one level run of a touched access point the
 // query does not hear, which adds to the likelihood alone.
-void AddRunLikelihoods(const uint32_t* place, uint32_t n, double add, double* pair) {
-  uint32_t j = 0;
-  for (; j + 4 <= n; j += 4) {
-    pair[2 * static_cast<size_t>(place[j])] += add;
-    pair[2 * static_cast<size_t>(place[j + 1])] += add;
-    pair[2 * static_cast<size_t>(place[j + 2])] += add;
-    pair[2 * static_cast<size_t>(place[j + 3])] += add;
+void AddRunLikelihoods(const uint32_t* place, const uint32_t* end, double add, double* pair) {
+  for (; place + 4 <= end; place += 4) {
+    pair[2 * static_cast<size_t>(place[0])] += add;
+    pair[2 * static_cast<size_t>(place[1])] += add;
+    pair[2 * static_cast<size_t>(place[2])] += add;
+    pair[2 * static_cast<size_t>(place[3])] += add;
   }
-  for (; j < n; ++j) pair[2 * static_cast<size_t>(place[j])] += add;
+  for (; place < end; ++place) pair[2 * static_cast<size_t>(*place)] += add;
 }
 
 // pair[2e] = base[e], pair[2e + 1] = 0 for e in [0, n).
@@ -230,12 +228,11 @@ void AddPlacePostings(const SiteModel::Impl& model, uint32_t ap, bool heard, Scr
   if (heard) {
     FillLevelPairs(model, s.query_level[ap], prefix, k, s);
     for (uint32_t r = first; r < last; ++r) {
-      AddRunPairs(places + runs[r].begin, runs[r].end - runs[r].begin, s.level_pair.data() + 2 * size_t{runs[r].level},
-                  pair);
+      AddRunPairs(places + runs[r].begin, places + runs[r].end, s.level_pair.data() + 2 * size_t{runs[r].level}, pair);
     }
   } else {
     for (uint32_t r = first; r < last; ++r) {
-      AddRunLikelihoods(places + runs[r].begin, runs[r].end - runs[r].begin, prefix[runs[r].level], pair);
+      AddRunLikelihoods(places + runs[r].begin, places + runs[r].end, prefix[runs[r].level], pair);
     }
   }
 }
