@@ -507,17 +507,40 @@ double UnlistedThreshold(double top, double floor, double lambda, double t) {
 }
 
 // The posterior answer's log-weights t * (ll - top) - lambda * distance of the listed places into
-// `out` (-inf outside the building, whose floors `in_building` marks) and their floor indices into
-// `floor_out`, and the largest of the log-weights (-inf when none is listed).
+// `out` (-inf outside the building, whose floors `in_building` marks; null when every floor is the
+// building's) and their floor indices into `floor_out`, and the largest of the log-weights (-inf
+// when none is listed).
 double ListedLogWeights(double top, double t, const Evidence& evidence, double lambda,
                         const uint32_t* floor_of_place, const uint8_t* in_building, double* out,
                         uint32_t* floor_out) {
   constexpr double kNone = -std::numeric_limits<double>::infinity();
   if (evidence.count == 0) return kNone;
-  for (size_t i = 0; i < evidence.count; ++i) {
-    const uint32_t f = floor_of_place[evidence.place[i]];
-    const double lw = t * (evidence.ll[i] - top) - lambda * evidence.distance[i];
-    out[i] = in_building[f] ? lw : kNone;
+  const uint32_t* place = evidence.place;
+  const double* ll = evidence.ll;
+  const double* distance = evidence.distance;
+  size_t i = 0;
+#if defined(__SSE2__)
+  // Two at a time, each lane the scalar expression's operations (so its bits).
+  const __m128d top2 = _mm_set1_pd(top), t2 = _mm_set1_pd(t), lambda2 = _mm_set1_pd(lambda);
+  const __m128d none2 = _mm_set1_pd(kNone);
+  for (; i + 2 <= evidence.count; i += 2) {
+    const uint32_t f0 = floor_of_place[place[i]], f1 = floor_of_place[place[i + 1]];
+    floor_out[i] = f0;
+    floor_out[i + 1] = f1;
+    const __m128d lw = _mm_sub_pd(_mm_mul_pd(t2, _mm_sub_pd(_mm_loadu_pd(ll + i), top2)),
+                                  _mm_mul_pd(lambda2, _mm_loadu_pd(distance + i)));
+    if (in_building) {
+      const __m128d in = _mm_castsi128_pd(_mm_set_epi64x(-int64_t{in_building[f1] != 0}, -int64_t{in_building[f0] != 0}));
+      _mm_storeu_pd(out + i, _mm_or_pd(_mm_and_pd(in, lw), _mm_andnot_pd(in, none2)));
+    } else {
+      _mm_storeu_pd(out + i, lw);
+    }
+  }
+#endif
+  for (; i < evidence.count; ++i) {
+    const uint32_t f = floor_of_place[place[i]];
+    const double lw = t * (ll[i] - top) - lambda * distance[i];
+    out[i] = !in_building || in_building[f] ? lw : kNone;
     floor_out[i] = f;
   }
   return Largest(out, evidence.count);
@@ -660,12 +683,15 @@ class Nearest {
   explicit Nearest(size_t keep) : kept_(Kept()), keep_(keep) { kept_.clear(); }
   // The places kept do not depend on the order they come in: a tie with the last kept one goes to
   // the smaller place (KeepLargest).
+  // Most candidates lose to the last kept one: that test reads only members the caller's loop can
+  // keep in registers.
   void Consider(double lw, uint32_t p) {
-    if (kept_.size() == keep_ && !(lw >= last_)) return;
+    if (full_ && !(lw >= last_)) return;
     KeepLargest(&kept_, keep_, lw, p);
-    if (kept_.size() == keep_) last_ = kept_.back().first;
+    full_ = kept_.size() == keep_;
+    if (full_) last_ = kept_.back().first;
   }
-  bool full() const { return kept_.size() == keep_; }
+  bool full() const { return full_; }
   double last() const { return kept_.back().first; }
   const std::vector<std::pair<double, uint32_t>>& kept() const { return kept_; }
 
@@ -676,6 +702,7 @@ class Nearest {
   }
   std::vector<std::pair<double, uint32_t>>& kept_;
   size_t keep_;
+  bool full_ = false;
   double last_ = -std::numeric_limits<double>::infinity();
 };
 
@@ -772,13 +799,18 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   if (FittedNewPlace(options)) result->new_place_probability = FingerprintNewPlace(nearest_distance, options);
   thread_local std::vector<uint8_t> in_building;  // per floor index
   in_building.resize(floors.size());
-  for (size_t f = 0; f < floors.size(); ++f) in_building[f] = floors[f].first == building ? 1 : 0;
+  bool every_floor = true;  // the building has every floor (a site of one building)
+  for (size_t f = 0; f < floors.size(); ++f) {
+    in_building[f] = floors[f].first == building ? 1 : 0;
+    every_floor = every_floor && in_building[f];
+  }
+  const uint8_t* listed_in_building = every_floor ? nullptr : in_building.data();
 
   thread_local std::vector<double> log_weights;
   thread_local std::vector<uint32_t> listed_floors;
   log_weights.resize(evidence.count);
   listed_floors.resize(evidence.count);
-  double heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data(),
+  double heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, listed_in_building, log_weights.data(),
                                      listed_floors.data());
   // The unlisted places of the building that may carry weight (log-likelihood at least
   // `gathered_from`), beside the listed ones: the mass below is exact, so it does not need them in
@@ -801,7 +833,7 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
       evidence = unlisted.Complete(evidence);
       log_weights.resize(evidence.count);
       listed_floors.resize(evidence.count);
-      heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data(),
+      heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, listed_in_building, log_weights.data(),
                                   listed_floors.data());
     } else {
       gathered_from = threshold;
@@ -876,9 +908,13 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
     on_floor[on_floor_count] = static_cast<uint32_t>(i);
     on_floor_count += listed_floors[i] == floor_index ? 1 : 0;
   }
+  const uint32_t* on_floor_index = on_floor.data();
+  const double* listed_ll = evidence.ll;
+  const double* listed_distance = evidence.distance;
+  const uint32_t* listed_place = evidence.place;
   for (size_t c = 0; c < on_floor_count; ++c) {
-    const uint32_t i = on_floor[c];
-    nearest.Consider(tp * (evidence.ll[i] - top) - lambda * evidence.distance[i], evidence.place[i]);
+    const uint32_t i = on_floor_index[c];
+    nearest.Consider(tp * (listed_ll[i] - top) - lambda * listed_distance[i], listed_place[i]);
   }
   for (size_t g = 0; g < gathered; ++g) {
     if (gathered_floor[g] == floor_index) nearest.Consider(tp * (gathered_ll[g] - top) - lambda * 1.0, gathered_place[g]);
