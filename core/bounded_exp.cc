@@ -13,6 +13,10 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#define FABLOC_BOUNDED_EXP_AVX2 1
+#endif
 
 namespace fabloc {
 namespace {
@@ -103,6 +107,59 @@ inline __m128d Pair(__m128d v, const Constants& c) {
 }
 #endif
 
+#if defined(FABLOC_BOUNDED_EXP_AVX2)
+// BoundedExpAbove's loop four lanes at a time, for processors with AVX2 (chosen at run time: the
+// build targets the baseline x86-64). Each lane takes Pair's operations in the same order, and AVX2
+// has no fused multiply-add (FMA is a separate feature, not enabled here), so every value has the
+// same bits as the two-lane loop's. Returns the first index it did not do; `*kept` counts the
+// values above the cutoff.
+[[gnu::target("avx2")]] size_t AboveInFours(const double* x, size_t n, double shift, double cutoff, double* out,
+                                            size_t* kept, const Constants& c) {
+  const __m256d s = _mm256_set1_pd(shift), least = _mm256_set1_pd(cutoff);
+  const __m256d scale = _mm256_set1_pd(kThirtyTwoOverLn2), magic = _mm256_set1_pd(kMagic);
+  const __m256d ln2_hi = _mm256_set1_pd(c.ln2_hi), ln2_lo = _mm256_set1_pd(c.ln2_lo);
+  const __m256d lowest = _mm256_set1_pd(kBoundedExpLeast), zero = _mm256_setzero_pd();
+  const __m256i mantissa = _mm256_set1_epi64x((int64_t{1} << 52) - 1);
+  size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    const __m256d v = _mm256_loadu_pd(x + i);
+    const __m256d keep = _mm256_cmp_pd(v, least, _CMP_GT_OS);
+    const int mask = _mm256_movemask_pd(keep);
+    *kept += static_cast<size_t>(__builtin_popcount(static_cast<unsigned>(mask)));
+    const __m256d arg = _mm256_and_pd(_mm256_sub_pd(v, s), keep);
+    const __m256d in = _mm256_and_pd(_mm256_cmp_pd(arg, lowest, _CMP_GE_OS), _mm256_cmp_pd(arg, zero, _CMP_LE_OS));
+    if (_mm256_movemask_pd(in) != 0xF) {
+      for (size_t j = 0; j < 4; ++j) out[i + j] = (mask >> j & 1) ? One(x[i + j] - shift, c) : 0.0;
+      continue;
+    }
+    const __m256d shifted = _mm256_add_pd(_mm256_mul_pd(arg, scale), magic);
+    const __m256d k = _mm256_sub_pd(shifted, magic);
+    const __m256d r = _mm256_sub_pd(_mm256_sub_pd(arg, _mm256_mul_pd(k, ln2_hi)), _mm256_mul_pd(k, ln2_lo));
+    __m256d p = _mm256_add_pd(_mm256_set1_pd(1.0 / 120), _mm256_mul_pd(r, _mm256_set1_pd(1.0 / 720)));
+    p = _mm256_add_pd(_mm256_set1_pd(1.0 / 24), _mm256_mul_pd(r, p));
+    p = _mm256_add_pd(_mm256_set1_pd(1.0 / 6), _mm256_mul_pd(r, p));
+    p = _mm256_add_pd(_mm256_set1_pd(1.0 / 2), _mm256_mul_pd(r, p));
+    p = _mm256_add_pd(r, _mm256_mul_pd(_mm256_mul_pd(r, r), p));
+    const __m256i ki = _mm256_castpd_si256(shifted);  // k in the low 32 bits of each lane
+    alignas(32) int64_t lanes[4];
+    _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), ki);
+    const __m256d t = _mm256_set_pd(c.table[lanes[3] & 31], c.table[lanes[2] & 31], c.table[lanes[1] & 31],
+                                    c.table[lanes[0] & 31]);
+    const __m256d y = _mm256_add_pd(t, _mm256_mul_pd(t, p));
+    // Pair's exponent step, four lanes.
+    const __m256i k64 = _mm256_sub_epi64(ki, _mm256_castpd_si256(magic));
+    const __m256i m = _mm256_andnot_si256(mantissa, _mm256_slli_epi64(k64, 47));
+    _mm256_storeu_pd(out + i, _mm256_and_pd(_mm256_castsi256_pd(_mm256_add_epi64(_mm256_castpd_si256(y), m)), keep));
+  }
+  return i;
+}
+
+bool HasAvx2() {
+  static const bool has = __builtin_cpu_supports("avx2");
+  return has;
+}
+#endif
+
 }  // namespace
 
 void BoundedExp(const double* x, size_t n, double* out) {
@@ -125,6 +182,9 @@ void BoundedExp(const double* x, size_t n, double* out) {
 size_t BoundedExpAbove(const double* x, size_t n, double shift, double cutoff, double* out) {
   const Constants& c = Get();
   size_t kept = 0, i = 0;
+#if defined(FABLOC_BOUNDED_EXP_AVX2)
+  if (HasAvx2()) i = AboveInFours(x, n, shift, cutoff, out, &kept, c);
+#endif
 #if defined(__SSE2__)
   const __m128d s = _mm_set1_pd(shift), least = _mm_set1_pd(cutoff);
   for (; i + 2 <= n; i += 2) {
