@@ -17,6 +17,14 @@
 namespace fabloc {
 namespace {
 
+// Grows `v` to at least n elements, never shrinking it: the answer's per-thread arrays are written
+// before they are read and their sizes vary by query, so a resize to each query's count would
+// value-initialize, query after query, the part a smaller query before had cut off.
+template <typename T>
+void GrowTo(std::vector<T>* v, size_t n) {
+  if (v->size() < n) v->resize(n);
+}
+
 // Places more than this many nats below the best weigh less than e^-40 and are skipped.
 constexpr double kCutoffNats = 40.0;
 // Posterior-answer weights below e^-15 of the heaviest are skipped: even all of a large site's
@@ -455,8 +463,8 @@ class SparseUnlisted {
     thread_local std::vector<uint32_t> passing_place;
     thread_local std::vector<double> passing_ll;
     const size_t n = static_cast<size_t>(last - first);
-    passing_place.resize(n);
-    passing_ll.resize(n);
+    GrowTo(&passing_place, n);
+    GrowTo(&passing_ll, n);
     uint32_t* place = passing_place.data();
     double* ll = passing_ll.data();
     size_t count = 0;
@@ -808,8 +816,8 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
 
   thread_local std::vector<double> log_weights;
   thread_local std::vector<uint32_t> listed_floors;
-  log_weights.resize(evidence.count);
-  listed_floors.resize(evidence.count);
+  GrowTo(&log_weights, evidence.count);
+  GrowTo(&listed_floors, evidence.count);
   double heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, listed_in_building, log_weights.data(),
                                      listed_floors.data());
   // The unlisted places of the building that may carry weight (log-likelihood at least
@@ -831,8 +839,8 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
     const double threshold = UnlistedThreshold(top, heaviest - kTemperedCutoff, lambda, t);
     if (std::isnan(threshold)) {
       evidence = unlisted.Complete(evidence);
-      log_weights.resize(evidence.count);
-      listed_floors.resize(evidence.count);
+      GrowTo(&log_weights, evidence.count);
+      GrowTo(&listed_floors, evidence.count);
       heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, listed_in_building, log_weights.data(),
                                   listed_floors.data());
     } else {
@@ -862,8 +870,8 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // depends on how many carry weight.
   const double cutoff = heaviest - kTemperedCutoff;
   thread_local std::vector<double> listed_mass, gathered_mass;
-  listed_mass.resize(evidence.count);
-  gathered_mass.resize(gathered);
+  GrowTo(&listed_mass, evidence.count);
+  GrowTo(&gathered_mass, gathered);
   const size_t count = BoundedExpAbove(log_weights.data(), evidence.count, heaviest, cutoff, listed_mass.data()) +
                        BoundedExpAbove(gathered_weight.data(), gathered, heaviest, cutoff,
                                        gathered_mass.data());
@@ -889,7 +897,7 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // The listed places of the floor first, without a branch per place (a building's floors
   // interleave in place order).
   thread_local std::vector<uint32_t> on_floor;
-  on_floor.resize(evidence.count);
+  GrowTo(&on_floor, evidence.count);
   size_t on_floor_count = 0;
   size_t listed = 0;
 #if defined(__SSE2__)

@@ -33,6 +33,8 @@ struct Scratch {
   std::vector<double> level_pair;      // (prefix, overlap term) per place level, for one heard access point
   std::vector<uint32_t> visited;       // places with an overlap, and their overlaps
   std::vector<double> visited_overlap;
+  std::vector<uint32_t> other_place;   // the sparse pass's touched places without an overlap
+  std::vector<double> other_ll;
   // The sparse pass's touched places: stamps, the list in increasing order, and a bitmap with a
   // summary word per 64 words (zero between queries).
   std::vector<uint32_t> place_stamp;
@@ -358,16 +360,17 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
   for (size_t a = 0; a < s.touched_aps.size(); ++a) AddPlacePostings(model, s.touched_aps[a], a < heard, s, pair);
 
   // As FinishPairs: the places with an overlap are those sharing an access point with the query.
+  // The others (a few of the touched places) go to scratch first: sized for every touched place,
+  // `out`'s own arrays would be value-initialized each query up to that size, then cut to the few.
   out->matched.places.resize(count);
   out->matched_ll.resize(count);
-  out->others.resize(count);
-  out->others_ll.resize(count);
   if (s.visited_overlap.size() < count) s.visited_overlap.resize(count);
+  if (s.other_place.size() < count) s.other_place.resize(count), s.other_ll.resize(count);
   uint32_t* matched_place = out->matched.places.data();
   double* matched_ll = out->matched_ll.data();
   double* overlap = s.visited_overlap.data();
-  uint32_t* other_place = out->others.data();
-  double* other_ll = out->others_ll.data();
+  uint32_t* other_place = s.other_place.data();
+  double* other_ll = s.other_ll.data();
   size_t matched = 0, others = 0;
   for (size_t i = 0; i < count; ++i) {
     const uint32_t e = touched[i];
@@ -382,8 +385,8 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
   }
   out->matched.places.resize(matched);
   out->matched_ll.resize(matched);
-  out->others.resize(others);
-  out->others_ll.resize(others);
+  out->others.assign(other_place, other_place + others);
+  out->others_ll.assign(other_ll, other_ll + others);
   out->matched.distances.resize(matched);
   model.fingerprints.FinishDistances(model.fingerprints.QuerySum(query), out->matched.places.data(),
                                      s.visited_overlap.data(), matched, out->matched.distances.data());
