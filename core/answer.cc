@@ -2,7 +2,6 @@
 #include "core/answer.h"
 
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -453,11 +452,17 @@ class SparseUnlisted {
       : ll_(ll), heaviest_untouched_(heaviest_untouched) {}
 
   // As DenseUnlisted::ForEach, where `evidence` lists the engine's matched places (the listed
-  // places are those with an overlap, SparseLikelihoods::matched): the area's places that pass
-  // are found first, without a branch per place, then visited in increasing order.
+  // places are those with an overlap, SparseLikelihoods::matched), but in no particular order: the
+  // other touched places from the engine's list (of the whole site: a visitor keeps its area's,
+  // as it must for DenseUnlisted), then the untouched places of the area that pass, found without a
+  // branch per place. The answer's steps do not depend on the order their places come in.
   template <typename Visit>
   void ForEach(const Evidence&, double threshold, const UnlistedScope& scope, Visit visit) const {
     if (!AnyReaches(threshold)) return;
+    for (size_t i = 0; i < ll_.others.size(); ++i) {
+      if (ll_.others_ll[i] >= threshold) visit(ll_.others[i], ll_.others_ll[i]);
+    }
+    if (!(heaviest_untouched_ >= threshold)) return;
     const auto [first, last] = scope.whole_building ? ll_.areas->OfBuilding(scope.building)
                                                     : ll_.areas->OfFloor(scope.floor_index);
     thread_local std::vector<uint32_t> passing_place;
@@ -467,19 +472,15 @@ class SparseUnlisted {
     GrowTo(&passing_ll, n);
     uint32_t* place = passing_place.data();
     double* ll = passing_ll.data();
+    const double* base = ll_.base;
+    const double constant = ll_.constant;
     size_t count = 0;
     for (size_t i = 0; i < n; ++i) {
       const uint32_t p = first[i];
-      const bool touched = ll_.touched(p);
-      const double* sum = ll_.sums + 2 * static_cast<size_t>(p);
-      // The touched sum or the base, picked by a mask (GCC branched on `touched`, which the
-      // places of a building interleave unpredictably).
-      const uint64_t pick = uint64_t{0} - static_cast<uint64_t>(touched);
-      const uint64_t bits = (std::bit_cast<uint64_t>(sum[0]) & pick) | (std::bit_cast<uint64_t>(ll_.base[p]) & ~pick);
-      const double lp = std::bit_cast<double>(bits) + ll_.constant;
+      const double lp = base[p] + constant;
       place[count] = p;
       ll[count] = lp;
-      count += (lp >= threshold) & !(touched & (sum[1] != 0.0)) ? 1 : 0;
+      count += (lp >= threshold) & !ll_.touched(p) ? 1 : 0;
     }
     for (size_t i = 0; i < count; ++i) visit(place[i], ll[i]);
   }
