@@ -7,6 +7,8 @@
 // with the query (fingerprint_distance.h), a sum over the same postings of the access points the
 // query hears: those are summed in the same pass, each place's likelihood and overlap side by side.
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -345,8 +347,12 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
       const uint32_t w = sw * 64 + static_cast<uint32_t>(__builtin_ctzll(word_set));
       for (uint64_t set = bits[w]; set != 0; set &= set - 1) {
         const uint32_t e = w * 64 + static_cast<uint32_t>(__builtin_ctzll(set));
+#if defined(__SSE2__)
+        _mm_storeu_pd(pair + 2 * static_cast<size_t>(e), _mm_load_sd(base + e));  // (base, 0) in one store
+#else
         pair[2 * static_cast<size_t>(e)] = base[e];
         pair[2 * static_cast<size_t>(e) + 1] = 0.0;
+#endif
         stamp[e] = gen;
         touched[count++] = e;
       }
@@ -371,18 +377,20 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
   double* overlap = s.visited_overlap.data();
   uint32_t* other_place = s.other_place.data();
   double* other_ll = s.other_ll.data();
-  size_t matched = 0, others = 0;
+  size_t matched = 0;
   for (size_t i = 0; i < count; ++i) {
     const uint32_t e = touched[i];
     const double* at = pair + 2 * static_cast<size_t>(e);
     const double ll = at[0] + constant;
-    // Both slots written, one of them kept: no branch on the overlap.
-    matched_place[matched] = e, matched_ll[matched] = ll, overlap[matched] = at[1];
-    other_place[others] = e, other_ll[others] = ll;
-    const bool is_matched = at[1] != 0.0;
-    matched += is_matched ? 1 : 0;
-    others += is_matched ? 0 : 1;
+    const double place_overlap = at[1];
+    // Both slots written, one of them kept: no branch on the overlap. The others so far are the
+    // places before i that were not matched. The overlap is nonzero (NaN included) exactly when its
+    // bits other than the sign are.
+    matched_place[matched] = e, matched_ll[matched] = ll, overlap[matched] = place_overlap;
+    other_place[i - matched] = e, other_ll[i - matched] = ll;
+    matched += (std::bit_cast<uint64_t>(place_overlap) << 1) != 0 ? 1 : 0;
   }
+  const size_t others = count - matched;
   out->matched.places.resize(matched);
   out->matched_ll.resize(matched);
   out->others.assign(other_place, other_place + others);
