@@ -472,15 +472,18 @@ class SparseUnlisted {
     GrowTo(&passing_ll, n);
     uint32_t* place = passing_place.data();
     double* ll = passing_ll.data();
+    // Locals: through `ll_`, each store below could have changed its members.
     const double* base = ll_.base;
     const double constant = ll_.constant;
+    const uint32_t* stamp = ll_.stamp;
+    const uint32_t generation = ll_.generation;
     size_t count = 0;
     for (size_t i = 0; i < n; ++i) {
       const uint32_t p = first[i];
       const double lp = base[p] + constant;
       place[count] = p;
       ll[count] = lp;
-      count += (lp >= threshold) & !ll_.touched(p) ? 1 : 0;
+      count += (lp >= threshold) & (stamp[p] != generation) ? 1 : 0;
     }
     for (size_t i = 0; i < count; ++i) visit(place[i], ll[i]);
   }
@@ -850,19 +853,22 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
       uint32_t* floor_out = gathered_floor.data();
       double* ll_out = gathered_ll.data();
       double* weight_out = gathered_weight.data();
-      double gathered_heaviest = heaviest;
       unlisted.ForEach(evidence, threshold, UnlistedScope{true, building, 0}, [&](uint32_t p, double lp) {
         const uint32_t f = floor_of_place[p];
         if (!in_building[f]) return;
-        const double lw = t * (lp - top) - lambda * 1.0;
         place_out[gathered] = p;
         floor_out[gathered] = f;
         ll_out[gathered] = lp;
-        weight_out[gathered] = lw;
+        weight_out[gathered] = t * (lp - top) - lambda * 1.0;
         ++gathered;
-        gathered_heaviest = lw > gathered_heaviest ? lw : gathered_heaviest;
       });
-      heaviest = gathered_heaviest;
+      // No gathered weight is NaN (its log-likelihood reached the threshold and does not exceed
+      // the finite top) or zero (it is at most -lambda), so their largest is a running maximum's
+      // in any order.
+      if (gathered > 0) {
+        const double gathered_heaviest = Largest(weight_out, gathered);
+        heaviest = gathered_heaviest > heaviest ? gathered_heaviest : heaviest;
+      }
     }
   }
 
