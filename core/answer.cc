@@ -704,7 +704,7 @@ class Nearest {
     if (full_) last_ = kept_.back().first;
   }
   bool full() const { return full_; }
-  double last() const { return kept_.back().first; }
+  double last() const { return last_; }  // once full()
   const std::vector<std::pair<double, uint32_t>>& kept() const { return kept_; }
 
  private:
@@ -717,6 +717,28 @@ class Nearest {
   bool full_ = false;
   double last_ = -std::numeric_limits<double>::infinity();
 };
+
+// nearest->Consider(tp * (ll - top) - lambda * distance, place) for the listed places
+// evidence[index[c]], c in [0, count): four weights at a time, and past the four when none reaches
+// the last kept weight (most of them, once `keep` are kept). Out of line, so that its loop keeps
+// its values in registers.
+[[gnu::noinline]] void ConsiderListed(const Evidence& evidence, const uint32_t* index, size_t count, double top,
+                                      double tp, double lambda, Nearest* nearest) {
+  const double* ll = evidence.ll;
+  const double* distance = evidence.distance;
+  const uint32_t* place = evidence.place;
+  size_t c = 0;
+  for (; c + 4 <= count; c += 4) {
+    double lw[4];
+    for (size_t j = 0; j < 4; ++j) lw[j] = tp * (ll[index[c + j]] - top) - lambda * distance[index[c + j]];
+    if (nearest->full()) {
+      const double last = nearest->last();
+      if (!(lw[0] >= last) & !(lw[1] >= last) & !(lw[2] >= last) & !(lw[3] >= last)) continue;
+    }
+    for (size_t j = 0; j < 4; ++j) nearest->Consider(lw[j], place[index[c + j]]);
+  }
+  for (; c < count; ++c) nearest->Consider(tp * (ll[index[c]] - top) - lambda * distance[index[c]], place[index[c]]);
+}
 
 // Moves the answered position options.position_knn_blend of the way to the kNN position of
 // `voters` ((-distance, place)): the mean of those on the answered floor, each weighing
@@ -923,14 +945,7 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
     on_floor[on_floor_count] = static_cast<uint32_t>(i);
     on_floor_count += listed_floors[i] == floor_index ? 1 : 0;
   }
-  const uint32_t* on_floor_index = on_floor.data();
-  const double* listed_ll = evidence.ll;
-  const double* listed_distance = evidence.distance;
-  const uint32_t* listed_place = evidence.place;
-  for (size_t c = 0; c < on_floor_count; ++c) {
-    const uint32_t i = on_floor_index[c];
-    nearest.Consider(tp * (listed_ll[i] - top) - lambda * listed_distance[i], listed_place[i]);
-  }
+  ConsiderListed(evidence, on_floor.data(), on_floor_count, top, tp, lambda, &nearest);
   for (size_t g = 0; g < gathered; ++g) {
     if (gathered_floor[g] == floor_index) nearest.Consider(tp * (gathered_ll[g] - top) - lambda * 1.0, gathered_place[g]);
   }
