@@ -1,4 +1,4 @@
-// The places of each access point's postings as bitmap words; see access_point_places.h.
+// The places of each access point's postings as bitmap words and as runs by level; see access_point_places.h.
 #include "core/access_point_places.h"
 
 #include <vector>

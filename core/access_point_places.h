@@ -1,7 +1,8 @@
 // For each access point, the places its postings hold, as words of a bitmap over the places (64
-// places a word). The union of a query's access points' words is the set of places the query
-// touches, found at a cost per word rather than per posting, so the fast engine can start and finish
-// only those places' sums (fast_engine.cc) instead of every place's.
+// places a word), and grouped by the level they hear it at. The union of a query's access points'
+// words is the set of places the query touches, found at a cost per word rather than per posting,
+// so the fast engine can start and finish only those places' sums (fast_engine.cc) instead of every
+// place's; the runs by level let it add each posting with one value per run.
 #pragma once
 
 #include <cstddef>
