@@ -2,7 +2,6 @@
 #include "core/answer.h"
 
 #include <algorithm>
-#include <bit>
 #include <cmath>
 #include <limits>
 #include <numeric>
@@ -16,6 +15,14 @@
 
 namespace fabloc {
 namespace {
+
+// Grows `v` to at least n elements, never shrinking it: the answer's per-thread arrays are written
+// before they are read and their sizes vary by query, so a resize to each query's count would
+// value-initialize, query after query, the part a smaller query before had cut off.
+template <typename T>
+void GrowTo(std::vector<T>* v, size_t n) {
+  if (v->size() < n) v->resize(n);
+}
 
 // Places more than this many nats below the best weigh less than e^-40 and are skipped.
 constexpr double kCutoffNats = 40.0;
@@ -445,33 +452,38 @@ class SparseUnlisted {
       : ll_(ll), heaviest_untouched_(heaviest_untouched) {}
 
   // As DenseUnlisted::ForEach, where `evidence` lists the engine's matched places (the listed
-  // places are those with an overlap, SparseLikelihoods::matched): the area's places that pass
-  // are found first, without a branch per place, then visited in increasing order.
+  // places are those with an overlap, SparseLikelihoods::matched), but in no particular order: the
+  // other touched places from the engine's list (of the whole site: a visitor keeps its area's,
+  // as it must for DenseUnlisted), then the untouched places of the area that pass, found without a
+  // branch per place. The answer's steps do not depend on the order their places come in.
   template <typename Visit>
   void ForEach(const Evidence&, double threshold, const UnlistedScope& scope, Visit visit) const {
     if (!AnyReaches(threshold)) return;
+    for (size_t i = 0; i < ll_.others.size(); ++i) {
+      if (ll_.others_ll[i] >= threshold) visit(ll_.others[i], ll_.others_ll[i]);
+    }
+    if (!(heaviest_untouched_ >= threshold)) return;
     const auto [first, last] = scope.whole_building ? ll_.areas->OfBuilding(scope.building)
                                                     : ll_.areas->OfFloor(scope.floor_index);
     thread_local std::vector<uint32_t> passing_place;
     thread_local std::vector<double> passing_ll;
     const size_t n = static_cast<size_t>(last - first);
-    passing_place.resize(n);
-    passing_ll.resize(n);
+    GrowTo(&passing_place, n);
+    GrowTo(&passing_ll, n);
     uint32_t* place = passing_place.data();
     double* ll = passing_ll.data();
+    // Locals: through `ll_`, each store below could have changed its members.
+    const double* base = ll_.base;
+    const double constant = ll_.constant;
+    const uint32_t* stamp = ll_.stamp;
+    const uint32_t generation = ll_.generation;
     size_t count = 0;
     for (size_t i = 0; i < n; ++i) {
       const uint32_t p = first[i];
-      const bool touched = ll_.touched(p);
-      const double* sum = ll_.sums + 2 * static_cast<size_t>(p);
-      // The touched sum or the base, picked by a mask (GCC branched on `touched`, which the
-      // places of a building interleave unpredictably).
-      const uint64_t pick = uint64_t{0} - static_cast<uint64_t>(touched);
-      const uint64_t bits = (std::bit_cast<uint64_t>(sum[0]) & pick) | (std::bit_cast<uint64_t>(ll_.base[p]) & ~pick);
-      const double lp = std::bit_cast<double>(bits) + ll_.constant;
+      const double lp = base[p] + constant;
       place[count] = p;
       ll[count] = lp;
-      count += (lp >= threshold) & !(touched & (sum[1] != 0.0)) ? 1 : 0;
+      count += (lp >= threshold) & (stamp[p] != generation) ? 1 : 0;
     }
     for (size_t i = 0; i < count; ++i) visit(place[i], ll[i]);
   }
@@ -507,17 +519,40 @@ double UnlistedThreshold(double top, double floor, double lambda, double t) {
 }
 
 // The posterior answer's log-weights t * (ll - top) - lambda * distance of the listed places into
-// `out` (-inf outside the building, whose floors `in_building` marks) and their floor indices into
-// `floor_out`, and the largest of the log-weights (-inf when none is listed).
+// `out` (-inf outside the building, whose floors `in_building` marks; null when every floor is the
+// building's) and their floor indices into `floor_out`, and the largest of the log-weights (-inf
+// when none is listed).
 double ListedLogWeights(double top, double t, const Evidence& evidence, double lambda,
                         const uint32_t* floor_of_place, const uint8_t* in_building, double* out,
                         uint32_t* floor_out) {
   constexpr double kNone = -std::numeric_limits<double>::infinity();
   if (evidence.count == 0) return kNone;
-  for (size_t i = 0; i < evidence.count; ++i) {
-    const uint32_t f = floor_of_place[evidence.place[i]];
-    const double lw = t * (evidence.ll[i] - top) - lambda * evidence.distance[i];
-    out[i] = in_building[f] ? lw : kNone;
+  const uint32_t* place = evidence.place;
+  const double* ll = evidence.ll;
+  const double* distance = evidence.distance;
+  size_t i = 0;
+#if defined(__SSE2__)
+  // Two at a time, each lane the scalar expression's operations (so its bits).
+  const __m128d top2 = _mm_set1_pd(top), t2 = _mm_set1_pd(t), lambda2 = _mm_set1_pd(lambda);
+  const __m128d none2 = _mm_set1_pd(kNone);
+  for (; i + 2 <= evidence.count; i += 2) {
+    const uint32_t f0 = floor_of_place[place[i]], f1 = floor_of_place[place[i + 1]];
+    floor_out[i] = f0;
+    floor_out[i + 1] = f1;
+    const __m128d lw = _mm_sub_pd(_mm_mul_pd(t2, _mm_sub_pd(_mm_loadu_pd(ll + i), top2)),
+                                  _mm_mul_pd(lambda2, _mm_loadu_pd(distance + i)));
+    if (in_building) {
+      const __m128d in = _mm_castsi128_pd(_mm_set_epi64x(-int64_t{in_building[f1] != 0}, -int64_t{in_building[f0] != 0}));
+      _mm_storeu_pd(out + i, _mm_or_pd(_mm_and_pd(in, lw), _mm_andnot_pd(in, none2)));
+    } else {
+      _mm_storeu_pd(out + i, lw);
+    }
+  }
+#endif
+  for (; i < evidence.count; ++i) {
+    const uint32_t f = floor_of_place[place[i]];
+    const double lw = t * (ll[i] - top) - lambda * distance[i];
+    out[i] = !in_building || in_building[f] ? lw : kNone;
     floor_out[i] = f;
   }
   return Largest(out, evidence.count);
@@ -597,6 +632,7 @@ double VoterBound(const double* distance, size_t count) {
 // The building of the kBuildingVoters places nearest in fingerprint distance (into `voters`, as
 // (-distance, place), nearest first): the listed places, then (when the evidence is not complete)
 // unlisted ones at distance 1 in increasing order while they can still enter.
+// The first voter is then the nearest place of all (NearestDistance).
 int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, double* share,
                      std::vector<std::pair<double, uint32_t>>* nearest_voters) {
   std::vector<std::pair<double, uint32_t>>& voters = *nearest_voters;
@@ -642,19 +678,33 @@ int32_t VoteBuilding(const PlaceDatabase& places, const Evidence& evidence, doub
   return TallyVote(places, voters, share);
 }
 
+// The fingerprint distance to the nearest place, from VoteBuilding's voters: the smallest distance of
+// the evidence (NaNs passed over) and 1 (the unlisted places'), as a pass over the evidence would
+// find it. The nearest listed place always enters the vote (it is within the voters' bound and
+// nearer than the farthest voter, or ties every voter), and no voter is nearer than it; an unlisted
+// place votes at 1. 1 when no place voted.
+double NearestDistance(const std::vector<std::pair<double, uint32_t>>& voters) {
+  if (voters.empty()) return 1.0;
+  const double nearest = -voters.front().first;
+  return nearest < 1.0 ? nearest : 1.0;
+}
+
 // The `keep` places of the largest position log-weights (ties to the smaller place), largest first.
 class Nearest {
  public:
   explicit Nearest(size_t keep) : kept_(Kept()), keep_(keep) { kept_.clear(); }
   // The places kept do not depend on the order they come in: a tie with the last kept one goes to
   // the smaller place (KeepLargest).
+  // Most candidates lose to the last kept one: that test reads only members the caller's loop can
+  // keep in registers.
   void Consider(double lw, uint32_t p) {
-    if (kept_.size() == keep_ && !(lw >= last_)) return;
+    if (full_ && !(lw >= last_)) return;
     KeepLargest(&kept_, keep_, lw, p);
-    if (kept_.size() == keep_) last_ = kept_.back().first;
+    full_ = kept_.size() == keep_;
+    if (full_) last_ = kept_.back().first;
   }
-  bool full() const { return kept_.size() == keep_; }
-  double last() const { return kept_.back().first; }
+  bool full() const { return full_; }
+  double last() const { return last_; }  // once full()
   const std::vector<std::pair<double, uint32_t>>& kept() const { return kept_; }
 
  private:
@@ -664,8 +714,31 @@ class Nearest {
   }
   std::vector<std::pair<double, uint32_t>>& kept_;
   size_t keep_;
+  bool full_ = false;
   double last_ = -std::numeric_limits<double>::infinity();
 };
+
+// nearest->Consider(tp * (ll - top) - lambda * distance, place) for the listed places
+// evidence[index[c]], c in [0, count): four weights at a time, and past the four when none reaches
+// the last kept weight (most of them, once `keep` are kept). Out of line, so that its loop keeps
+// its values in registers.
+[[gnu::noinline]] void ConsiderListed(const Evidence& evidence, const uint32_t* index, size_t count, double top,
+                                      double tp, double lambda, Nearest* nearest) {
+  const double* ll = evidence.ll;
+  const double* distance = evidence.distance;
+  const uint32_t* place = evidence.place;
+  size_t c = 0;
+  for (; c + 4 <= count; c += 4) {
+    double lw[4];
+    for (size_t j = 0; j < 4; ++j) lw[j] = tp * (ll[index[c + j]] - top) - lambda * distance[index[c + j]];
+    if (nearest->full()) {
+      const double last = nearest->last();
+      if (!(lw[0] >= last) & !(lw[1] >= last) & !(lw[2] >= last) & !(lw[3] >= last)) continue;
+    }
+    for (size_t j = 0; j < 4; ++j) nearest->Consider(lw[j], place[index[c + j]]);
+  }
+  for (; c < count; ++c) nearest->Consider(tp * (ll[index[c]] - top) - lambda * distance[index[c]], place[index[c]]);
+}
 
 // Moves the answered position options.position_knn_blend of the way to the kNN position of
 // `voters` ((-distance, place)): the mean of those on the answered floor, each weighing
@@ -717,6 +790,20 @@ void FabMapPosterior(const PlaceDatabase& places, const std::vector<double>& ll,
   SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
 }
 
+// Whether the new-place probability is the fitted one on the fingerprint distance (answer.h), which
+// then takes the place of FAB-MAP's own.
+bool FittedNewPlace(const AnswerOptions& options) {
+  return options.new_place_slope > 0.0 && options.new_place_prior > 0.0;
+}
+
+// The fitted new-place probability from the nearest place's fingerprint distance (answer.h).
+double FingerprintNewPlace(double nearest, const AnswerOptions& options) {
+  const double prior = options.new_place_prior;
+  const double logit =
+      options.new_place_offset + options.new_place_slope * nearest + std::log(prior) - std::log1p(-prior);
+  return 1.0 / (1.0 + std::exp(-logit));
+}
+
 // The posterior answer with fingerprint evidence (answer.h). Each step runs over the listed places;
 // when the evidence is not complete, the unlisted places (distance 1, so log-weight at most -lambda)
 // join a step only when the listed ones do not prove them too light for it, and then only those
@@ -741,15 +828,23 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   double building_share = 1.0;
   thread_local std::vector<std::pair<double, uint32_t>> voters;
   const int32_t building = VoteBuilding(places, evidence, &building_share, &voters);
+  // The nearest place's distance keys the fitted new-place probability and the accuracy radius.
+  const double nearest_distance = NearestDistance(voters);
+  if (FittedNewPlace(options)) result->new_place_probability = FingerprintNewPlace(nearest_distance, options);
   thread_local std::vector<uint8_t> in_building;  // per floor index
   in_building.resize(floors.size());
-  for (size_t f = 0; f < floors.size(); ++f) in_building[f] = floors[f].first == building ? 1 : 0;
+  bool every_floor = true;  // the building has every floor (a site of one building)
+  for (size_t f = 0; f < floors.size(); ++f) {
+    in_building[f] = floors[f].first == building ? 1 : 0;
+    every_floor = every_floor && in_building[f];
+  }
+  const uint8_t* listed_in_building = every_floor ? nullptr : in_building.data();
 
   thread_local std::vector<double> log_weights;
   thread_local std::vector<uint32_t> listed_floors;
-  log_weights.resize(evidence.count);
-  listed_floors.resize(evidence.count);
-  double heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data(),
+  GrowTo(&log_weights, evidence.count);
+  GrowTo(&listed_floors, evidence.count);
+  double heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, listed_in_building, log_weights.data(),
                                      listed_floors.data());
   // The unlisted places of the building that may carry weight (log-likelihood at least
   // `gathered_from`), beside the listed ones: the mass below is exact, so it does not need them in
@@ -770,9 +865,9 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
     const double threshold = UnlistedThreshold(top, heaviest - kTemperedCutoff, lambda, t);
     if (std::isnan(threshold)) {
       evidence = unlisted.Complete(evidence);
-      log_weights.resize(evidence.count);
-      listed_floors.resize(evidence.count);
-      heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, in_building.data(), log_weights.data(),
+      GrowTo(&log_weights, evidence.count);
+      GrowTo(&listed_floors, evidence.count);
+      heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, listed_in_building, log_weights.data(),
                                   listed_floors.data());
     } else {
       gathered_from = threshold;
@@ -780,19 +875,22 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
       uint32_t* floor_out = gathered_floor.data();
       double* ll_out = gathered_ll.data();
       double* weight_out = gathered_weight.data();
-      double gathered_heaviest = heaviest;
       unlisted.ForEach(evidence, threshold, UnlistedScope{true, building, 0}, [&](uint32_t p, double lp) {
         const uint32_t f = floor_of_place[p];
         if (!in_building[f]) return;
-        const double lw = t * (lp - top) - lambda * 1.0;
         place_out[gathered] = p;
         floor_out[gathered] = f;
         ll_out[gathered] = lp;
-        weight_out[gathered] = lw;
+        weight_out[gathered] = t * (lp - top) - lambda * 1.0;
         ++gathered;
-        gathered_heaviest = lw > gathered_heaviest ? lw : gathered_heaviest;
       });
-      heaviest = gathered_heaviest;
+      // No gathered weight is NaN (its log-likelihood reached the threshold and does not exceed
+      // the finite top) or zero (it is at most -lambda), so their largest is a running maximum's
+      // in any order.
+      if (gathered > 0) {
+        const double gathered_heaviest = Largest(weight_out, gathered);
+        heaviest = gathered_heaviest > heaviest ? gathered_heaviest : heaviest;
+      }
     }
   }
 
@@ -801,8 +899,8 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // depends on how many carry weight.
   const double cutoff = heaviest - kTemperedCutoff;
   thread_local std::vector<double> listed_mass, gathered_mass;
-  listed_mass.resize(evidence.count);
-  gathered_mass.resize(gathered);
+  GrowTo(&listed_mass, evidence.count);
+  GrowTo(&gathered_mass, gathered);
   const size_t count = BoundedExpAbove(log_weights.data(), evidence.count, heaviest, cutoff, listed_mass.data()) +
                        BoundedExpAbove(gathered_weight.data(), gathered, heaviest, cutoff,
                                        gathered_mass.data());
@@ -828,7 +926,7 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // The listed places of the floor first, without a branch per place (a building's floors
   // interleave in place order).
   thread_local std::vector<uint32_t> on_floor;
-  on_floor.resize(evidence.count);
+  GrowTo(&on_floor, evidence.count);
   size_t on_floor_count = 0;
   size_t listed = 0;
 #if defined(__SSE2__)
@@ -847,10 +945,7 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
     on_floor[on_floor_count] = static_cast<uint32_t>(i);
     on_floor_count += listed_floors[i] == floor_index ? 1 : 0;
   }
-  for (size_t c = 0; c < on_floor_count; ++c) {
-    const uint32_t i = on_floor[c];
-    nearest.Consider(tp * (evidence.ll[i] - top) - lambda * evidence.distance[i], evidence.place[i]);
-  }
+  ConsiderListed(evidence, on_floor.data(), on_floor_count, top, tp, lambda, &nearest);
   for (size_t g = 0; g < gathered; ++g) {
     if (gathered_floor[g] == floor_index) nearest.Consider(tp * (gathered_ll[g] - top) - lambda * 1.0, gathered_place[g]);
   }
@@ -866,26 +961,8 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   }
   SetPosition(nearest.kept(), places.locations().data(), building, floor, options, result, spread_m);
   if (options.position_knn_blend > 0.0) BlendVotersPosition(places, voters, floor_index, options, result);
-  // The radius by how well the survey explains the scan (answer.h); unlisted places are at distance 1.
-  if (options.nearest_accuracy.calibrated()) {
-    result->accuracy_m = options.nearest_accuracy.Radius(Smallest(evidence.distance, evidence.count, 1.0));
-  }
-}
-
-// Whether the new-place probability is the fitted one on the fingerprint distance (answer.h), which
-// then takes the place of FAB-MAP's own.
-bool FittedNewPlace(const AnswerOptions& options) {
-  return options.new_place_slope > 0.0 && options.new_place_prior > 0.0;
-}
-
-// The new-place probability from the nearest place's fingerprint distance (answer.h); unlisted
-// places are at distance 1.
-double FingerprintNewPlace(const Evidence& evidence, const AnswerOptions& options) {
-  const double nearest = Smallest(evidence.distance, evidence.count, 1.0);
-  const double prior = options.new_place_prior;
-  const double logit =
-      options.new_place_offset + options.new_place_slope * nearest + std::log(prior) - std::log1p(-prior);
-  return 1.0 / (1.0 + std::exp(-logit));
+  // The radius by how well the survey explains the scan (answer.h).
+  if (options.nearest_accuracy.calibrated()) result->accuracy_m = options.nearest_accuracy.Radius(nearest_distance);
 }
 
 // Every answer from its evidence: null for FAB-MAP alone.
@@ -895,8 +972,8 @@ LocalizeResult Answer(const PlaceDatabase& places, const std::vector<double>& ll
   if (places.num_places() == 0) return result;
   const bool fitted_new_place = evidence && FittedNewPlace(options);
   const bool with_sum = mode == AnswerMode::kTop1 || top_k > 0 || !fitted_new_place;
+  // With fitted_new_place, FingerprintPosterior sets the new-place probability.
   const KnownPosterior post = PosteriorOverKnown(places, ll, options, with_sum, &result);
-  if (fitted_new_place) result.new_place_probability = FingerprintNewPlace(*evidence, options);
   if (mode == AnswerMode::kTop1) {
     result.location = places.location(post.best);
     result.confidence = 1.0 / post.sum;
@@ -966,7 +1043,6 @@ LocalizeResult MakeSparseAnswer(const PlaceDatabase& places, const SparseLikelih
   }
   const Evidence matched{ll.matched.places.data(), ll.matched.distances.data(), ll.matched_ll.data(),
                          ll.matched.places.size(), false};
-  result.new_place_probability = FingerprintNewPlace(matched, options);
   FingerprintPosterior(places, top, SparseUnlisted(ll, heaviest_untouched), matched, options, &result, spread_m);
   return result;
 }

@@ -7,6 +7,8 @@
 // with the query (fingerprint_distance.h), a sum over the same postings of the access points the
 // query hears: those are summed in the same pass, each place's likelihood and overlap side by side.
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <vector>
 
 #if defined(__SSE2__)
@@ -33,6 +35,8 @@ struct Scratch {
   std::vector<double> level_pair;      // (prefix, overlap term) per place level, for one heard access point
   std::vector<uint32_t> visited;       // places with an overlap, and their overlaps
   std::vector<double> visited_overlap;
+  std::vector<uint32_t> other_place;   // the sparse pass's touched places without an overlap
+  std::vector<double> other_ll;
   // The sparse pass's touched places: stamps, the list in increasing order, and a bitmap with a
   // summary word per 64 words (zero between queries).
   std::vector<uint32_t> place_stamp;
@@ -54,21 +58,37 @@ inline void AddPair(double* at, const double* add) {
 #endif
 }
 
-// pair[2e] += level_pair[2 * level], pair[2e + 1] += level_pair[2 * level + 1] over the postings
-// [begin, end).
-void AddPairs(const uint32_t* entry, const uint8_t* level, uint32_t begin, uint32_t end, const double* level_pair,
-              double* pair) {
-  for (uint32_t j = begin; j < end; ++j) {
-    AddPair(pair + 2 * static_cast<size_t>(entry[j]), level_pair + 2 * static_cast<size_t>(level[j]));
+// pair[2p] += add[0], pair[2p + 1] += add[1] for the places p of [place, end), which are distinct:
+// one level run of a heard access point (AccessPointPlaces::runs), whose places all gain the same
+// (likelihood, overlap) pair. Unrolled: each add is a load of the place, a load, an add and a store
+// of its sums, so the loop's own count and branch would be a large share of the instructions.
+void AddRunPairs(const uint32_t* place, const uint32_t* end, const double* add, double* pair) {
+#if defined(__SSE2__)
+  const __m128d both = _mm_loadu_pd(add);
+  for (; place + 4 <= end; place += 4) {
+    double* at0 = pair + 2 * static_cast<size_t>(place[0]);
+    double* at1 = pair + 2 * static_cast<size_t>(place[1]);
+    double* at2 = pair + 2 * static_cast<size_t>(place[2]);
+    double* at3 = pair + 2 * static_cast<size_t>(place[3]);
+    _mm_storeu_pd(at0, _mm_add_pd(_mm_loadu_pd(at0), both));
+    _mm_storeu_pd(at1, _mm_add_pd(_mm_loadu_pd(at1), both));
+    _mm_storeu_pd(at2, _mm_add_pd(_mm_loadu_pd(at2), both));
+    _mm_storeu_pd(at3, _mm_add_pd(_mm_loadu_pd(at3), both));
   }
+#endif
+  for (; place < end; ++place) AddPair(pair + 2 * static_cast<size_t>(*place), add);
 }
 
-// The same over packed postings [begin, end) (AccessPointPlaces::packed: place << 8 | level): one
-// load fewer per posting, where these adds are bound by loads.
-void AddPackedPairs(const uint32_t* packed, uint32_t begin, uint32_t end, const double* level_pair, double* pair) {
-  for (uint32_t j = begin; j < end; ++j) {
-    AddPair(pair + 2 * static_cast<size_t>(packed[j] >> 8), level_pair + 2 * static_cast<size_t>(packed[j] & 0xFF));
+// pair[2p] += add for the places p of [place, end): one level run of a touched access point the
+// query does not hear, which adds to the likelihood alone.
+void AddRunLikelihoods(const uint32_t* place, const uint32_t* end, double add, double* pair) {
+  for (; place + 4 <= end; place += 4) {
+    pair[2 * static_cast<size_t>(place[0])] += add;
+    pair[2 * static_cast<size_t>(place[1])] += add;
+    pair[2 * static_cast<size_t>(place[2])] += add;
+    pair[2 * static_cast<size_t>(place[3])] += add;
   }
+  for (; place < end; ++place) pair[2 * static_cast<size_t>(*place)] += add;
 }
 
 // pair[2e] = base[e], pair[2e + 1] = 0 for e in [0, n).
@@ -199,30 +219,25 @@ void FillLevelPairs(const SiteModel::Impl& model, uint8_t query_level, const dou
 }
 
 // Adds touched access point `ap`'s place postings to the (likelihood, overlap) sums `pair`: both
-// for a heard access point, the likelihood alone for another. Leaves the ap's prefix in s.prefix.
+// for a heard access point, the likelihood alone for another, a level run at a time (each place is
+// in one run of the access point, so it gains what its posting would). Leaves the ap's prefix in
+// s.prefix.
 void AddPlacePostings(const SiteModel::Impl& model, uint32_t ap, bool heard, Scratch& s, double* pair) {
-  const PlaceDatabase& db = model.places;
   const uint32_t k = static_cast<uint32_t>(model.encoder.bins_per_ap());
-  const uint32_t* entry = db.posting_entry();
-  const uint8_t* level = db.posting_level();
   double* prefix = s.prefix.data();
   FillPrefix(s, ap, k, prefix);
-  const uint32_t begin = db.posting_begin(ap), places_end = db.posting_places_end(ap);
-  const uint32_t* packed = model.ap_places.packed();
+  const AccessPointPlaces::LevelRun* runs = model.ap_places.runs();
+  const uint32_t* places = model.ap_places.run_places();
+  const uint32_t first = model.ap_places.runs_begin(ap), last = model.ap_places.runs_end(ap);
   if (heard) {
     FillLevelPairs(model, s.query_level[ap], prefix, k, s);
-    if (packed) {
-      AddPackedPairs(packed, model.ap_places.packed_begin(ap), model.ap_places.packed_end(ap), s.level_pair.data(), pair);
-    } else {
-      AddPairs(entry, level, begin, places_end, s.level_pair.data(), pair);
-    }
-  } else if (packed) {
-    const uint32_t end = model.ap_places.packed_end(ap);
-    for (uint32_t j = model.ap_places.packed_begin(ap); j < end; ++j) {
-      pair[2 * static_cast<size_t>(packed[j] >> 8)] += prefix[packed[j] & 0xFF];
+    for (uint32_t r = first; r < last; ++r) {
+      AddRunPairs(places + runs[r].begin, places + runs[r].end, s.level_pair.data() + 2 * size_t{runs[r].level}, pair);
     }
   } else {
-    for (uint32_t j = begin; j < places_end; ++j) pair[2 * static_cast<size_t>(entry[j])] += prefix[level[j]];
+    for (uint32_t r = first; r < last; ++r) {
+      AddRunLikelihoods(places + runs[r].begin, places + runs[r].end, prefix[runs[r].level], pair);
+    }
   }
 }
 
@@ -332,8 +347,12 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
       const uint32_t w = sw * 64 + static_cast<uint32_t>(__builtin_ctzll(word_set));
       for (uint64_t set = bits[w]; set != 0; set &= set - 1) {
         const uint32_t e = w * 64 + static_cast<uint32_t>(__builtin_ctzll(set));
+#if defined(__SSE2__)
+        _mm_storeu_pd(pair + 2 * static_cast<size_t>(e), _mm_load_sd(base + e));  // (base, 0) in one store
+#else
         pair[2 * static_cast<size_t>(e)] = base[e];
         pair[2 * static_cast<size_t>(e) + 1] = 0.0;
+#endif
         stamp[e] = gen;
         touched[count++] = e;
       }
@@ -347,32 +366,35 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
   for (size_t a = 0; a < s.touched_aps.size(); ++a) AddPlacePostings(model, s.touched_aps[a], a < heard, s, pair);
 
   // As FinishPairs: the places with an overlap are those sharing an access point with the query.
+  // The others (a few of the touched places) go to scratch first: sized for every touched place,
+  // `out`'s own arrays would be value-initialized each query up to that size, then cut to the few.
   out->matched.places.resize(count);
   out->matched_ll.resize(count);
-  out->others.resize(count);
-  out->others_ll.resize(count);
   if (s.visited_overlap.size() < count) s.visited_overlap.resize(count);
+  if (s.other_place.size() < count) s.other_place.resize(count), s.other_ll.resize(count);
   uint32_t* matched_place = out->matched.places.data();
   double* matched_ll = out->matched_ll.data();
   double* overlap = s.visited_overlap.data();
-  uint32_t* other_place = out->others.data();
-  double* other_ll = out->others_ll.data();
-  size_t matched = 0, others = 0;
+  uint32_t* other_place = s.other_place.data();
+  double* other_ll = s.other_ll.data();
+  size_t matched = 0;
   for (size_t i = 0; i < count; ++i) {
     const uint32_t e = touched[i];
     const double* at = pair + 2 * static_cast<size_t>(e);
     const double ll = at[0] + constant;
-    // Both slots written, one of them kept: no branch on the overlap.
-    matched_place[matched] = e, matched_ll[matched] = ll, overlap[matched] = at[1];
-    other_place[others] = e, other_ll[others] = ll;
-    const bool is_matched = at[1] != 0.0;
-    matched += is_matched ? 1 : 0;
-    others += is_matched ? 0 : 1;
+    const double place_overlap = at[1];
+    // Both slots written, one of them kept: no branch on the overlap. The others so far are the
+    // places before i that were not matched. The overlap is nonzero (NaN included) exactly when its
+    // bits other than the sign are.
+    matched_place[matched] = e, matched_ll[matched] = ll, overlap[matched] = place_overlap;
+    other_place[i - matched] = e, other_ll[i - matched] = ll;
+    matched += (std::bit_cast<uint64_t>(place_overlap) << 1) != 0 ? 1 : 0;
   }
+  const size_t others = count - matched;
   out->matched.places.resize(matched);
   out->matched_ll.resize(matched);
-  out->others.resize(others);
-  out->others_ll.resize(others);
+  out->others.assign(other_place, other_place + others);
+  out->others_ll.assign(other_ll, other_ll + others);
   out->matched.distances.resize(matched);
   model.fingerprints.FinishDistances(model.fingerprints.QuerySum(query), out->matched.places.data(),
                                      s.visited_overlap.data(), matched, out->matched.distances.data());
