@@ -351,22 +351,18 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   // visited for `visit_reach`, at a cutoff kVisitStretch times the ceiling (never nearer than the
   // cutoff, so every scan that passes it is met).
   double reach[kShifts], unmet_reach[kShifts], visit_reach[kShifts];
+  // The least bound U on a scan's M that may still put it nearer than `cutoff` (-1 with no cutoff).
+  auto unmet_reach_at = [&](double cutoff, size_t j) {
+    if (cutoff >= 2.0) return -1.0;
+    const double r = 1.0 - cutoff - kPruneMargin;
+    return r * query_sum[j] / (2.0 - r);
+  };
   auto update_reach = [&](size_t j) {
     const double kth = nearest[j].size() == k ? nearest[j].front().distance : 2.0;
     const double cutoff = std::min(kth, ceilings[j]);
-    if (cutoff >= 2.0) {
-      reach[j] = unmet_reach[j] = -1.0;
-    } else {
-      reach[j] = 1.0 - cutoff - kPruneMargin;
-      unmet_reach[j] = reach[j] * query_sum[j] / (2.0 - reach[j]);
-    }
-    const double visit_cutoff = std::min(kth, ceilings[j] * kVisitStretch);
-    if (visit_cutoff >= 2.0) {
-      visit_reach[j] = -1.0;
-    } else {
-      const double r = 1.0 - visit_cutoff - kPruneMargin;
-      visit_reach[j] = r * query_sum[j] / (2.0 - r);
-    }
+    reach[j] = cutoff >= 2.0 ? -1.0 : 1.0 - cutoff - kPruneMargin;
+    unmet_reach[j] = unmet_reach_at(cutoff, j);
+    visit_reach[j] = unmet_reach_at(std::min(kth, ceilings[j] * kVisitStretch), j);
   };
   auto hopeless = [&](size_t j, double bound, double scan_sum) {
     return 2.0 * std::min(bound, scan_sum) < reach[j] * (query_sum[j] + scan_sum);
