@@ -2,52 +2,57 @@
 //
 // With a query q and a training scan b (sums Q and B), Sorensen's distance is
 //   d = sum_i |q_i - b_i| / (Q + B) = 1 - 2 M / (Q + B),  M = sum_{i heard by both} min(q_i, b_i),
-// so only scans sharing an access point with the query can be nearer than 1. The search is exact
-// and prunes: the query's access points are visited strongest first, each through its postings
-// (the scans that heard it, strongest reading first). A scan met there is scored exactly from its
-// own readings, unless an upper bound U on its M already puts it behind the k-th nearest so far:
-// M <= B gives 1 - d = 2 M / (Q + B) <= 2 min(U, B) / (Q + B) <= 2 U / (Q + U), and U is its
-// reading's min(q_i, b_i), plus the query's weight on the access points still to visit, plus the
-// readings left unvisited in the lists cut short before. Postings are strongest first, so once a
-// reading cannot qualify, neither can the rest of its list; once the weight left cannot, the
-// search stops. Ties in distance go to the lower scan index, as with a full sort.
+// so only scans sharing an access point with the query can be nearer than 1. The search is exact,
+// and takes every RSSI shift of the query at once (LocalizeAtBestShift; Localize is one shift). It
+// adds M term by term: for each access point of the query, its postings (the scans that heard it,
+// in scan order) add min(q_i, b_i) at every shift into the scan's eight float lanes, one per shift
+// (knn_lanes.h: AVX2 where there is, else scalar; a scan's lanes are 32 bytes, and the scans are
+// taken in blocks whose lanes stay in cache). Per shift, a scan's lanes give an approximate
+// distance within a proven error e of its exact one (the float rounding of the terms and sums,
+// about 1e-7 per access point), so the k-th least exact distance is within e of the k-th least
+// approximate one, a_k: a scan whose approximate distance exceeds a_k + 2 e is farther than the k
+// nearest. The scans met are tested against that bound (taken at a_k so far, which only falls) as
+// each block ends, eight shifts in one test, and those left, some tens a query, are scored exactly
+// in doubles from their own readings: the k nearest, their distances, their order (ties: the lower
+// scan index, as with a full sort), the mean distances and so the best shift are those of a full
+// pass over every scan, bit for bit. Scans sharing no access point are at distance exactly 1 and
+// enter, lowest index first, only when the bound reaches 1.
 //
-// A query at several RSSI shifts (LocalizeAtBestShift) is searched in two passes. The first shift
-// is searched alone, to its end: its mean distance mu is exact. The others share one visit of the
-// postings: per scan met it sums M at every shift, the bounds are kept per shift, each list is
-// visited as far as the shift that needs most of it, the visit stops once no shift can still meet
-// a new scan, and a scan is scored at every shift at once (one walk of its readings). The bound U
-// above holds for any order and any cuts, so each shift's k nearest are exactly those of its own
-// search. But each of these shifts is searched only for the scans nearer than its ceiling c (a
-// little above mu): the cutoff is the lesser of its k-th nearest so far and c. When the k-th
-// nearest ends at or below c, nothing nearer was left out: the shift's k nearest are exact. Else
-// every scan not among its k nearest so far is farther than c, so its final k nearest are, one
-// by one, at least those clipped at c; when their mean exceeds the best mean so far the shift
-// loses, else (rarely) it is searched again to its end. A shift that loses (most do, by far) is so
-// found at a share of its own search's cost, and none that ties or wins is dropped.
+// This replaced a document-at-a-time search (postings strongest first, each scan met scored
+// exactly from its readings, bounds pruning what could no longer enter, the shifts after the first
+// cut at a ceiling above the first's mean distance): it met fewer postings but scored thousands of
+// scans exactly per query, at five shifts.
 #include "core/knn.h"
 
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <limits>
+#include <memory>
+#include <new>
 #include <span>
 #include <string_view>
 #include <utility>
 
+#include "core/knn_lanes.h"
+
 namespace fabloc {
 namespace {
 
-// A bound only prunes a scan that it puts this far behind: the exact distances and the bounds are
-// both summed in doubles, whose rounding (about 1e-16 of the sums) must never prune a scan that
-// ties or wins.
+// The approximate distances' error bound is widened by this margin: the exact distances and the
+// approximate ones are both computed in doubles, whose rounding (about 1e-16) must never leave out
+// a scan that ties or wins.
 constexpr double kPruneMargin = 1e-9;
-// The shifts after the first are searched only for the scans nearer than their ceiling, the
-// first shift's mean distance and this share more; the postings are visited as far as for scans
-// kVisitStretch times as far (which meets more scans, but bounds those met closer, so that fewer
-// are scored). Speed settings, chosen on localize_bench: the answers do not depend on them.
-constexpr double kCeilingSlack = 0.05;
-constexpr double kVisitStretch = 2.0;
+// Scans per block of the search: their lanes (32 bytes a scan) stay in the processor's cache while
+// the block's postings are added. The scans met are tested in chunks of kReachingChunk, the bounds
+// tightened between chunks. Speed settings, chosen on localize_bench: the answers do not depend on
+// them.
+constexpr size_t kBlockScans = 2048;
+constexpr size_t kReachingChunk = 64;
+
+struct AlignedDelete {
+  void operator()(float* p) const { ::operator delete[](p, std::align_val_t(64)); }
+};
 
 struct Neighbour {
   double distance;
@@ -124,13 +129,18 @@ double PowedRssi(double rssi_dbm, double min_rssi_dbm, double beta) {
 struct KnnLocalizer::Impl {
   KnnOptions options;
   Vocabulary vocabulary;
-  // Per access point a, the scans that heard it: posting_scans/values[ap_offsets[a] .. ap_offsets[a + 1]),
-  // the strongest reading first (ties: lower scan first).
+  // Per access point a, the scans that heard it in scan order: posting_scans/values[ap_offsets[a] ..
+  // ap_offsets[a + 1]); those of block b (scans [b * kBlockScans, (b + 1) * kBlockScans)) from
+  // block_offsets[a * (blocks + 1) + b]. The values are at least the least normal float, so that a
+  // scan's lane 0 is nonzero once met (knn_lanes.h).
   std::vector<uint32_t> ap_offsets;
+  std::vector<uint32_t> block_offsets;
+  size_t blocks = 0;
   std::vector<uint32_t> posting_scans;
   std::vector<float> posting_values;
   // Per scan s, its readings as heard, scan_readings[scan_spans[s].begin .. end), and the sum of
-  // their powed values: each side by side in memory, as a scan scored reads them together.
+  // their powed values: each side by side in memory, as a scan scored reads them together. The sums
+  // again in floats, for the lanes' test (knn_lanes.h).
   struct ScanSpan {
     uint32_t begin = 0;
     uint32_t end = 0;
@@ -142,6 +152,7 @@ struct KnnLocalizer::Impl {
   };
   std::vector<ScanSpan> scan_spans;
   std::vector<ScanReading> scan_readings;
+  std::vector<float> scan_sums;
   std::vector<Location> locations;
 
   double Powed(double rssi_dbm) const { return PowedRssi(rssi_dbm, options.min_rssi_dbm, options.beta); }
@@ -149,16 +160,13 @@ struct KnnLocalizer::Impl {
   // is wrong.
   Status Known(const std::vector<Reading>& readings, std::vector<KnownReading>* known, int32_t* unknown) const;
   // The best of `shifts` (dB added to every RSSI) for the query `known`: the first whose k nearest
-  // scans have the least mean distance. Its k nearest are nearest[best], nearest first; the lists
-  // of shifts shown to lose are left incomplete.
+  // scans have the least mean distance. The k nearest at shift j are nearest[j], nearest first.
   size_t Nearest(const std::vector<KnownReading>& known, std::span<const double> shifts,
                  std::vector<Neighbour>* nearest) const;
-  // Nearest for kShifts shifts (compiled per count, so that the loops over the shifts unroll), each
-  // searched only for scans nearer than its ceiling (2: every scan). settled[j] tells whether
-  // nearest[j] are its k nearest; if not, every other scan is farther than the ceiling.
+  // The k nearest at each of kShifts shifts (compiled per count, so that the loops over the shifts
+  // unroll).
   template <size_t kShifts>
-  void NearestAt(const std::vector<KnownReading>& known, const double* shift_dbs, const double* ceilings,
-                 std::vector<Neighbour>* nearest, bool* settled) const;
+  void NearestAt(const std::vector<KnownReading>& known, const double* shift_dbs, std::vector<Neighbour>* nearest) const;
   // The exact distances of scan s to the query at each of kShifts shifts: query_value[a * kShifts + j]
   // is its powed value on access point a at shift j (0: not heard), query_sums[j] its sum.
   template <size_t kShifts>
@@ -217,22 +225,22 @@ StatusOr<std::unique_ptr<KnnLocalizer>> KnnLocalizer::Build(const std::vector<La
     for (uint32_t i = impl->scan_spans[s].begin; i < impl->scan_spans[s].end; ++i) {
       const uint32_t slot = heard[impl->scan_readings[i].ap]++;
       impl->posting_scans[slot] = s;
-      impl->posting_values[slot] = impl->scan_readings[i].value;
+      impl->posting_values[slot] = std::max(impl->scan_readings[i].value, std::numeric_limits<float>::min());
     }
   }
-  std::vector<std::pair<float, uint32_t>> list;
-  for (size_t a = 0; a + 1 < impl->ap_offsets.size(); ++a) {
-    const uint32_t first = impl->ap_offsets[a], last = impl->ap_offsets[a + 1];
-    list.clear();
-    for (uint32_t i = first; i < last; ++i) list.emplace_back(impl->posting_values[i], impl->posting_scans[i]);
-    std::sort(list.begin(), list.end(), [](const auto& x, const auto& y) {
-      return x.first > y.first || (x.first == y.first && x.second < y.second);
-    });
-    for (uint32_t i = first; i < last; ++i) {
-      impl->posting_values[i] = list[i - first].first;
-      impl->posting_scans[i] = list[i - first].second;
+  // The postings were laid in scan order; each access point's split at the blocks' bounds.
+  impl->blocks = (scans.size() + kBlockScans - 1) / kBlockScans;
+  const size_t aps = impl->ap_offsets.size() - 1;
+  impl->block_offsets.resize(aps * (impl->blocks + 1));
+  for (size_t a = 0; a < aps; ++a) {
+    uint32_t i = impl->ap_offsets[a];
+    for (size_t b = 0; b <= impl->blocks; ++b) {
+      while (i < impl->ap_offsets[a + 1] && impl->posting_scans[i] < b * kBlockScans) ++i;
+      impl->block_offsets[a * (impl->blocks + 1) + b] = i;
     }
   }
+  impl->scan_sums.reserve(scans.size());
+  for (const Impl::ScanSpan& span : impl->scan_spans) impl->scan_sums.push_back(static_cast<float>(span.sum));
   return std::unique_ptr<KnnLocalizer>(new KnnLocalizer(std::move(impl)));
 }
 
@@ -275,271 +283,179 @@ void KnnLocalizer::Impl::Distances(uint32_t s, const double* query_value, const 
 
 template <size_t kShifts>
 void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const double* shift_dbs,
-                                   const double* ceilings, std::vector<Neighbour>* nearest, bool* settled) const {
+                                   std::vector<Neighbour>* nearest) const {
   // Per-thread scratch, left as found after every query except `stamp`: the query's value per
-  // access point and shift; per scan and shift the M summed so far over the visited postings (0:
-  // not met) and per scan a stamp marking the scans scored exactly (at every shift at once); the
-  // scans met; the visiting order.
+  // access point and shift; per scan its lanes (zero but while its block is searched), and a stamp
+  // marking the scans scored exactly with the index of their distances in `exact`.
   thread_local std::vector<double> query_value;
-  thread_local std::vector<float> partial;
-  thread_local std::vector<uint32_t> stamp;
+  thread_local std::unique_ptr<float[], AlignedDelete> lanes;
+  thread_local size_t lanes_size = 0;
+  thread_local std::vector<uint32_t> stamp, scored_at;
   thread_local uint32_t generation = 0;
   thread_local std::vector<uint32_t> met;
-  thread_local std::vector<uint32_t> order;
-  thread_local std::vector<double> ordered_value;
-  thread_local std::vector<float> ordered_value_above;
-  thread_local std::vector<double> weight_left;
-  thread_local std::vector<std::pair<double, uint32_t>> leaders[kShifts];
+  thread_local std::vector<float> query_lanes;
+  thread_local std::vector<double> exact;
+  thread_local std::vector<ReachingScan> reaching(kReachingChunk);
+  thread_local std::vector<std::pair<double, uint32_t>> candidates[kShifts];
+  thread_local std::vector<double> kept[kShifts];
   const size_t n = locations.size();
   constexpr size_t shifts = kShifts;
   if (query_value.size() < vocabulary.size() * shifts) query_value.resize(vocabulary.size() * shifts, 0.0);
-  if (partial.size() < n * shifts) partial.resize(n * shifts, 0.0f);
-  if (stamp.size() < n) stamp.resize(n, 0);
+  if (lanes_size < n * kKnnLanes) {
+    lanes.reset(static_cast<float*>(::operator new[](n * kKnnLanes * sizeof(float), std::align_val_t(64))));
+    std::fill_n(lanes.get(), n * kKnnLanes, 0.0f);
+    lanes_size = n * kKnnLanes;
+  }
+  if (stamp.size() < n) {
+    stamp.resize(n, 0);
+    scored_at.resize(n, 0);
+  }
+  if (met.size() < n + 1) met.resize(n + 1);
   if (++generation == 0) {
     std::fill(stamp.begin(), stamp.end(), 0);
     generation = 1;
   }
   // The query's values and sums per shift, the sums in reading order as Localize of a shifted copy
-  // adds them.
+  // adds them; in the lanes, the values rounded up to floats (and to at least the least normal
+  // float), so that each term min(q, b) is at least its exact value less that least normal.
+  const size_t terms = known.size();
   double query_sum[kShifts] = {};
-  for (const KnownReading& r : known) {
-    double* value = query_value.data() + static_cast<size_t>(r.ap) * shifts;
+  query_lanes.assign(terms * kKnnLanes, 0.0f);
+  for (size_t i = 0; i < terms; ++i) {
+    double* value = query_value.data() + static_cast<size_t>(known[i].ap) * shifts;
     for (size_t j = 0; j < shifts; ++j) {
-      value[j] = Powed(r.rssi_dbm + shift_dbs[j]);
+      value[j] = Powed(known[i].rssi_dbm + shift_dbs[j]);
       query_sum[j] += value[j];
+      float above = static_cast<float>(value[j]);
+      if (static_cast<double>(above) < value[j]) above = std::nextafter(above, std::numeric_limits<float>::infinity());
+      query_lanes[i * kKnnLanes + j] = std::max(above, std::numeric_limits<float>::min());
     }
   }
-  // Access points strongest first at the first shift (the order serves the bounds at every shift:
-  // any order keeps them valid).
-  order.resize(known.size());
-  for (size_t i = 0; i < known.size(); ++i) order[i] = known[i].ap;
-  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) {
-    const double va = query_value[a * shifts], vb = query_value[b * shifts];
-    return va > vb || (va == vb && a < b);
-  });
-  const size_t terms = order.size();
-  ordered_value.resize(terms * shifts);
-  ordered_value_above.resize(terms * shifts);
-  for (size_t v = 0; v < terms; ++v) {
-    std::copy_n(query_value.data() + static_cast<size_t>(order[v]) * shifts, shifts, ordered_value.data() + v * shifts);
-    for (size_t j = 0; j < shifts; ++j) {
-      const double value = ordered_value[v * shifts + j];
-      float above = static_cast<float>(value);
-      if (static_cast<double>(above) < value) above = std::nextafter(above, std::numeric_limits<float>::infinity());
-      ordered_value_above[v * shifts + j] = above;
-    }
+  // Per shift, `error` bounds how far a scan's distance from its lanes, 1 - 2 M / (Q + B), lies
+  // from its exact one: each of the n <= terms terms rounds up by at most a float epsilon of
+  // itself (or a least normal float), and each of the n additions by half an epsilon of the sum,
+  // so |M - exact M| <= (terms + 1) epsilon M + 2 terms least-normal, and 2 M / (Q + B) <= 1. The
+  // margin covers the rounding of the doubles.
+  double error[kShifts], bound[kShifts];
+  float query_sums[kKnnLanes], reach[kKnnLanes];
+  for (size_t j = 0; j < kKnnLanes; ++j) {
+    query_sums[j] = 1.0f;
+    reach[j] = std::numeric_limits<float>::infinity();  // the lanes past the shifts never reach
   }
-  // The partial M are summed in floats (half the scratch of doubles) from terms min(q, b) at
-  // least the exact ones: each of the n <= terms additions rounds by at most half an epsilon, so
-  // the exact sum is at most the float sum times `float_slack`.
-  const double float_slack = 1.0 + static_cast<double>(terms + 1) * std::numeric_limits<float>::epsilon();
-  // weight_left[v * shifts + j]: the query's weight at shift j on order[v ..].
-  weight_left.assign((terms + 1) * shifts, 0.0);
-  for (size_t v = terms; v-- > 0;) {
-    for (size_t j = 0; j < shifts; ++j) {
-      weight_left[v * shifts + j] = weight_left[(v + 1) * shifts + j] + ordered_value[v * shifts + j];
-    }
-  }
-  size_t met_count = 0;  // the scans met are met[0 .. met_count)
-
   const size_t k = std::min(static_cast<size_t>(options.k), n);
-  for (size_t j = 0; j < shifts; ++j) nearest[j].clear();  // max-heaps: the farthest of the nearest so far on top
-  // Per shift: a scan of sum B whose M is at most U is left out when 2 min(U, B) / (Q + B) falls
-  // short of `reach`, 1 - the cutoff less the margin, that is, for unknown B, when U <
-  // `unmet_reach`. The cutoff is the lesser of the k-th nearest distance so far and the ceiling (2,
-  // no cutoff: reach -1, nothing is left out, while fewer than k and no ceiling). The postings are
-  // visited for `visit_reach`, at a cutoff kVisitStretch times the ceiling (never nearer than the
-  // cutoff, so every scan that passes it is met).
-  double reach[kShifts], unmet_reach[kShifts], visit_reach[kShifts];
-  // The least bound U on a scan's M that may still put it nearer than `cutoff` (-1 with no cutoff).
-  auto unmet_reach_at = [&](double cutoff, size_t j) {
-    if (cutoff >= 2.0) return -1.0;
-    const double r = 1.0 - cutoff - kPruneMargin;
-    return r * query_sum[j] / (2.0 - r);
-  };
-  auto update_reach = [&](size_t j) {
-    const double kth = nearest[j].size() == k ? nearest[j].front().distance : 2.0;
-    const double cutoff = std::min(kth, ceilings[j]);
-    reach[j] = cutoff >= 2.0 ? -1.0 : 1.0 - cutoff - kPruneMargin;
-    unmet_reach[j] = unmet_reach_at(cutoff, j);
-    visit_reach[j] = unmet_reach_at(std::min(kth, ceilings[j] * kVisitStretch), j);
-  };
-  auto hopeless = [&](size_t j, double bound, double scan_sum) {
-    return 2.0 * std::min(bound, scan_sum) < reach[j] * (query_sum[j] + scan_sum);
-  };
-  auto score = [&](uint32_t s) {
-    if (stamp[s] == generation) return;
-    stamp[s] = generation;
-    double distance[kShifts];
-    Distances<kShifts>(s, query_value.data(), query_sum, distance);
-    for (size_t j = 0; j < shifts; ++j) {
-      std::vector<Neighbour>& heap = nearest[j];
-      const Neighbour candidate{distance[j], s};
-      if (heap.size() < k) {
-        heap.push_back(candidate);
-        std::push_heap(heap.begin(), heap.end());
-      } else if (candidate < heap.front()) {
-        std::pop_heap(heap.begin(), heap.end());
-        heap.back() = candidate;
-        std::push_heap(heap.begin(), heap.end());
-      }
-      update_reach(j);
+  for (size_t j = 0; j < shifts; ++j) {
+    error[j] = static_cast<double>(terms + 2) * std::numeric_limits<float>::epsilon() +
+               4.0 * static_cast<double>(terms + 1) * std::numeric_limits<float>::min() / query_sum[j] + kPruneMargin;
+    bound[j] = std::numeric_limits<double>::infinity();
+    query_sums[j] = static_cast<float>(query_sum[j]);
+    reach[j] = -std::numeric_limits<float>::infinity();
+    candidates[j].clear();
+    kept[j].clear();  // max-heap: the k least approximate distances so far, the largest on top
+  }
+  // Block by block (so that its lanes stay in cache), every posting of the query's access points
+  // into the lanes; then the scans met whose lanes may put them within `bound` of the k-th least
+  // approximate distance so far, at some shift, become candidates there.
+  size_t met_count = 0;
+  for (size_t b = 0; b < blocks; ++b) {
+    const size_t block_met = met_count;
+    for (size_t i = 0; i < terms; ++i) {
+      const uint32_t* offsets = block_offsets.data() + static_cast<size_t>(known[i].ap) * (blocks + 1) + b;
+      met_count += AddMinToLanes(posting_scans.data() + offsets[0], posting_values.data() + offsets[0],
+                                 offsets[1] - offsets[0], query_lanes.data() + i * kKnnLanes, lanes.get(),
+                                 met.data() + met_count);
     }
-  };
-  for (size_t j = 0; j < shifts; ++j) update_reach(j);
-  // Scores, per shift without a ceiling (one with a ceiling prunes from the start), the k scans met
-  // with the largest M so far: the likely nearest, whose distances let the bounds prune the rest.
-  auto score_leaders = [&]() {
-    auto greater = [](const auto& x, const auto& y) { return x > y; };
-    for (size_t j = 0; j < shifts; ++j) leaders[j].clear();
-    for (size_t i = 0; i < met_count; ++i) {
-      const uint32_t s = met[i];
-      const float* m = partial.data() + static_cast<size_t>(s) * shifts;
-      for (size_t j = 0; j < shifts; ++j) {
-        if (ceilings[j] < 2.0) continue;
-        std::vector<std::pair<double, uint32_t>>& top = leaders[j];
-        if (top.size() < k) {
-          top.emplace_back(m[j], s);
-          std::push_heap(top.begin(), top.end(), greater);
-        } else if (m[j] > top.front().first) {
-          std::pop_heap(top.begin(), top.end(), greater);
-          top.back() = {m[j], s};
-          std::push_heap(top.begin(), top.end(), greater);
+    for (size_t from = block_met; from < met_count; from += kReachingChunk) {
+      const size_t count = std::min(kReachingChunk, met_count - from);
+      const size_t found = TakeReachingScans(met.data() + from, count, lanes.get(), scan_sums.data(), query_sums,
+                                             reach, reaching.data());
+      for (size_t r = 0; r < found; ++r) {
+        const ReachingScan& scan = reaching[r];
+        const double scan_sum = scan_spans[scan.scan].sum;
+        for (size_t j = 0; j < shifts; ++j) {
+          if ((scan.shifts >> j & 1) == 0) continue;
+          const double approximate = 1.0 - 2.0 * static_cast<double>(scan.lanes[j]) / (query_sum[j] + scan_sum);
+          if (!(approximate <= bound[j])) continue;
+          candidates[j].emplace_back(approximate, scan.scan);
+          std::vector<double>& heap = kept[j];
+          if (heap.size() < k) {
+            heap.push_back(approximate);
+            std::push_heap(heap.begin(), heap.end());
+          } else if (approximate < heap.front()) {
+            std::pop_heap(heap.begin(), heap.end());
+            heap.back() = approximate;
+            std::push_heap(heap.begin(), heap.end());
+          }
+          if (heap.size() == k) {
+            bound[j] = heap.front() + 2.0 * error[j];
+            // The lanes' test at a reach no higher than 1 - bound: it lets through every scan within it.
+            const double r_exact = 1.0 - bound[j];
+            float r_float = static_cast<float>(r_exact);
+            if (static_cast<double>(r_float) > r_exact) r_float = std::nextafter(r_float, -std::numeric_limits<float>::infinity());
+            reach[j] = r_float;
+          }
         }
       }
     }
-    for (size_t j = 0; j < shifts; ++j) {
-      if (ceilings[j] < 2.0) continue;
-      for (const auto& leader : leaders[j]) score(leader.second);
-    }
-  };
-
-  // First, per shift without a ceiling, a few scans likely near: those that heard the strongest
-  // access point as loud as the query did, or nearest to it. Their distances let the bounds prune
-  // from the first postings on.
-  if (terms > 0) {
-    const uint32_t ap = order[0];
-    const float* first = posting_values.data() + ap_offsets[ap];
-    const float* last = posting_values.data() + ap_offsets[ap + 1];
-    for (size_t j = 0; j < shifts; ++j) {
-      if (ceilings[j] < 2.0) continue;
-      const double q = ordered_value[j];
-      const float* mid = std::partition_point(first, last, [&](float b) { return b > q; });
-      const float* from = mid - std::min<ptrdiff_t>(static_cast<ptrdiff_t>(k + 1) / 2, mid - first);
-      const float* to = std::min(last, from + static_cast<ptrdiff_t>(k));
-      for (const float* b = from; b != to; ++b) score(posting_scans[static_cast<size_t>(b - posting_values.data())]);
-    }
   }
-  // Per shift, the most that the postings cut short can add to a scan's M.
-  double unvisited[kShifts] = {};
-  size_t visited = 0;  // the access points order[0 .. visited) have been visited
-  for (; visited < terms; ++visited) {
-    const double* q = ordered_value.data() + visited * shifts;
-    const uint32_t ap = order[visited];
-    const float* first = posting_values.data() + ap_offsets[ap];
-    const float* last = posting_values.data() + ap_offsets[ap + 1];
-    // Per shift still searching (a scan not met yet could still enter its k nearest: it shares at
-    // most the access points from here on and the cut-short postings), the postings whose
-    // min(q, b) plus what comes after reaches unmet_reach: a prefix, the values descending. The
-    // visit takes the longest of those prefixes.
-    const float* cut = first;
-    bool searching = false;
-    for (size_t j = 0; j < shifts; ++j) {
-      if (unvisited[j] + weight_left[visited * shifts + j] < visit_reach[j]) continue;
-      searching = true;
-      const double need = visit_reach[j] - (unvisited[j] + weight_left[(visited + 1) * shifts + j]);
-      if (need > q[j]) continue;
-      cut = std::partition_point(cut, last, [&](float b) { return !(b < need); });
-    }
-    if (!searching) break;
-    if (met.size() < met_count + static_cast<size_t>(cut - first)) met.resize(met_count + static_cast<size_t>(cut - first));
-    if (cut != last) {
-      for (size_t j = 0; j < shifts; ++j) unvisited[j] += std::min(q[j], static_cast<double>(*cut));
-    }
-    const float* q_above = ordered_value_above.data() + visited * shifts;
-    for (const float* b = first; b != cut; ++b) {
-      const uint32_t s = posting_scans[static_cast<size_t>(b - posting_values.data())];
-      float* m = partial.data() + static_cast<size_t>(s) * shifts;
-      met[met_count] = s;  // kept only if s is met here first (no branch to mispredict)
-      met_count += m[0] == 0.0f;
-      for (size_t j = 0; j < shifts; ++j) m[j] += std::min(q_above[j], *b);
-    }
-    if (visited == 0) score_leaders();
-  }
-  // Every scan that can still enter a shift's k nearest has been met; score those whose bound
-  // allows at some shift.
-  double rest[kShifts];
-  for (size_t j = 0; j < shifts; ++j) rest[j] = unvisited[j] + weight_left[visited * shifts + j];
-  for (size_t i = 0; i < met_count; ++i) {
-    const uint32_t s = met[i];
-    float* m = partial.data() + static_cast<size_t>(s) * shifts;
-    double bound[kShifts];
-    for (size_t j = 0; j < shifts; ++j) bound[j] = static_cast<double>(m[j]) * float_slack + rest[j];
-    // U < unmet_reach is hopeless whatever B (the test above without min(U, B)): most scans fail
-    // it at every shift without reading their sum.
-    bool may_enter = false;
-    for (size_t j = 0; j < shifts; ++j) may_enter |= !(bound[j] < unmet_reach[j]);
-    if (may_enter) {
-      for (size_t j = 0; j < shifts; ++j) {
-        if (!hopeless(j, bound[j], scan_spans[s].sum)) {
-          score(s);
-          break;
-        }
+  // Per shift, the k-th least exact distance is within `error` of the k-th least approximate one,
+  // so a scan whose approximate distance exceeds the latter by more than twice the error is farther
+  // than the k-th nearest: the candidates left are scored exactly, and the k nearest are among them.
+  exact.clear();
+  size_t scored = 0;
+  for (size_t j = 0; j < shifts; ++j) {
+    std::vector<Neighbour>& out = nearest[j];
+    out.clear();
+    for (const auto& [approximate, s] : candidates[j]) {
+      if (approximate > bound[j]) continue;
+      if (stamp[s] != generation) {
+        stamp[s] = generation;
+        scored_at[s] = static_cast<uint32_t>(scored++);
+        exact.resize(scored * shifts);
+        Distances<kShifts>(s, query_value.data(), query_sum, exact.data() + (scored - 1) * shifts);
       }
+      out.push_back(Neighbour{exact[static_cast<size_t>(scored_at[s]) * shifts + j], s});
     }
-    std::fill_n(m, shifts, 0.0f);
+  }
+  // Scans sharing no access point are at distance exactly 1: when the bound reaches it (fewer than
+  // k scans share one, or nearly none shares much), the first of them by index may enter too.
+  bool any_far = false;
+  for (size_t j = 0; j < shifts; ++j) any_far |= bound[j] >= 1.0;
+  if (any_far) {
+    thread_local std::vector<uint32_t> met_sorted;
+    met_sorted.assign(met.begin(), met.begin() + static_cast<ptrdiff_t>(met_count));
+    std::sort(met_sorted.begin(), met_sorted.end());
+    thread_local std::vector<uint32_t> far;
+    far.clear();
+    size_t next_met = 0;
+    for (uint32_t s = 0; s < n && far.size() < k; ++s) {
+      while (next_met < met_sorted.size() && met_sorted[next_met] < s) ++next_met;
+      if (next_met < met_sorted.size() && met_sorted[next_met] == s) continue;
+      far.push_back(s);
+    }
+    for (size_t j = 0; j < shifts; ++j) {
+      if (bound[j] < 1.0) continue;
+      for (uint32_t s : far) nearest[j].push_back(Neighbour{1.0, s});
+    }
+  }
+  for (size_t j = 0; j < shifts; ++j) {
+    std::vector<Neighbour>& out = nearest[j];
+    const auto kth = out.begin() + static_cast<ptrdiff_t>(std::min(k, out.size()));
+    std::partial_sort(out.begin(), kth, out.end());
+    out.erase(kth, out.end());
   }
   for (const KnownReading& r : known) std::fill_n(query_value.data() + static_cast<size_t>(r.ap) * shifts, shifts, 0.0);
-  for (size_t j = 0; j < shifts; ++j) {
-    std::vector<Neighbour>& heap = nearest[j];
-    // Pruned at the cutoff min(k-th nearest, ceiling), which only fell: a scan left out is
-    // farther than the final cutoff, so the list is settled when that is its k-th nearest.
-    settled[j] = ceilings[j] >= (heap.size() == k ? heap.front().distance : 2.0);
-    if (!settled[j]) continue;
-    // Fewer than k scans share an access point (nothing was pruned then): the first scans that
-    // share none complete the k, at distance 1.
-    for (uint32_t s = 0; s < n && heap.size() < k; ++s) {
-      if (stamp[s] != generation) {
-        heap.push_back(Neighbour{1.0, s});
-        std::push_heap(heap.begin(), heap.end());
-      }
-    }
-    std::sort_heap(heap.begin(), heap.end());
-  }
 }
 
 size_t KnnLocalizer::Impl::Nearest(const std::vector<KnownReading>& known, std::span<const double> shifts,
                                    std::vector<Neighbour>* nearest) const {
-  // NearestAt for 1 to kMaxShifts - 1 shifts: the shifts after the first.
+  // NearestAt for 1 to kMaxShifts shifts.
   static constexpr auto kByCount = []<size_t... kCounts>(std::index_sequence<kCounts...>) {
     return std::array{&Impl::NearestAt<kCounts + 1>...};
-  }(std::make_index_sequence<kMaxShifts - 1>());
-  const size_t k = std::min(static_cast<size_t>(options.k), locations.size());
-  constexpr double kEvery[kMaxShifts] = {2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0, 2.0};
-  bool settled[kMaxShifts];
-  NearestAt<1>(known, shifts.data(), kEvery, nearest, settled);
+  }(std::make_index_sequence<kMaxShifts>());
+  (this->*kByCount[shifts.size() - 1])(known, shifts.data(), nearest);
   size_t best = 0;
   double best_mean = MeanDistance(nearest[0]);
-  if (shifts.size() == 1) return best;
-  // The other shifts, in one search, each only for the scans nearer than its ceiling (knn.cc's top
-  // comment).
-  const double ceiling = std::min(1.0, best_mean * (1.0 + kCeilingSlack) + kPruneMargin);
-  double ceilings[kMaxShifts];
-  std::fill_n(ceilings, shifts.size() - 1, ceiling);
-  (this->*kByCount[shifts.size() - 2])(known, shifts.data() + 1, ceilings, nearest + 1, settled + 1);
   for (size_t j = 1; j < shifts.size(); ++j) {
-    if (!settled[j]) {
-      // Every scan not among its k nearest so far is farther than the ceiling (at most 1, the
-      // distance of a scan sharing no access point): its final k nearest are, one by one, at
-      // least those clipped at the ceiling. When their mean exceeds the best mean, it is farther
-      // than an earlier shift: it loses (the margin keeps the rounding of both sums, and of the
-      // final mean summed nearest first, from dropping a shift that ties or wins). Else it is
-      // searched again, to its end.
-      double clipped = static_cast<double>(k - nearest[j].size()) * ceiling;
-      for (const Neighbour& h : nearest[j]) clipped += std::min(h.distance, ceiling);
-      if (clipped / static_cast<double>(k) > best_mean + kPruneMargin) continue;
-      NearestAt<1>(known, shifts.data() + j, kEvery, nearest + j, settled + j);
-    }
     const double mean = MeanDistance(nearest[j]);
     if (mean < best_mean) {
       best = j;

@@ -4,8 +4,8 @@
 // ((r - min_rssi + 1) / (-min_rssi + 1))^beta with beta = e, 0 when not heard; distances are
 // Sorensen (Bray-Curtis). The building is the weighted vote of the k nearest, then the floor among
 // the neighbours in that building, then the position is the weighted mean of the neighbours on that
-// floor. Weights are 1 / (distance + 1e-6). The search for the k nearest is exact but visits only
-// what can still matter (knn.cc): a query costs a small share of a pass over every training scan.
+// floor. Weights are 1 / (distance + 1e-6). The search for the k nearest is exact but scores
+// exactly only the few scans that can still matter (knn.cc).
 #pragma once
 
 #include <memory>
@@ -60,8 +60,7 @@ class KnnLocalizer {
   // The answer at the best of `shifts_db` (dB added to every reading's RSSI, as phones of another
   // gain read the same signals): the first of them, in order, whose k nearest have the least
   // mean_distance. Exactly Localize's answer to that shifted copy of the readings, found by one
-  // search for the first shift and one, cut short where a shift can no longer win, for the others
-  // (knn.cc): list the likeliest shift first. The errors are Localize's on `readings` as given; a
+  // search at every shift at once (knn.cc). The errors are Localize's on `readings` as given; a
   // shift that makes a reading non-finite is not tried. 1 to kMaxShifts shifts.
   static constexpr size_t kMaxShifts = 8;
   StatusOr<KnnAnswer> LocalizeAtBestShift(const std::vector<Reading>& readings,

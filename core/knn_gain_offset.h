@@ -7,10 +7,8 @@
 // dB, and the answer whose k nearest training scans lie nearest on average (KnnAnswer::
 // mean_distance) is kept: the shift that best explains the scan by the survey. The range
 // (AnswerOptions::knn_offset_range_db) is fitted per site on held-out training users, who are
-// mostly other phones (tuning.h); 0 answers the readings as they are. The unshifted readings
-// are searched first, as most scans are best explained near them, and the other four shifts are
-// searched only as far as it takes to show that they lose (KnnLocalizer::LocalizeAtBestShift):
-// the same answer as five Localize calls.
+// mostly other phones (tuning.h); 0 answers the readings as they are. The five shifts are
+// searched at once (KnnLocalizer::LocalizeAtBestShift): the same answer as five Localize calls.
 #pragma once
 
 #include <vector>

@@ -5,6 +5,7 @@
 #include "core/knn.h"
 
 #include "core/csv_dataset.h"
+#include "core/knn_lanes.h"
 
 #include <algorithm>
 #include <cmath>
@@ -455,11 +456,103 @@ void ExpectSameAnswer(const StatusOr<KnnAnswer>& got, const StatusOr<KnnAnswer>&
   EXPECT_EQ(got->mean_distance, want->mean_distance) << what;
 }
 
-// The gain search's shifts at range r, and lists of other lengths and orders: one whose first
-// shift is far from the best (the others are searched again), and one of shifts so close that the
-// best wins by a hair (mean distances a few ulps to 1e-6 apart: the bounds' margin must not drop it).
+// Scans whose distances to the query lie a float rounding apart or less (one reading moved by a
+// few millionths of a dB, so that its powed value moves by about an ulp of a float), and twins,
+// spread over several blocks of the search among scans that share nothing with them: the float
+// lanes cannot order them, the exact scores must, ties to the lower index.
+TEST(KnnTest, NearTiesBelowTheFloatRoundingAreOrderedAsByAFullPass) {
+  std::vector<LabelledScan> site;
+  std::mt19937 rng(17);
+  std::uniform_int_distribution<int> filler_rssi(-100, -30);
+  for (int i = 0; i < 7000; ++i) {
+    LabelledScan filler;
+    filler.location = Location{1, i % 3, static_cast<double>(i % 100), static_cast<double>(i / 100)};
+    for (int ap = 0; ap < 6; ++ap) filler.readings.push_back({"f" + std::to_string((i + ap) % 40), static_cast<double>(filler_rssi(rng))});
+    site.push_back(filler);
+  }
+  for (int i = 0; i < 40; ++i) {
+    LabelledScan near;
+    near.location = Location{0, i % 2, static_cast<double>(i), 0.0};
+    for (int ap = 0; ap < 10; ++ap) {
+      const double moved = ap == 0 ? 4e-6 * static_cast<double>(i % 20) : 0.0;
+      near.readings.push_back({"n" + std::to_string(ap), -50.0 - 3.0 * ap + moved});
+    }
+    site[static_cast<size_t>(i) * 173 + 11] = near;  // i and i + 20 are twins, blocks apart
+  }
+  for (int k : {1, 11, 30}) {
+    KnnOptions options;
+    options.k = k;
+    std::unique_ptr<KnnLocalizer> knn = MustBuild(site, options);
+    ASSERT_NE(knn, nullptr);
+    FullPass full_pass(site, options);
+    for (double loudness : {-40.0, -52.0, -60.0}) {
+      std::vector<Reading> query;
+      for (int ap = 0; ap < 10; ++ap) query.push_back({"n" + std::to_string(ap), loudness - 2.0 * ap});
+      query.push_back({"f3", -70.0});
+      SCOPED_TRACE("k " + std::to_string(k) + " query at " + std::to_string(loudness));
+      const int ties = ExpectNeighboursOfFullPass(*knn, full_pass, query);
+      if (k > 1) {
+        EXPECT_GT(ties, 0);
+      }
+      StatusOr<std::vector<KnnNeighbour>> nearest = knn->Neighbours(query);
+      ASSERT_TRUE(nearest.ok());
+      for (size_t i = 0; i + 1 < nearest->size(); ++i) {
+        const KnnNeighbour& a = (*nearest)[i];
+        const KnnNeighbour& b = (*nearest)[i + 1];
+        EXPECT_TRUE(a.distance < b.distance || (a.distance == b.distance && a.scan < b.scan)) << "neighbour " << i;
+      }
+      const std::vector<double> shifts = {0.0, 1e-6, -1e-6, 2e-6, -3.0};
+      ExpectSameAnswer(knn->LocalizeAtBestShift(query, shifts), BestOfLocalizeAtEachShift(*knn, query, shifts),
+                       "shifts a millionth of a dB apart");
+    }
+  }
+}
+
+// The scalar kernel of the lanes (knn_lanes.h) and the AVX2 one give the same answers.
+TEST(KnnTest, TheScalarAndTheVectorLanesGiveTheSameAnswers) {
+  StatusOr<std::vector<LabelledScan>> all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
+  ASSERT_TRUE(all.ok()) << all.status().ToString();
+  std::vector<LabelledScan> train, held_out;
+  for (size_t i = 0; i < all->size(); ++i) (i % 211 == 0 ? held_out : train).push_back((*all)[i]);
+  std::unique_ptr<KnnLocalizer> knn = MustBuild(train, KnnOptions{});
+  ASSERT_NE(knn, nullptr);
+  const std::vector<double> shifts = {0.0, -8.0, -4.0, 4.0, 8.0};
+  struct Answers {
+    std::vector<StatusOr<KnnAnswer>> best;
+    std::vector<std::vector<KnnNeighbour>> neighbours;
+  };
+  auto answer_all = [&](KnnLaneKernel kernel) {
+    UseKnnLaneKernel(kernel);
+    Answers out;
+    for (const LabelledScan& scan : held_out) {
+      out.best.push_back(knn->LocalizeAtBestShift(scan.readings, shifts));
+      StatusOr<std::vector<KnnNeighbour>> nearest = knn->Neighbours(scan.readings);
+      out.neighbours.push_back(nearest.ok() ? *nearest : std::vector<KnnNeighbour>{});
+    }
+    UseKnnLaneKernel(KnnLaneKernel::kBest);
+    return out;
+  };
+  const Answers vector_lanes = answer_all(KnnLaneKernel::kBest);
+  const Answers scalar_lanes = answer_all(KnnLaneKernel::kScalar);
+  ASSERT_GT(held_out.size(), 50u);
+  for (size_t q = 0; q < held_out.size(); ++q) {
+    ExpectSameAnswer(scalar_lanes.best[q], vector_lanes.best[q], "scan " + std::to_string(q));
+    ASSERT_EQ(scalar_lanes.neighbours[q].size(), vector_lanes.neighbours[q].size());
+    for (size_t i = 0; i < scalar_lanes.neighbours[q].size(); ++i) {
+      EXPECT_EQ(scalar_lanes.neighbours[q][i].scan, vector_lanes.neighbours[q][i].scan);
+      EXPECT_EQ(scalar_lanes.neighbours[q][i].distance, vector_lanes.neighbours[q][i].distance);
+    }
+  }
+}
+
+// The gain search's shifts at range r, and lists of other lengths (1 to kMaxShifts) and orders: one
+// whose first shift is far from the best, and one of shifts so close that the best wins by a hair
+// (mean distances a few ulps to 1e-6 apart, far below the float lanes' rounding: the exact scores
+// must decide).
 std::vector<std::vector<double>> ShiftLists() {
   return {{0.0, -10.0, -5.0, 5.0, 10.0},
+          {0.0},
+          {-7.5},
           {0.0, -4.0, -2.0, 2.0, 4.0},
           {0.0, 6.0},
           {3.0, -7.0, 0.0, 12.5, -1.5, 20.0, -20.0, 9.0},
