@@ -135,6 +135,9 @@ struct KnnLocalizer::Impl {
   // scan's lane 0 is nonzero once met (knn_lanes.h).
   std::vector<uint32_t> ap_offsets;
   std::vector<uint32_t> block_offsets;
+  // block_peaks[a * blocks + b]: the loudest value among access point a's postings in block b (0:
+  // none), which bounds what the block's scans share with a query.
+  std::vector<float> block_peaks;
   size_t blocks = 0;
   std::vector<uint32_t> posting_scans;
   std::vector<float> posting_values;
@@ -237,6 +240,15 @@ StatusOr<std::unique_ptr<KnnLocalizer>> KnnLocalizer::Build(const std::vector<La
     for (size_t b = 0; b <= impl->blocks; ++b) {
       while (i < impl->ap_offsets[a + 1] && impl->posting_scans[i] < b * kBlockScans) ++i;
       impl->block_offsets[a * (impl->blocks + 1) + b] = i;
+    }
+  }
+  impl->block_peaks.assign(aps * impl->blocks, 0.0f);
+  for (size_t a = 0; a < aps; ++a) {
+    for (size_t b = 0; b < impl->blocks; ++b) {
+      const uint32_t* offsets = impl->block_offsets.data() + a * (impl->blocks + 1) + b;
+      for (uint32_t i = offsets[0]; i < offsets[1]; ++i) {
+        impl->block_peaks[a * impl->blocks + b] = std::max(impl->block_peaks[a * impl->blocks + b], impl->posting_values[i]);
+      }
     }
   }
   impl->scan_sums.reserve(scans.size());
@@ -355,8 +367,31 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   // Block by block (so that its lanes stay in cache), every posting of the query's access points
   // into the lanes; then the scans met whose lanes may put them within `bound` of the k-th least
   // approximate distance so far, at some shift, become candidates there.
-  size_t met_count = 0;
+  // The blocks whose scans can share most with the query first (at the first shift), so that the
+  // bounds fall early; a block is skipped when even its peaks put every scan of it farther than
+  // the bound at every shift: a scan sharing at most U (M <= U, M <= B) is at distance at least
+  // 1 - 2 U / (Q + U).
+  thread_local std::vector<std::pair<double, uint32_t>> block_order;
+  thread_local std::vector<double> block_reach;
+  block_order.clear();
+  block_reach.assign(blocks * shifts, 0.0);
   for (size_t b = 0; b < blocks; ++b) {
+    double* reachable = block_reach.data() + b * shifts;
+    for (size_t i = 0; i < terms; ++i) {
+      const double peak = block_peaks[static_cast<size_t>(known[i].ap) * blocks + b];
+      for (size_t j = 0; j < shifts; ++j) reachable[j] += std::min(static_cast<double>(query_lanes[i * kKnnLanes + j]), peak);
+    }
+    if (reachable[0] > 0.0) block_order.emplace_back(-reachable[0], static_cast<uint32_t>(b));
+  }
+  std::sort(block_order.begin(), block_order.end());
+  size_t met_count = 0;
+  for (const auto& [unused, b] : block_order) {
+    bool hopeless = true;
+    for (size_t j = 0; j < shifts; ++j) {
+      const double u = block_reach[b * shifts + j] * (1.0 + static_cast<double>(terms + 2) * std::numeric_limits<float>::epsilon());
+      hopeless &= 1.0 - 2.0 * u / (query_sum[j] + u) > bound[j];
+    }
+    if (hopeless) continue;
     const size_t block_met = met_count;
     for (size_t i = 0; i < terms; ++i) {
       const uint32_t* offsets = block_offsets.data() + static_cast<size_t>(known[i].ap) * (blocks + 1) + b;
