@@ -6,13 +6,15 @@
 // and takes every RSSI shift of the query at once (LocalizeAtBestShift; Localize is one shift). It
 // adds M term by term: for each access point of the query, its postings (the scans that heard it,
 // in scan order) add min(q_i, b_i) at every shift into the scan's eight float lanes, one per shift
-// (knn_lanes.h: AVX2 where there is, else scalar; a scan's lanes are 32 bytes, and the scans are
-// taken in blocks whose lanes stay in cache). Per shift, a scan's lanes give an approximate
-// distance within a proven error e of its exact one (the float rounding of the terms and sums,
-// about 1e-7 per access point), so the k-th least exact distance is within e of the k-th least
-// approximate one, a_k: a scan whose approximate distance exceeds a_k + 2 e is farther than the k
-// nearest. The scans met are tested against that bound (taken at a_k so far, which only falls) as
-// each block ends, eight shifts in one test, and those left, some tens a query, are scored exactly
+// (knn_lanes.h: AVX2 where there is, else scalar; a scan's lanes are 32 bytes). The scans are
+// taken in blocks whose lanes stay in cache, the blocks whose loudest readings can share most with
+// the query first; a block is skipped when even those put all its scans beyond the bound below at
+// every shift. Per shift, a scan's lanes give an approximate distance within a proven error e of
+// its exact one (the float rounding of the terms and sums, about 1e-7 per access point), so the
+// k-th least exact distance is within e of the k-th least approximate one, a_k: a scan whose
+// approximate distance exceeds a_k + 2 e is farther than the k nearest. The scans met are tested
+// against that bound (taken at a_k so far, which only falls) as each block ends, eight shifts in
+// one test, and those left, some tens a query, are scored exactly
 // in doubles from their own readings: the k nearest, their distances, their order (ties: the lower
 // scan index, as with a full sort), the mean distances and so the best shift are those of a full
 // pass over every scan, bit for bit. Scans sharing no access point are at distance exactly 1 and
@@ -21,7 +23,7 @@
 // This replaced a document-at-a-time search (postings strongest first, each scan met scored
 // exactly from its readings, bounds pruning what could no longer enter, the shifts after the first
 // cut at a ceiling above the first's mean distance): it met fewer postings but scored thousands of
-// scans exactly per query, at five shifts.
+// scans exactly per query, at five shifts. For one shift alone it was faster (README, Speed).
 #include "core/knn.h"
 
 #include <algorithm>
