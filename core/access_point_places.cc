@@ -46,6 +46,10 @@ AccessPointPlaces::AccessPointPlaces(const PlaceDatabase& places) {
     for (uint32_t j = begin; j < end; ++j) run_places_[next[level[j]]++] = entry[j];
     run_offsets_.push_back(static_cast<uint32_t>(runs_.size()));
   }
+  // Appending left up to twice the words and runs in capacity, for the model's whole life.
+  word_index_.shrink_to_fit();
+  word_bits_.shrink_to_fit();
+  runs_.shrink_to_fit();
 }
 
 size_t AccessPointPlaces::MemoryBytes() const {

@@ -22,6 +22,9 @@ KnnScans KnnScans::From(const std::vector<LabelledScan>& scans, const Vocabulary
     out.offsets.push_back(static_cast<uint32_t>(out.aps.size()));
     out.locations.push_back(s.location);
   }
+  // The readings' count is known only once they are filtered: drop what appending left over.
+  out.aps.shrink_to_fit();
+  out.rssi_dbm.shrink_to_fit();
   return out;
 }
 

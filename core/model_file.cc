@@ -100,7 +100,9 @@ class Reader {
     uint32_t n = 0;
     if (!Get(&n)) return false;
     if (n > bytes_.size() - pos_ || n > 4096) return Fail("string length out of range");
-    s->assign(bytes_.data() + pos_, n);
+    // A fresh string holds exactly n characters (assign into the default one would double its
+    // capacity), as the trained model's copies do.
+    *s = std::string(bytes_.data() + pos_, n);
     pos_ += n;
     return true;
   }

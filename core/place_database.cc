@@ -8,8 +8,16 @@ namespace fabloc {
 PlaceDatabase PlaceDatabase::Build(const std::vector<EncodedScan>& places, std::vector<Location> locations,
                                    const std::vector<EncodedScan>& samples, uint32_t num_aps,
                                    std::vector<Location> sample_locations) {
+  // At their exact sizes, as a loaded model's are: a vector grown by appending keeps up to twice
+  // its size for the model's whole life.
+  size_t total = 0;
+  for (const auto* group : {&places, &samples}) {
+    for (const EncodedScan& scan : *group) total += scan.levels.size();
+  }
   std::vector<uint32_t> offsets{0};
   std::vector<ApLevel> levels;
+  offsets.reserve(places.size() + samples.size() + 1);
+  levels.reserve(total);
   for (const auto* group : {&places, &samples}) {
     for (const EncodedScan& scan : *group) {
       levels.insert(levels.end(), scan.levels.begin(), scan.levels.end());
@@ -49,6 +57,7 @@ void PlaceDatabase::BuildFloors() {
     }
     floor_of_place_[p] = static_cast<uint32_t>(f);
   }
+  floors_.shrink_to_fit();
 }
 
 void PlaceDatabase::BuildIndex() {

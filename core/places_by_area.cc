@@ -19,6 +19,7 @@ PlacesByArea::PlacesByArea(const PlaceDatabase& places) {
   for (const auto& floor : floors) buildings_.push_back(floor.first);
   std::sort(buildings_.begin(), buildings_.end());
   buildings_.erase(std::unique(buildings_.begin(), buildings_.end()), buildings_.end());
+  buildings_.shrink_to_fit();
   building_offsets_.assign(buildings_.size() + 1, 0);
   std::vector<uint32_t> building_of_floor(floors.size());
   for (size_t f = 0; f < floors.size(); ++f) {

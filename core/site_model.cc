@@ -122,6 +122,7 @@ StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<Labe
   std::vector<std::vector<uint32_t>> environment;
   std::vector<EncodedScan> samples;
   std::vector<Location> sample_locations;
+  sample_locations.reserve(split.environment.size());
   for (size_t i : split.environment) {
     environment.push_back(impl->encoder.SetFeatures((*encoded)[i]));
     samples.push_back((*encoded)[i]);
@@ -138,12 +139,15 @@ StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<Labe
   std::vector<EncodedScan> place_scans;
   std::vector<Location> locations;
   const std::vector<float> headings = ScanHeadings(scans);
+  // The model's own arrays at their exact sizes, as a loaded model's are (PlaceDatabase::Build too).
+  locations.reserve(split.places.size());
+  impl->place_headings.reserve(split.places.size());
   for (size_t i : split.places) {
     place_scans.push_back((*encoded)[i]);
     locations.push_back(scans[i].location);
     impl->place_headings.push_back(headings[i]);
   }
-  if (std::none_of(impl->place_headings.begin(), impl->place_headings.end(), HasHeading)) impl->place_headings.clear();
+  if (std::none_of(impl->place_headings.begin(), impl->place_headings.end(), HasHeading)) impl->place_headings = {};
   impl->places = PlaceDatabase::Build(place_scans, std::move(locations), samples,
                                       static_cast<uint32_t>(impl->encoder.vocabulary().size()),
                                       std::move(sample_locations));
@@ -271,6 +275,7 @@ size_t SiteModel::MemoryBytes() const {
            (m.tree.marginal.capacity() + m.tree.given_parent_off.capacity() + m.tree.given_parent_on.capacity()) *
                sizeof(double);
   bytes += (m.child_offsets.capacity() + m.children.capacity()) * sizeof(uint32_t);
+  bytes += m.place_headings.capacity() * sizeof(float);
   for (const std::string& b : m.encoder.vocabulary().bssids()) bytes += sizeof(std::string) + b.capacity() + 32;
   return bytes;
 }

@@ -167,6 +167,29 @@ TEST(ModelFileTest, SaveLoadLocalizeGivesIdenticalAnswers) {
   }
 }
 
+// A model fresh from training takes the memory it takes once saved and loaded: training's arrays
+// are released at their exact sizes, not with what appending to them left over. The same with the
+// kNN scans a site keeps for its kNN share (built as a fold model builds them, with their share).
+TEST(ModelFileTest, ALoadedModelTakesTheMemoryOfTheTrainedOne) {
+  for (double width : {5.0, 10.0}) {
+    auto trained = TrainSmallSite(width);
+    ASSERT_NE(trained, nullptr);
+    auto loaded = SiteModel::Deserialize(trained->Serialize(), "mem");
+    ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+    EXPECT_EQ((*loaded)->MemoryBytes(), trained->MemoryBytes()) << width;
+  }
+  auto built = BuildModelImpl(testing::MakeSyntheticSite({.locations_per_floor = 6}), TrainOptions(),
+                              DetectorParams{0.61, 0.003});
+  ASSERT_TRUE(built.ok()) << built.status().ToString();
+  ASSERT_GT((*built)->knn_scans.size(), 0u);
+  (*built)->answer.raw_knn_share = 0.5;
+  const SiteModel with_knn(*built);
+  auto loaded = SiteModel::Deserialize(with_knn.Serialize(), "knn.fabloc");
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  ASSERT_EQ((*loaded)->impl().knn_scans.aps, with_knn.impl().knn_scans.aps);
+  EXPECT_EQ((*loaded)->MemoryBytes(), with_knn.MemoryBytes());
+}
+
 TEST(ModelFileTest, RoundTripKeepsModelInfo) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
