@@ -1,9 +1,10 @@
 // Scale benchmark: synthetic sites of 1, 5 and 20 copies of UJIIndoorLoc's campus
 // (bench/synthetic_campus.h), each with its own access points and buildings. For each size it
 // reports training time (fixed detector parameters, 2 threads), localize p50/p99 of the default
-// answer over scans spread across every copy, the model's bytes in memory and on disk, and the peak
-// memory training adds (the scans are already loaded) and that serving takes (loading the model
-// file and answering). Cost should grow no faster than the site: linearly for training and memory,
+// answer over scans spread across every copy (and over the first copy's alone, copy0_p50_us and
+// copy0_p99_us: the same work on one copy's share of the model), the model's bytes in memory and
+// on disk, and the peak memory training adds (the scans are already loaded) and that serving takes
+// (loading the model file and answering). Cost should grow no faster than the site: linearly for training and memory,
 // flat for localize.
 //
 // FABLOC_SCALE_CSV_DIR=dir also writes each size's training and test sets there as UJIIndoorLoc
@@ -64,7 +65,7 @@ void BM_ScaledSite(benchmark::State& state) {
                  : std::string(std::filesystem::temp_directory_path() /
                                ("fabloc-scale-bench-" + std::to_string(::getpid()) + ".fabloc"));
   const bool trained_before = keep_model && std::filesystem::exists(model_path);
-  double train_seconds = 0, p50_us = 0, p99_us = 0;
+  double train_seconds = 0, p50_us = 0, p99_us = 0, copy0_p50_us = 0, copy0_p99_us = 0;
   size_t train_peak = 0, serve_peak = 0, model_bytes = 0, file_bytes = 0;
   ModelInfo info;
   for (auto _ : state) {
@@ -100,20 +101,30 @@ void BM_ScaledSite(benchmark::State& state) {
       model_bytes = (*served)->MemoryBytes();
       file_bytes = std::filesystem::file_size(model_path);
     }
+    // Queries spread over every copy, then queries of the first copy alone: the same work per
+    // query, over a model k times larger in the first and over one copy's share of it in the second,
+    // so the two tell the engine's work from the memory traffic of a model beyond the caches.
     LocalizeOptions localize;
-    std::vector<double> latency_us;
-    latency_us.reserve(kQueries);
-    for (size_t q = 0; q < kQueries; ++q) {
-      const LabelledScan& scan = site[(q * 7919) % site.size()];
-      if (scan.readings.empty()) continue;
-      const Clock::time_point start = Clock::now();
-      auto answer = (*served)->Localize(scan.readings, localize);
-      latency_us.push_back(SecondsSince(start) * 1e6);
-      benchmark::DoNotOptimize(answer);
-    }
+    auto latencies = [&](size_t span) {
+      std::vector<double> latency_us;
+      latency_us.reserve(kQueries);
+      for (size_t q = 0; q < kQueries; ++q) {
+        const LabelledScan& scan = site[(q * 7919) % span];
+        if (scan.readings.empty()) continue;
+        const Clock::time_point start = Clock::now();
+        auto answer = (*served)->Localize(scan.readings, localize);
+        latency_us.push_back(SecondsSince(start) * 1e6);
+        benchmark::DoNotOptimize(answer);
+      }
+      return latency_us;
+    };
+    std::vector<double> spread = latencies(site.size());
+    std::vector<double> one_copy = latencies(site.size() / static_cast<size_t>(copies));
     serve_peak = meter.StopBytes();
-    p50_us = Quantile(latency_us, 0.50);
-    p99_us = Quantile(latency_us, 0.99);
+    p50_us = Quantile(spread, 0.50);
+    p99_us = Quantile(spread, 0.99);
+    copy0_p50_us = Quantile(one_copy, 0.50);
+    copy0_p99_us = Quantile(one_copy, 0.99);
   }
   if (!keep_model) std::filesystem::remove(model_path);
   state.counters["copies"] = copies;
@@ -123,6 +134,8 @@ void BM_ScaledSite(benchmark::State& state) {
   state.counters["train_s"] = train_seconds;
   state.counters["p50_us"] = p50_us;
   state.counters["p99_us"] = p99_us;
+  state.counters["copy0_p50_us"] = copy0_p50_us;
+  state.counters["copy0_p99_us"] = copy0_p99_us;
   state.counters["model_MB"] = static_cast<double>(model_bytes) / kMB;
   state.counters["file_MB"] = static_cast<double>(file_bytes) / kMB;
   state.counters["train_peak_MB"] = static_cast<double>(train_peak) / kMB;

@@ -232,11 +232,14 @@ KnownPosterior PosteriorOverKnown(const PlaceDatabase& places, const std::vector
 // on how the database numbers its floors.
 class FloorMass {
  public:
+  // The per-thread masses are zero between answers but for the floors the answer before reached:
+  // those are cleared, not every floor of the site.
   explicit FloorMass(const PlaceDatabase& places)
       : floors_(places.floors()), mass_(Masses()), order_(Order()), seen_(Seen()) {
-    mass_.assign(floors_.size(), 0.0);
-    seen_.assign(floors_.size(), 0);
+    for (uint32_t f : order_) mass_[f] = 0.0, seen_[f] = 0;
     order_.clear();
+    GrowTo(&mass_, floors_.size());
+    GrowTo(&seen_, floors_.size());
   }
   void Add(uint32_t floor, double w) {
     if (!seen_[floor]) seen_[floor] = 1, order_.push_back(floor);
@@ -564,16 +567,18 @@ double ListedLogWeights(double top, double t, const Evidence& evidence, double l
 // the unlisted ones) and both engines, which reach the places differently, get the same bits.
 // scale_bits leaves room for `terms` weights of 1 in 63 bits, and is at most 52, where a
 // weight's truncation is below a unit in the last place of the heaviest one.
+// Its per-thread sums are zero between answers: Add puts weights only on the floors Finish reads
+// and clears (a weight of 0 on any other), so no answer passes over every floor of the site.
 class ExactFloorMass {
  public:
   ExactFloorMass(size_t floors, size_t terms) : fixed_(Fixed()), floors_(floors) {
-    fixed_.assign(kCopies * floors, 0);
+    GrowTo(&fixed_, kCopies * floors);
     int bits = 0;
     while (bits < 62 && (size_t{1} << bits) <= terms) ++bits;
     scale_bits_ = std::min(52, 62 - bits);
   }
   // Adds the weights weight[i] (each in [0, 1]; a 0 adds nothing) to the floors `floor[i]`, i in
-  // [0, n).
+  // [0, n): nonzero weights only to the floors Finish is given.
   void Add(const double* weight, const uint32_t* floor, size_t n) {
     const double scale = std::ldexp(1.0, scale_bits_);
     // Consecutive weights go to different copies of the sums, so that adds to one floor do not
@@ -586,13 +591,15 @@ class ExactFloorMass {
     }
     for (; i < n; ++i) fixed[floor[i]] += static_cast<int64_t>(weight[i] * scale);
   }
-  // Into `mass` (floor by floor, in index order) and the exact total.
-  double Finish(FloorMass* mass) const {
+  // The floors [first, last) (increasing indices) into `mass`, floor by floor, and their exact
+  // total; clears their sums.
+  double Finish(const uint32_t* first, const uint32_t* last, FloorMass* mass) {
     const double unit = std::ldexp(1.0, -scale_bits_);
     int64_t total = 0;
-    for (size_t f = 0; f < floors_; ++f) {
+    for (const uint32_t* at = first; at != last; ++at) {
+      const uint32_t f = *at;
       int64_t sum = 0;
-      for (size_t c = 0; c < kCopies; ++c) sum += fixed_[c * floors_ + f];
+      for (size_t c = 0; c < kCopies; ++c) sum += fixed_[c * floors_ + f], fixed_[c * floors_ + f] = 0;
       if (sum == 0) continue;
       mass->Add(static_cast<uint32_t>(f), static_cast<double>(sum) * unit);
       total += sum;
@@ -831,13 +838,21 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // The nearest place's distance keys the fitted new-place probability and the accuracy radius.
   const double nearest_distance = NearestDistance(voters);
   if (FittedNewPlace(options)) result->new_place_probability = FingerprintNewPlace(nearest_distance, options);
-  thread_local std::vector<uint8_t> in_building;  // per floor index
-  in_building.resize(floors.size());
-  bool every_floor = true;  // the building has every floor (a site of one building)
-  for (size_t f = 0; f < floors.size(); ++f) {
-    in_building[f] = floors[f].first == building ? 1 : 0;
-    every_floor = every_floor && in_building[f];
-  }
+  // Per floor index, 1 on the building's floors: zero between answers, set and cleared here on the
+  // building's floors alone.
+  thread_local std::vector<uint8_t> in_building;
+  GrowTo(&in_building, floors.size());
+  const auto [building_floors, building_floors_end] = places.FloorsOf(building);
+  for (const uint32_t* f = building_floors; f != building_floors_end; ++f) in_building[*f] = 1;
+  struct ClearOnExit {
+    const uint32_t* first;
+    const uint32_t* last;
+    ~ClearOnExit() {
+      for (const uint32_t* f = first; f != last; ++f) in_building[*f] = 0;
+    }
+  } clear_in_building{building_floors, building_floors_end};
+  // The building has every floor (a site of one building).
+  const bool every_floor = static_cast<size_t>(building_floors_end - building_floors) == floors.size();
   const uint8_t* listed_in_building = every_floor ? nullptr : in_building.data();
 
   thread_local std::vector<double> log_weights;
@@ -908,7 +923,7 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   exact.Add(listed_mass.data(), listed_floors.data(), evidence.count);
   exact.Add(gathered_mass.data(), gathered_floor.data(), gathered);
   FloorMass mass(places);
-  const double total = exact.Finish(&mass);
+  const double total = exact.Finish(building_floors, building_floors_end, &mass);
   double floor_weight = 0.0;
   uint32_t floor_index = 0;
   const int32_t floor = mass.HeaviestFloor(building, &floor_weight, &floor_index);

@@ -316,19 +316,24 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
 
   // The touched places: the union of the touched access points' place words, then each of them,
   // in increasing order, started from its base as the dense pass starts every place (so that the
-  // sums are FastLogLikelihoods' bit for bit), stamped, and listed.
+  // sums are FastLogLikelihoods' bit for bit), stamped, and listed. Only the summary words the
+  // access points reached are read: none of this passes over the whole site.
   uint64_t* bits = s.touched_bits.data();
   uint64_t* summary = s.touched_words.data();
   const uint32_t* word_index = model.ap_places.word_index();
   const uint64_t* word_bits = model.ap_places.word_bits();
+  uint32_t first_summary = summary_words, last_summary = 0;
   for (uint32_t ap : s.touched_aps) {
-    const uint32_t end = model.ap_places.end(ap);
+    const uint32_t begin = model.ap_places.begin(ap), end = model.ap_places.end(ap);
+    if (begin == end) continue;
+    first_summary = std::min(first_summary, word_index[begin] >> 6);
+    last_summary = std::max(last_summary, word_index[end - 1] >> 6);
     // An access point's words increase, so most fall in the summary word of the one before: their
     // summary bits gather in a register (one read-modify-write in memory per word would wait for
     // the one before it).
     uint32_t summary_word = 0;
     uint64_t summary_bits = 0;
-    for (uint32_t w = model.ap_places.begin(ap); w < end; ++w) {
+    for (uint32_t w = begin; w < end; ++w) {
       const uint32_t word = word_index[w];
       bits[word] |= word_bits[w];
       if (word >> 6 != summary_word) {
@@ -342,7 +347,7 @@ void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& quer
   }
   uint32_t* touched = s.first_touch.data();
   size_t count = 0;
-  for (uint32_t sw = 0; sw < summary_words; ++sw) {
+  for (uint32_t sw = first_summary; sw <= last_summary && sw < summary_words; ++sw) {
     for (uint64_t word_set = summary[sw]; word_set != 0; word_set &= word_set - 1) {
       const uint32_t w = sw * 64 + static_cast<uint32_t>(__builtin_ctzll(word_set));
       for (uint64_t set = bits[w]; set != 0; set &= set - 1) {

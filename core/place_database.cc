@@ -58,6 +58,28 @@ void PlaceDatabase::BuildFloors() {
     floor_of_place_[p] = static_cast<uint32_t>(f);
   }
   floors_.shrink_to_fit();
+  for (const auto& floor : floors_) floor_buildings_.push_back(floor.first);
+  std::sort(floor_buildings_.begin(), floor_buildings_.end());
+  floor_buildings_.erase(std::unique(floor_buildings_.begin(), floor_buildings_.end()), floor_buildings_.end());
+  floor_buildings_.shrink_to_fit();
+  building_floor_offsets_.assign(floor_buildings_.size() + 1, 0);
+  std::vector<uint32_t> building_of_floor(floors_.size());
+  for (size_t f = 0; f < floors_.size(); ++f) {
+    building_of_floor[f] = static_cast<uint32_t>(
+        std::lower_bound(floor_buildings_.begin(), floor_buildings_.end(), floors_[f].first) - floor_buildings_.begin());
+    ++building_floor_offsets_[building_of_floor[f] + 1];
+  }
+  for (size_t b = 0; b < floor_buildings_.size(); ++b) building_floor_offsets_[b + 1] += building_floor_offsets_[b];
+  building_floors_.resize(floors_.size());
+  std::vector<uint32_t> next(building_floor_offsets_.begin(), building_floor_offsets_.end() - 1);
+  for (size_t f = 0; f < floors_.size(); ++f) building_floors_[next[building_of_floor[f]]++] = static_cast<uint32_t>(f);
+}
+
+std::pair<const uint32_t*, const uint32_t*> PlaceDatabase::FloorsOf(int32_t building) const {
+  const auto it = std::lower_bound(floor_buildings_.begin(), floor_buildings_.end(), building);
+  if (it == floor_buildings_.end() || *it != building) return {nullptr, nullptr};
+  const size_t b = static_cast<size_t>(it - floor_buildings_.begin());
+  return {building_floors_.data() + building_floor_offsets_[b], building_floors_.data() + building_floor_offsets_[b + 1]};
 }
 
 void PlaceDatabase::BuildIndex() {
@@ -90,7 +112,9 @@ size_t PlaceDatabase::MemoryBytes() const {
   return offsets_.capacity() * sizeof(uint32_t) + levels_.capacity() * sizeof(ApLevel) +
          (locations_.capacity() + sample_locations_.capacity()) * sizeof(Location) + (ap_offsets_.capacity() + places_end_.capacity()) * sizeof(uint32_t) +
          posting_entry_.capacity() * sizeof(uint32_t) + posting_level_.capacity() +
-         floors_.capacity() * sizeof(floors_[0]) + floor_of_place_.capacity() * sizeof(uint32_t);
+         floors_.capacity() * sizeof(floors_[0]) + floor_of_place_.capacity() * sizeof(uint32_t) +
+         floor_buildings_.capacity() * sizeof(int32_t) +
+         (building_floor_offsets_.capacity() + building_floors_.capacity()) * sizeof(uint32_t);
 }
 
 }  // namespace fabloc

@@ -43,6 +43,9 @@ class PlaceDatabase {
   const uint32_t* floor_of_place() const { return floor_of_place_.data(); }
   // Whether some place lies on this building's floor.
   bool HasFloor(int32_t building, int32_t floor) const;
+  // The indices into floors() of `building`'s floors, increasing (empty when it has none): an
+  // answer weighs one building's floors without a pass over the site's.
+  std::pair<const uint32_t*, const uint32_t*> FloorsOf(int32_t building) const;
   // Locations of the samples (entry num_places() + i), or empty when unknown (older model files).
   const std::vector<Location>& sample_locations() const { return sample_locations_; }
 
@@ -75,6 +78,9 @@ class PlaceDatabase {
   std::vector<Location> sample_locations_;
   std::vector<std::pair<int32_t, int32_t>> floors_;
   std::vector<uint32_t> floor_of_place_;
+  std::vector<int32_t> floor_buildings_;  // the buildings, increasing; building i's floors:
+  std::vector<uint32_t> building_floor_offsets_;  // building_floors_[offsets[i] .. offsets[i + 1])
+  std::vector<uint32_t> building_floors_;
   std::vector<uint32_t> ap_offsets_;
   std::vector<uint32_t> places_end_;
   std::vector<uint32_t> posting_entry_;
