@@ -42,7 +42,10 @@ constexpr char kMagic[8] = {'F', 'A', 'B', 'L', 'O', 'C', 'M', '\n'};
 // Version 10 added the tracking smoother's answer error in single-scan accuracy radii
 // (TrackParams::noise_per_radius) after the version 9 fields; older files load with 0 (one error
 // for every scan), as they answered.
-constexpr uint32_t kFormatVersion = 10;
+// Version 11 added the walked-network matching's share and gate (TrackParams::network_share) and the
+// site's walked network (walked_network.h) after the version 10 fields; older files load with the
+// matching off and no network (RefitTrackFilter derives one from the training walks).
+constexpr uint32_t kFormatVersion = 11;
 // The widest kNN offset range a file may hold: phones' gains differ by far less.
 constexpr double kMaxKnnOffsetRangeDb = 40.0;
 constexpr uint32_t kOldestReadableVersion = 1;
@@ -234,6 +237,10 @@ std::string SiteModel::Serialize() const {
   w.PutCalibration(m.track.accuracy);
   w.Put<uint8_t>(m.track.accuracy_relative ? 1 : 0);
   w.Put(m.track.noise_per_radius);
+  w.Put(m.track.network_share);
+  w.Put(m.track.network_gate_m);
+  w.PutArray(m.walked_network.points());
+  w.PutArray(m.walked_network.starts());
   std::string& bytes = w.bytes();
   const uint64_t payload = bytes.size() - kHeaderBytes;
   std::memcpy(bytes.data() + 16, &payload, sizeof(payload));
@@ -437,6 +444,22 @@ StatusOr<std::shared_ptr<const SiteModel>> SiteModel::Deserialize(std::string_vi
     }
   } else {
     impl->track.noise_per_radius = 0.0;
+  }
+  if (version >= 11) {
+    std::vector<Location> network_points;
+    std::vector<uint32_t> network_starts;
+    if (!r.Get(&impl->track.network_share) || !r.Get(&impl->track.network_gate_m) ||
+        !r.GetArray(&network_points, bytes.size()) || !r.GetArray(&network_starts, bytes.size())) {
+      return r.error();
+    }
+    if (!impl->track.Validate().ok()) {
+      return Status::DataLoss(name + ": corrupt model file: walked-network share or gate out of range");
+    }
+    auto network = WalkedNetwork::FromPolylines(std::move(network_points), std::move(network_starts));
+    if (!network.ok()) return Status::DataLoss(name + ": corrupt model file: " + network.status().message());
+    impl->walked_network = std::move(network).value();
+  } else {
+    impl->track.network_share = 0.0;
   }
   if (level_aps.size() != level_values.size()) {
     return Status::DataLoss(name + ": corrupt model file: place level arrays differ in length");

@@ -144,6 +144,7 @@ StatusOr<std::shared_ptr<SiteModel::Impl>> BuildModelImpl(const std::vector<Labe
     impl->place_headings.push_back(headings[i]);
   }
   if (std::none_of(impl->place_headings.begin(), impl->place_headings.end(), HasHeading)) impl->place_headings.clear();
+  impl->walked_network = WalkedNetwork::FromWalks(scans);
   impl->places = PlaceDatabase::Build(place_scans, std::move(locations), samples,
                                       static_cast<uint32_t>(impl->encoder.vocabulary().size()),
                                       std::move(sample_locations));

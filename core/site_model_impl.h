@@ -18,6 +18,7 @@
 #include "core/site_model.h"
 #include "core/sparse_likelihoods.h"
 #include "core/track_filter.h"
+#include "core/walked_network.h"
 
 namespace fabloc {
 
@@ -38,6 +39,9 @@ struct SiteModel::Impl {
   // Each place's walking direction when it was surveyed (track_headings.h), or empty (not walked,
   // or an older model file).
   std::vector<float> place_headings;
+  // The paths the training walks took (walked_network.h), or empty (not walked, or a file before
+  // format 11, until its filter is fitted again).
+  WalkedNetwork walked_network;
   // The training scans' raw readings and the kNN database over them (knn_position.h); null `knn`
   // for files before format version 7, which answer without the kNN share.
   KnnScans knn_scans;

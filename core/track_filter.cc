@@ -348,6 +348,15 @@ void BlendTowardsSingle(const Location& single, double share, Location* at) {
   at->y += share * (single.y - at->y);
 }
 
+// Moves a continuing track's answer network_share of the way onto the walked network.
+void MatchToNetwork(const WalkedNetwork* network, const TrackParams& params, Location* at) {
+  if (network == nullptr || !(params.network_share > 0.0)) return;
+  Location on;
+  if (!network->Nearest(*at, params.network_gate_m, &on)) return;
+  at->x += params.network_share * (on.x - at->x);
+  at->y += params.network_share * (on.y - at->y);
+}
+
 }  // namespace
 
 Status TrackParams::Validate() const {
@@ -376,6 +385,13 @@ Status TrackParams::Validate() const {
   if (!(noise_per_radius >= 0.0) || !std::isfinite(noise_per_radius)) {
     return Status::InvalidArgument("track noise_per_radius must be finite and not negative");
   }
+  if (!(network_share >= 0.0 && network_share <= 1.0)) {
+    return Status::InvalidArgument("track network_share must be in [0, 1]");
+  }
+  if (!Positive(network_gate_m) || network_gate_m > kMaxNetworkGateM) {
+    return Status::InvalidArgument("track network_gate_m must be positive and at most " +
+                                   std::to_string(static_cast<int>(kMaxNetworkGateM)) + " m");
+  }
   if (!accuracy.Valid() || accuracy.top_scale_key != 0.0) {
     return Status::InvalidArgument("track accuracy radii must have ascending finite edges, one more radius, "
                                    "finite radii >= 0 and no scaled top bin");
@@ -388,7 +404,8 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
                                  const TrackState& previous, double elapsed_s, int64_t timestamp_ms,
                                  const TrackParams& params, int position_places, LocalizeResult* answer,
                                  TrackState* next, const AccuracyCalibration* calibration,
-                                 const std::vector<float>* place_headings, double* tracked_spread_m) {
+                                 const std::vector<float>* place_headings, double* tracked_spread_m,
+                                 const WalkedNetwork* network) {
   thread_local std::vector<TrackPlace> posterior, averaged;
   averaged.clear();
   const LocalizeResult single = *answer;
@@ -420,6 +437,7 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
   // An answer that is the scan's own (a fresh or restarted track, the filter off) is left as it is.
   if (!params.enabled || !params.smooth) {
     BlendTowardsSingle(single.location, params.single_share, &answer->location);
+    if (continues && !restarted) MatchToNetwork(network, params, &answer->location);
     calibrate();
     CarryAnchor(previous, single.location, restarted, params, next);
     return restarted;
@@ -453,6 +471,7 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
   next->has_motion = true;
   next->motion = motion;
   BlendTowardsSingle(single.location, params.single_share, &answer->location);
+  if (continues && !restarted) MatchToNetwork(network, params, &answer->location);
   calibrate();
   CarryAnchor(previous, single.location, restarted, params, next);
   return restarted;
@@ -462,12 +481,12 @@ bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<Plac
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
                   int position_places, LocalizeResult* answer, TrackState* next,
                   const AccuracyCalibration* calibration, const std::vector<float>* place_headings,
-                  double* tracked_spread_m) {
+                  double* tracked_spread_m, const WalkedNetwork* network) {
   const LocalizeResult single = *answer;
   if (tracked_spread_m != nullptr) *tracked_spread_m = -1.0;
   const bool restarted = AdvanceFilteredTrack(locations, evidence, previous, elapsed_s, timestamp_ms, params,
                                               position_places, answer, next, calibration, place_headings,
-                                              tracked_spread_m);
+                                              tracked_spread_m, network);
   if (single.floor_from_knn_vote) {
     if (tracked_spread_m != nullptr) *tracked_spread_m = -1.0;
     // The filter's posterior never saw the vote that chose this floor: the scan's answer stands,
@@ -503,7 +522,7 @@ StatusOr<TrackedAnswer> LocalizeTracked(const SiteModel& model, const std::vecto
       options.answer == AnswerMode::kTop1 ? impl.answer.top1_accuracy : impl.answer.accuracy;
   answer.motion_reset = AdvanceTrack(impl.places.locations(), evidence, previous, elapsed_s, timestamp_ms, impl.track,
                                      impl.answer.position_places, &answer.result, &answer.state, &calibration,
-                                     &impl.place_headings);
+                                     &impl.place_headings, nullptr, &impl.walked_network);
   return answer;
 }
 

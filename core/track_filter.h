@@ -19,6 +19,7 @@
 #include "core/scan.h"
 #include "core/site_model.h"
 #include "core/status.h"
+#include "core/walked_network.h"
 
 namespace fabloc {
 
@@ -54,6 +55,12 @@ struct TrackParams {
   // from the track's anchor (TrackState), and weighs by how well those places agree on the axis.
   // 0: headings ignored, and no anchor is carried.
   double heading_weight = 0.0;
+  // The share of the way a continuing track's answer moves onto the nearest point of the site's
+  // walked network (walked_network.h) within network_gate_m on its floor, last of all: answers
+  // between two corridors or inside a wall move onto a path people walked. 0: off. Like the
+  // single-scan share it moves the answer only; the carried state is the filter's and the smoother's.
+  double network_share = 0.0;
+  double network_gate_m = 4.0;
   // The tracked answers' accuracy radii by the spread of the places they averaged (AdvanceTrack),
   // fitted on the tracked answers of the held-out folds the parameters were chosen on
   // (track_fitting.h): a tracked answer errs differently from a single scan of the same spread.
@@ -118,13 +125,17 @@ struct TrackState {
 // on the scan's floor weighs each place's evidence by how well the place's heading agrees with the
 // track's (TrackParams::heading_weight).
 //
+// With a `network` and a network_share, a continuing track's answer moves onto the walked network
+// (TrackParams::network_share); a fresh or restarted track's answer stays the scan's own.
+//
 // A scan whose floor the raw-RSSI kNN floor vote chose (LocalizeResult::floor_from_knn_vote) keeps
 // its own location, confidence and accuracy_m: the filter weighs FAB-MAP's evidence only.
 bool AdvanceTrack(const std::vector<Location>& locations, const std::vector<PlaceEvidence>& evidence,
                   const TrackState& previous, double elapsed_s, int64_t timestamp_ms, const TrackParams& params,
                   int position_places, LocalizeResult* answer, TrackState* next,
                   const AccuracyCalibration* calibration = nullptr,
-                  const std::vector<float>* place_headings = nullptr, double* tracked_spread_m = nullptr);
+                  const std::vector<float>* place_headings = nullptr, double* tracked_spread_m = nullptr,
+                  const WalkedNetwork* network = nullptr);
 
 struct TrackedAnswer {
   LocalizeResult result;

@@ -48,6 +48,7 @@ struct Score {
 struct FoldReplays {
   std::vector<Location> locations;
   std::vector<float> place_headings;
+  WalkedNetwork network;  // the walks of the fold's kept scans
   int position_places = 1;
   std::vector<std::vector<Replay>> tracks;
   size_t scans = 0, steps = 0;
@@ -77,7 +78,8 @@ Score ReplayTracks(const FoldReplays& fold, const TrackParams& params,
       TrackState next;
       double spread = -1.0;
       AdvanceTrack(fold.locations, r.evidence, state, elapsed, r.timestamp_s * 1000, params, fold.position_places,
-                   &answer, &next, nullptr, &fold.place_headings, samples != nullptr ? &spread : nullptr);
+                   &answer, &next, nullptr, &fold.place_headings, samples != nullptr ? &spread : nullptr,
+                   &fold.network);
       state = std::move(next);
       metrics.Add(r.truth, answer.location);
       if (spread >= 0.0 && r.floor_mapped) {
@@ -188,6 +190,7 @@ StatusOr<FoldReplays> MakeFold(const std::vector<LabelledScan>& scans, const Tra
   }
   fold.locations = impl.places.locations();
   fold.place_headings = impl.place_headings;
+  fold.network = std::move(impl.walked_network);
   fold.position_places = answer.position_places;
   TrackParams off;
   off.enabled = false;
@@ -335,6 +338,18 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
       consider(candidate);
     }
   }
+  // Last, matching the answers onto the walked network, where every fold's kept scans were walked.
+  const bool walked = std::all_of(folds.begin(), folds.end(), [](const FoldReplays& f) { return !f.network.empty(); });
+  if (walked) {
+    const TrackParams unmatched = chosen;
+    for (double share : {0.25, 0.5, 0.75, 1.0})
+      for (double gate : {2.0, 4.0, 8.0}) {
+        TrackParams candidate = unmatched;
+        candidate.network_share = share;
+        candidate.network_gate_m = gate;
+        consider(candidate);
+      }
+  }
   if (!(best.worst_ratio <= 1.0 - kRequiredGain) || !best.scores_held) chosen = off, best = single;
   // The chosen filter's own radii, on its tracked answers over every fold: the radius a tracked
   // answer of a spread needs is not a single scan's of that spread (the filter and the smoother move
@@ -386,6 +401,8 @@ StatusOr<std::shared_ptr<const SiteModel>> RefitTrackFilter(const SiteModel& mod
   if (!refit.ok()) return refit.status().WithContext("refitting the tracking filter");
   auto changed = std::make_shared<SiteModel::Impl>(impl);
   if (changed->place_headings.empty()) changed->place_headings = PlaceHeadingsFromTraining(impl, scans, options.split);
+  // A file before format 11 stores no network: the training walks give it again.
+  if (changed->walked_network.empty()) changed->walked_network = WalkedNetwork::FromWalks(scans);
   changed->track = refit->params;
   changed->track_key = TrackKeyOf(SiteModel(changed).Serialize());
   if (fit != nullptr) *fit = *refit;

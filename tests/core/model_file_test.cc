@@ -52,6 +52,12 @@ size_t VersionNineBytes(const SiteModel& model) {
 }
 // The bytes version 10 added at the end: the tracking smoother's answer error per accuracy radius.
 constexpr size_t kVersionTenBytes = sizeof(double);
+// The bytes version 11 added at the end: the walked-network matching's share and gate, and the network.
+size_t VersionElevenBytes(const SiteModel& model) {
+  const WalkedNetwork& network = model.impl().walked_network;
+  return 2 * sizeof(double) + 2 * sizeof(uint64_t) + network.points().size() * sizeof(Location) +
+         network.starts().size() * sizeof(uint32_t);
+}
 size_t VersionSevenBytes(const SiteModel& model) {
   const KnnScans none;
   const KnnScans& knn = UsesRawKnn(model.impl().answer) ? model.impl().knn_scans : none;
@@ -258,7 +264,7 @@ TEST(ModelFileTest, WrongMagicIsRejected) {
 TEST(ModelFileTest, UnknownVersionIsRejectedNamingIt) {
   auto model = TrainSmallSite();
   ASSERT_NE(model, nullptr);
-  for (uint32_t version : {0u, 11u, 0xFFFFFFFFu}) {
+  for (uint32_t version : {0u, 12u, 0xFFFFFFFFu}) {
     std::string bytes = model->Serialize();
     std::memcpy(bytes.data() + 8, &version, sizeof(version));
     Reseal(&bytes);  // a well-formed file of another version, not a corrupted one
@@ -280,9 +286,14 @@ std::string WithoutLastSection(std::string bytes, size_t section, uint32_t versi
   return bytes;
 }
 
-// The model's file as version 9 wrote it: without the smoother's answer error per radius.
+// The model's file as version 10 wrote it: without the walked network and its matching.
+std::string AsVersionTen(const SiteModel& model) {
+  return WithoutLastSection(model.Serialize(), VersionElevenBytes(model), 10);
+}
+
+// The model's file as version 9 wrote it: without the smoother's answer error per radius either.
 std::string AsVersionNine(const SiteModel& model) {
-  return WithoutLastSection(model.Serialize(), kVersionTenBytes, 9);
+  return WithoutLastSection(AsVersionTen(model), kVersionTenBytes, 9);
 }
 
 // The model's file as version 8 wrote it: without the accuracy radii by the nearest distance.
@@ -357,13 +368,13 @@ TEST(ModelFileTest, VersionTwoFileLoadsWithoutAccuracyRadii) {
   uint32_t version = 0;
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 10u);
+  EXPECT_EQ(version, 11u);
 }
 
 // The model's file with its kNN position share, new-place offset and slope rewritten (resealed).
 std::string WithVersionFiveFields(const SiteModel& model, double share, double offset, double slope) {
   std::string bytes = model.Serialize();
-  const size_t at = bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model) - kVersionFiveBytes;
+  const size_t at = bytes.size() - kTrailerBytes - VersionElevenBytes(model) - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model) - kVersionFiveBytes;
   const double fields[3] = {share, offset, slope};
   std::memcpy(bytes.data() + at, fields, sizeof(fields));
   Reseal(&bytes);
@@ -425,7 +436,7 @@ TEST(ModelFileTest, VersionFiveFieldsOutOfRangeAreRejected) {
 // The model's file with its tracked single-scan share rewritten (resealed).
 std::string WithSingleScanShare(const SiteModel& model, double share) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model), &share,
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionElevenBytes(model) - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model) - VersionSixBytes(model), &share,
               sizeof(share));
   Reseal(&bytes);
   return bytes;
@@ -435,8 +446,12 @@ std::string WithSingleScanShare(const SiteModel& model, double share) {
 // track as a share-0 file does; the share round-trips through a version 6 file, and one outside
 // [0, 1] is refused.
 TEST(ModelFileTest, VersionFiveFileLoadsWithNoSingleScanShare) {
-  auto model = TrainSmallSite();
-  ASSERT_NE(model, nullptr);
+  auto trained = TrainSmallSite();
+  ASSERT_NE(trained, nullptr);
+  // Without the walked-network matching (version 11), which a version 5 file cannot hold either.
+  auto unmatched = std::make_shared<SiteModel::Impl>(trained->impl());
+  unmatched->track.network_share = 0.0;
+  auto model = std::make_shared<const SiteModel>(unmatched);
   auto shared = SiteModel::Deserialize(WithSingleScanShare(*model, 0.4), "v6.fabloc");
   ASSERT_TRUE(shared.ok()) << shared.status().ToString();
   EXPECT_EQ((*shared)->impl().track.single_share, 0.4);
@@ -488,7 +503,7 @@ TEST(ModelFileTest, PlaceHeadingsRoundTripAndBadOnesAreRefused) {
   EXPECT_EQ((*loaded)->Serialize(), (*model)->Serialize());
   // The last heading is the array's last element, just before version 7's and 8's fields.
   std::string bytes = (*model)->Serialize();
-  const size_t headings_end = bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(**model) - kVersionEightBytes - VersionSevenBytes(**model);
+  const size_t headings_end = bytes.size() - kTrailerBytes - VersionElevenBytes(**model) - kVersionTenBytes - VersionNineBytes(**model) - kVersionEightBytes - VersionSevenBytes(**model);
   const float out_of_range = 4.0f;
   std::memcpy(bytes.data() + headings_end - sizeof(float), &out_of_range, sizeof(float));
   Reseal(&bytes);
@@ -533,7 +548,7 @@ TEST(ModelFileTest, VersionThreeFileLoadsWithTrackingOff) {
 // The model's file with its raw kNN share rewritten (resealed).
 std::string WithRawKnnShare(const SiteModel& model, double raw) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model), &raw, sizeof(raw));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionElevenBytes(model) - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes - VersionSevenBytes(model), &raw, sizeof(raw));
   Reseal(&bytes);
   return bytes;
 }
@@ -595,7 +610,7 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
   // A reading's access point beyond the vocabulary, behind a valid checksum.
   std::string bytes = model->Serialize();
   const KnnScans& knn = model->impl().knn_scans;
-  const size_t aps_at = bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(*model) - kVersionEightBytes - VersionSevenBytes(*model) + sizeof(double) +
+  const size_t aps_at = bytes.size() - kTrailerBytes - VersionElevenBytes(*model) - kVersionTenBytes - VersionNineBytes(*model) - kVersionEightBytes - VersionSevenBytes(*model) + sizeof(double) +
                         sizeof(uint64_t) + knn.offsets.size() * sizeof(uint32_t) + sizeof(uint64_t);
   const uint32_t beyond = static_cast<uint32_t>(model->encoder().vocabulary().size());
   std::memcpy(bytes.data() + aps_at, &beyond, sizeof(beyond));
@@ -610,7 +625,7 @@ TEST(ModelFileTest, VersionSixFileLoadsWithoutTheKnnPosition) {
 std::string WithKnnFloorWeight(const SiteModel& model, double weight, double range_db) {
   std::string bytes = model.Serialize();
   const double fields[2] = {weight, range_db};
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes, fields, sizeof(fields));
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionElevenBytes(model) - kVersionTenBytes - VersionNineBytes(model) - kVersionEightBytes, fields, sizeof(fields));
   Reseal(&bytes);
   return bytes;
 }
@@ -659,7 +674,7 @@ TEST(ModelFileTest, VersionSevenFileLoadsWithoutTheKnnFloorVote) {
 // is the nearest-distance radii's top scale key, 2 their last radius.
 std::string WithNearestRadiiField(const SiteModel& model, size_t back, double value) {
   std::string bytes = model.Serialize();
-  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes - TrackedRadiiBytes(model) - back * sizeof(double), &value,
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionElevenBytes(model) - kVersionTenBytes - TrackedRadiiBytes(model) - back * sizeof(double), &value,
               sizeof(value));
   Reseal(&bytes);
   return bytes;
@@ -738,7 +753,7 @@ TEST(ModelFileTest, TrackedRadiiRoundTripAndAFileWithoutThemLoads) {
   EXPECT_FALSE((*early)->impl().track.accuracy.calibrated());
   EXPECT_EQ((*early)->impl().answer.nearest_accuracy.radius_m, custom->answer.nearest_accuracy.radius_m);
 
-  const size_t radii_end = model.Serialize().size() - kTrailerBytes - kVersionTenBytes - 1;
+  const size_t radii_end = model.Serialize().size() - kTrailerBytes - VersionElevenBytes(model) - kVersionTenBytes - 1;
   for (size_t back : {1u, 3u, 4u}) {  // the last radius, the first radius, the second edge
     for (double value : {-1.0, std::numeric_limits<double>::quiet_NaN(), 1.0}) {
       if (value == 1.0 && back != 4u) continue;  // 1.0 is a fine radius; as the second edge it is out of order
@@ -777,7 +792,7 @@ TEST(ModelFileTest, NoisePerRadiusRoundTripsAndAVersionNineFileLoadsWithout) {
   EXPECT_EQ((*nine)->impl().track.accuracy.radius_m, custom->track.accuracy.radius_m);
   for (double value : {-1.0, std::numeric_limits<double>::quiet_NaN(), std::numeric_limits<double>::infinity()}) {
     std::string bytes = model.Serialize();
-    std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - kVersionTenBytes, &value, sizeof(value));
+    std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - VersionElevenBytes(model) - kVersionTenBytes, &value, sizeof(value));
     Reseal(&bytes);
     auto bad = SiteModel::Deserialize(bytes, "noise.fabloc");
     EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss) << value;
@@ -785,10 +800,59 @@ TEST(ModelFileTest, NoisePerRadiusRoundTripsAndAVersionNineFileLoadsWithout) {
     EXPECT_THAT(bad.status().message(), HasSubstr("error per radius out of range"));
   }
   // A version 9 file ends after the tracked radii: one more byte is not a version 10 field.
-  std::string truncated = model.Serialize();
+  std::string truncated = AsVersionTen(model);
   truncated.erase(truncated.size() - kTrailerBytes - 1, 1);
   Reseal(&truncated);
   EXPECT_EQ(SiteModel::Deserialize(truncated, "short.fabloc").status().code(), StatusCode::kDataLoss);
+}
+
+// The walked network and its matching (version 11) round-trip; a version 10 file loads with the
+// matching off and no network; a share out of range or a polyline that is not one is refused.
+TEST(ModelFileTest, WalkedNetworkRoundTripsAndAVersionTenFileLoadsWithout) {
+  auto trained = TrainSmallSite();
+  ASSERT_NE(trained, nullptr);
+  auto custom = std::make_shared<SiteModel::Impl>(trained->impl());
+  custom->track.network_share = 0.5;
+  custom->track.network_gate_m = 8.0;
+  auto network = WalkedNetwork::FromPolylines({Location{0, 0, 0.0, 0.0}, Location{0, 0, 10.0, 0.0},
+                                               Location{0, 1, 0.0, 5.0}, Location{0, 1, 0.0, 9.0}},
+                                              {0, 2});
+  ASSERT_TRUE(network.ok()) << network.status().ToString();
+  custom->walked_network = std::move(network).value();
+  const SiteModel model(custom);
+  auto eleven = SiteModel::Deserialize(model.Serialize(), "v11.fabloc");
+  ASSERT_TRUE(eleven.ok()) << eleven.status().ToString();
+  EXPECT_EQ((*eleven)->impl().track.network_share, 0.5);
+  EXPECT_EQ((*eleven)->impl().track.network_gate_m, 8.0);
+  EXPECT_EQ((*eleven)->impl().walked_network.starts(), custom->walked_network.starts());
+  EXPECT_EQ((*eleven)->Serialize(), model.Serialize());
+  Location on;
+  ASSERT_TRUE((*eleven)->impl().walked_network.Nearest(Location{0, 0, 4.0, 1.5}, 2.0, &on));
+  EXPECT_EQ(on.x, 4.0);
+  EXPECT_EQ(on.y, 0.0);
+  auto ten = SiteModel::Deserialize(AsVersionTen(model), "v10.fabloc");
+  ASSERT_TRUE(ten.ok()) << ten.status().ToString();
+  EXPECT_EQ((*ten)->impl().track.network_share, 0.0);
+  EXPECT_TRUE((*ten)->impl().walked_network.empty());
+  EXPECT_EQ((*ten)->impl().track.noise_per_radius, custom->track.noise_per_radius);
+  const size_t share_at = model.Serialize().size() - kTrailerBytes - VersionElevenBytes(model);
+  for (double value : {-0.5, 1.5, std::numeric_limits<double>::quiet_NaN()}) {
+    std::string bytes = model.Serialize();
+    std::memcpy(bytes.data() + share_at, &value, sizeof(value));
+    Reseal(&bytes);
+    auto bad = SiteModel::Deserialize(bytes, "share.fabloc");
+    EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss) << value;
+    EXPECT_THAT(bad.status().message(), HasSubstr("share.fabloc"));
+    EXPECT_THAT(bad.status().message(), HasSubstr("walked-network share or gate"));
+  }
+  // The second polyline made to start past the points: the first then ends past them.
+  std::string bytes = model.Serialize();
+  const uint32_t past = 9;
+  std::memcpy(bytes.data() + bytes.size() - kTrailerBytes - sizeof(uint32_t), &past, sizeof(past));
+  Reseal(&bytes);
+  auto bad = SiteModel::Deserialize(bytes, "network.fabloc");
+  EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss);
+  EXPECT_THAT(bad.status().message(), HasSubstr("walked network: polyline 0 does not start"));
 }
 
 // Version 1 files (before the posterior's fingerprint weight) still load, with the weight 0 they
@@ -799,7 +863,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   uint32_t version = 0;
   const std::string current = model->Serialize();
   std::memcpy(&version, current.data() + 8, sizeof(version));
-  ASSERT_EQ(version, 10u) << "the layout in docs/model-format.md changed";
+  ASSERT_EQ(version, 11u) << "the layout in docs/model-format.md changed";
   std::string old = AsVersionTwo(*model);
   old.erase(kFingerprintWeightOffset, 2 * sizeof(double));  // fingerprint weight, position temperature
   version = 1;
@@ -809,7 +873,7 @@ TEST(ModelFileTest, VersionOneFileLoadsWithoutFingerprintWeight) {
   ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
   const std::string rewritten = (*loaded)->Serialize();
   std::memcpy(&version, rewritten.data() + 8, sizeof(version));
-  EXPECT_EQ(version, 10u);
+  EXPECT_EQ(version, 11u);
   double weight = -1.0;
   std::memcpy(&weight, rewritten.data() + kFingerprintWeightOffset, sizeof(weight));
   EXPECT_EQ(weight, 0.0);

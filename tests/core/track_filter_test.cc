@@ -209,6 +209,82 @@ TEST(TrackFilterTest, ATeleportRestartsTheTrackAtTheScan) {
   EXPECT_NEAR(answer.location.x, 170.5, 2.0);
 }
 
+// A walk along the corridor whose scans' own answers stray across it (3 m sd) as well as along it,
+// each tracked answer the scan's own position (single share 1) moved onto a walked network along
+// the corridor: returns the mean 2D error, single-scan and tracked.
+std::pair<double, double> WalkBesideACorridor(double network_share) {
+  const std::vector<Location> places = Corridor();
+  const WalkedNetwork network =
+      WalkedNetwork::FromPolylines({Location{0, 0, 0.0, 0.0}, Location{0, 0, 200.0, 0.0}}, {0}).value();
+  TrackParams params = WalkParams();
+  params.single_share = 1.0;
+  params.network_share = network_share;
+  params.network_gate_m = 8.0;
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> unit(0.0, 1.0);
+  TrackState state;
+  double single = 0.0, tracked = 0.0;
+  int steps = 0;
+  for (double t = 0.0; t < 100.0; t += 2.0, ++steps) {
+    const double truth = 20.0 + t;
+    const std::vector<PlaceEvidence> evidence = EvidenceAround(places, truth + 2.0 * unit(rng), 0);
+    LocalizeResult answer = SingleAnswer(places, evidence);
+    answer.location.y = 3.0 * unit(rng);
+    single += std::hypot(answer.location.x - truth, answer.location.y);
+    TrackState next;
+    AdvanceTrack(places, evidence, state, steps == 0 ? 0.0 : 2.0, static_cast<int64_t>(t * 1000), params, 4, &answer,
+                 &next, nullptr, nullptr, nullptr, &network);
+    tracked += std::hypot(answer.location.x - truth, answer.location.y);
+    state = next;
+  }
+  return {single / steps, tracked / steps};
+}
+
+TEST(TrackFilterTest, MatchingOntoTheWalkedNetworkTakesTheErrorAcrossTheCorridor) {
+  const auto [single, unmatched] = WalkBesideACorridor(0.0);
+  const auto [same_single, matched] = WalkBesideACorridor(1.0);
+  EXPECT_EQ(single, same_single);
+  EXPECT_NEAR(unmatched, single, 1e-9) << "share 1 answers the scan's own position";
+  EXPECT_LT(matched, 0.8 * unmatched);
+  const auto [half_single, half] = WalkBesideACorridor(0.5);
+  EXPECT_LT(matched, half);
+  EXPECT_LT(half, unmatched);
+}
+
+TEST(TrackFilterTest, ATeleportRestartsAtTheScansOwnAnswerOffTheWalkedNetwork) {
+  const std::vector<Location> places = Corridor();
+  const WalkedNetwork network = WalkedNetwork::FromPolylines(
+      {Location{0, 0, 0.0, 0.0}, Location{0, 0, 200.0, 0.0}, Location{0, 1, 0.0, 0.0}, Location{0, 1, 200.0, 0.0}},
+      {0, 2}).value();
+  TrackParams params = WalkParams();
+  params.network_share = 1.0;
+  params.network_gate_m = 8.0;
+  TrackState state;
+  for (int k = 0; k < 5; ++k) {
+    const std::vector<PlaceEvidence> evidence = EvidenceAround(places, 30.0 + k, 0);
+    LocalizeResult answer = SingleAnswer(places, evidence);
+    answer.location.y = 2.0;
+    const LocalizeResult single = answer;
+    TrackState next;
+    ASSERT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 2000 * k, params, 4, &answer, &next, nullptr, nullptr,
+                              nullptr, &network));
+    if (k == 0) EXPECT_EQ(answer.location.y, single.location.y) << "a fresh track answers the scan alone";
+    if (k > 0) EXPECT_EQ(answer.location.y, 0.0) << "a continuing one is on the network";
+    state = next;
+  }
+  // 140 m in 2 s: the track restarts at the scan's own answer, which stays where the scan put it.
+  const std::vector<PlaceEvidence> far = EvidenceAround(places, 170.0, 1);
+  LocalizeResult single = SingleAnswer(places, far);
+  single.location.y = 2.0;
+  LocalizeResult answer = single;
+  TrackState next;
+  EXPECT_TRUE(AdvanceTrack(places, far, state, 2.0, 10000, params, 4, &answer, &next, nullptr, nullptr, nullptr,
+                           &network));
+  EXPECT_EQ(answer.location.x, single.location.x);
+  EXPECT_EQ(answer.location.y, single.location.y);
+  EXPECT_EQ(answer.location.floor, 1);
+}
+
 TEST(TrackFilterTest, AStepWithinWalkingReachIsNotARestart) {
   const std::vector<Location> places = Corridor();
   TrackState state;
@@ -605,6 +681,16 @@ TEST(TrackFilterTest, ValidateRefusesOutOfRangeParameters) {
     p = TrackParams{};
     p.noise_per_radius = weight;
     EXPECT_FALSE(p.Validate().ok()) << weight;
+  }
+  for (double share : {-0.1, 1.1, std::nan("")}) {
+    p = TrackParams{};
+    p.network_share = share;
+    EXPECT_FALSE(p.Validate().ok()) << share;
+  }
+  for (double gate : {0.0, -1.0, 51.0, std::nan("")}) {
+    p = TrackParams{};
+    p.network_gate_m = gate;
+    EXPECT_FALSE(p.Validate().ok()) << gate;
   }
 }
 
