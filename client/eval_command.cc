@@ -172,6 +172,8 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
                    {"noise_per_radius", fit.params.noise_per_radius},
                    {"single_share", fit.params.single_share},
                    {"heading_weight", fit.params.heading_weight},
+                   {"network_share", fit.params.network_share},
+                   {"network_gate_m", fit.params.network_gate_m},
                    {"folds", fit.folds},
                    {"worst_fold_ratio", fit.worst_fold_ratio},
                    {"held_out_steps", fit.held_out_steps},
