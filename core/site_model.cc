@@ -276,7 +276,7 @@ size_t SiteModel::MemoryBytes() const {
            (m.tree.marginal.capacity() + m.tree.given_parent_off.capacity() + m.tree.given_parent_on.capacity()) *
                sizeof(double);
   bytes += (m.child_offsets.capacity() + m.children.capacity()) * sizeof(uint32_t);
-  bytes += m.place_headings.capacity() * sizeof(float);
+  bytes += m.place_headings.capacity() * sizeof(float) + m.walked_network.MemoryBytes();
   for (const std::string& b : m.encoder.vocabulary().bssids()) bytes += sizeof(std::string) + b.capacity() + 32;
   return bytes;
 }

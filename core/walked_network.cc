@@ -85,6 +85,9 @@ WalkedNetwork WalkedNetwork::FromWalks(const std::vector<LabelledScan>& scans) {
     }
     flush();
   }
+  // At their exact sizes, as a model read from its file holds them.
+  network.points_.shrink_to_fit();
+  network.starts_.shrink_to_fit();
   network.BuildIndex();
   return network;
 }
