@@ -46,6 +46,8 @@ class PlaceDatabase {
   // The indices into floors() of `building`'s floors, increasing (empty when it has none): an
   // answer weighs one building's floors without a pass over the site's.
   std::pair<const uint32_t*, const uint32_t*> FloorsOf(int32_t building) const;
+  // The distinct buildings of the places, increasing.
+  const std::vector<int32_t>& buildings() const { return floor_buildings_; }
   // Locations of the samples (entry num_places() + i), or empty when unknown (older model files).
   const std::vector<Location>& sample_locations() const { return sample_locations_; }
 

@@ -16,15 +16,12 @@ PlacesByArea::PlacesByArea(const PlaceDatabase& places) {
   std::vector<uint32_t> next(floor_offsets_.begin(), floor_offsets_.end() - 1);
   for (uint32_t p = 0; p < n; ++p) floor_places_[next[floor_of_place[p]]++] = p;
 
-  for (const auto& floor : floors) buildings_.push_back(floor.first);
-  std::sort(buildings_.begin(), buildings_.end());
-  buildings_.erase(std::unique(buildings_.begin(), buildings_.end()), buildings_.end());
-  buildings_.shrink_to_fit();
+  buildings_ = places.buildings();
   building_offsets_.assign(buildings_.size() + 1, 0);
   std::vector<uint32_t> building_of_floor(floors.size());
-  for (size_t f = 0; f < floors.size(); ++f) {
-    building_of_floor[f] = static_cast<uint32_t>(
-        std::lower_bound(buildings_.begin(), buildings_.end(), floors[f].first) - buildings_.begin());
+  for (size_t b = 0; b < buildings_.size(); ++b) {
+    const auto [first, last] = places.FloorsOf(buildings_[b]);
+    for (const uint32_t* f = first; f != last; ++f) building_of_floor[*f] = static_cast<uint32_t>(b);
   }
   for (uint32_t p = 0; p < n; ++p) ++building_offsets_[building_of_floor[floor_of_place[p]] + 1];
   for (size_t b = 0; b < buildings_.size(); ++b) building_offsets_[b + 1] += building_offsets_[b];
