@@ -40,7 +40,13 @@ if(FABLOC_CLIENT_TESTS AND TARGET fabloc-server)
   target_compile_definitions(client_tests PRIVATE ${FABLOC_TEST_DEFS}
     FABLOC_SERVER_BIN="$<TARGET_FILE:fabloc-server>" FABLOC_CLI_BIN="$<TARGET_FILE:fabloc>")
   add_dependencies(client_tests fabloc-server fabloc)
-  gtest_discover_tests(client_tests DISCOVERY_TIMEOUT 120 PROPERTIES TIMEOUT ${FABLOC_INTEGRATION_TEST_TIMEOUT} RUN_SERIAL TRUE)
+  # The eval tests run `fabloc eval` alone (no server, no port, no deadline), the longest tests of
+  # the suite: they run beside others. The rest start servers and time requests: one at a time.
+  set(FABLOC_CLIENT_PARALLEL_TESTS "EvalCommandTest.*:EvalReportTest.*")
+  gtest_discover_tests(client_tests DISCOVERY_TIMEOUT 120 TEST_FILTER "${FABLOC_CLIENT_PARALLEL_TESTS}"
+    PROPERTIES TIMEOUT ${FABLOC_INTEGRATION_TEST_TIMEOUT})
+  gtest_discover_tests(client_tests DISCOVERY_TIMEOUT 120 TEST_FILTER "-${FABLOC_CLIENT_PARALLEL_TESTS}"
+    PROPERTIES TIMEOUT ${FABLOC_INTEGRATION_TEST_TIMEOUT} RUN_SERIAL TRUE)
 endif()
 
 # The dashboard and the eval report in headless Chromium (tests/browser/); screenshots go to

@@ -30,7 +30,10 @@ if command -v ccache >/dev/null 2>&1; then
   launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 fi
 
+# -g1: line tables only, enough for a crash's stack (function, file, line) at half the object size.
+debug_flags="-O2 -g1 -DNDEBUG"
 CC="${CC:-clang}" CXX="${CXX:-clang++}" cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$debug_flags" -DCMAKE_C_FLAGS_RELWITHDEBINFO="$debug_flags" \
   -DFABLOC_BUILD_FUZZERS=ON -DFABLOC_BUILD_TESTS=OFF -DFABLOC_BUILD_BENCH=OFF "${launcher[@]}" >/dev/null
 cmake --build "$build_dir" -j"$jobs" --target "${targets[@]}"
 

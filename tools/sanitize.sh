@@ -23,7 +23,11 @@ if command -v ccache >/dev/null 2>&1; then
   launcher=(-DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 fi
 
+# -g1: line tables only, all a sanitizer's report needs (function, file, line); full debug
+# information (-g) made the objects twice as large and this build's compiles about 1.7x as long.
+debug_flags="-O2 -g1 -DNDEBUG"
 cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DFABLOC_SANITIZE="$sanitize" \
+  -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="$debug_flags" -DCMAKE_C_FLAGS_RELWITHDEBINFO="$debug_flags" \
   -DFABLOC_BUILD_BENCH=OFF -DFABLOC_BUILD_TESTS=ON "${launcher[@]}" >/dev/null
 cmake --build "$build_dir" -j"$jobs"
 
