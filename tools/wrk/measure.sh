@@ -24,10 +24,11 @@
 # FABLOC_CLI: the `fabloc` binary that drives gRPC (default BUILD_DIR/bin/fabloc).
 # FABLOC_SERVER: the `fabloc-server` binary measured (default BUILD_DIR/bin/fabloc-server), e.g.
 # one built before a change, for paired runs with the same load generator.
-# FABLOC_MEASURE_PROFILE=1: also samples the server with `perf record` during the HTTP and gRPC
-# localize rows and prints where its CPU went: the engine (core's fabloc:: functions and libm),
-# the kernel (network, scheduling), and the rest of user space (HTTP/gRPC stacks, JSON, malloc),
-# with the largest symbols of each run.
+# FABLOC_MEASURE_PROFILE=1: also samples the server with `perf record --call-graph` during the
+# HTTP and gRPC localize rows and prints where its CPU went, each sample counted for the code that
+# caused it (tools/wrk/profile_split.py): the engine (all under SiteModel::Localize), fabloc's
+# server code (JSON, the hand-off to the pool, metrics, ...), the HTTP or gRPC stack (with the
+# kernel work each asks for), and the kernel's flat share, with fabloc's largest server functions.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 build=${1:-build}
@@ -174,7 +175,7 @@ start_profile() {
   profile_pid=
   [ "${FABLOC_MEASURE_PROFILE:-0}" = 1 ] || return 0
   case $1 in *localize) ;; *) return 0 ;; esac
-  perf record -q -F 499 -p "$pid" -o "$work/$1.perf" >/dev/null 2>&1 &
+  perf record -q -F 499 --call-graph dwarf,8192 -p "$pid" -o "$work/$1.perf" >/dev/null 2>&1 &
   profile_pid=$!
   profiled+=("$1")
 }
@@ -184,37 +185,10 @@ stop_profile() {
   wait "$profile_pid" 2>/dev/null || true
   profile_pid=
 }
-# "engine E %, kernel K %, other user space U %" and the largest symbols, from a perf file; with
-# the row's server CPU per request (us) also what the engine and the rest cost per request.
+# Where the server's CPU went during a profiled row, split by the code that caused each sample
+# (tools/wrk/profile_split.py), with the row's server CPU per request (us) in microseconds too.
 profile_summary() {
-  perf report -i "$1" --stdio --no-children --sort dso,sym -g none --percent-limit 0 2>/dev/null |
-    python3 -c '
-import re, sys
-cpu_us = float(sys.argv[1]) if len(sys.argv) > 1 and sys.argv[1] else 0.0
-shares = {"engine": 0.0, "kernel": 0.0, "other user space": 0.0}
-top = []
-for line in sys.stdin:
-    m = re.match(r"\s*([\d.]+)%\s+(\S+)\s+\[(.)\]\s+(.*)$", line)
-    if not m:
-        continue
-    pct, dso, kind, sym = float(m.group(1)), m.group(2), m.group(3), m.group(4).strip()
-    if kind == "k" or dso.startswith("[kernel"):
-        part = "kernel"
-    elif dso.startswith("libm.") or (sym.startswith("fabloc::") and not sym.startswith("fabloc::server::")):
-        part = "engine"
-    else:
-        part = "other user space"
-    shares[part] += pct
-    top.append((pct, part, sym[:60]))
-total = sum(shares.values()) or 1.0
-line = ", ".join(f"{k} {v:.0f} %" for k, v in shares.items())
-if cpu_us > 0:
-    engine = cpu_us * shares["engine"] / total
-    line += f"; of {cpu_us:.0f} us per request, engine {engine:.0f} us, the rest {cpu_us - engine:.0f} us"
-print(line)
-for pct, part, sym in sorted(top, reverse=True)[:6]:
-    print(f"    {pct:5.1f} %  {part:16s} {sym}")
-' "${2:-}"
+  perf script -i "$1" -F ip,sym,dso 2>/dev/null | python3 "$here/profile_split.py" "${2:-}"
 }
 
 run_wrk nginx "http://127.0.0.1:$nginx_port/"
@@ -264,6 +238,6 @@ echo "p99 at 80 % of the closed-loop load (open loop): HTTP $http_open_p99 ms at
 echo "batch scans/s / single localize requests/s: HTTP $(ratio "$http_batch_sps" "$http_rps"), gRPC $(ratio "$grpc_batch_sps" "$grpc_rps"); server CPU per scan, batch / single: HTTP $(ratio "${cpu_us[http_batch]}" "${cpu_us[http_localize]}"), gRPC $(ratio "${cpu_us[grpc_batch]}" "${cpu_us[grpc_localize]}")"
 echo "load average: $(cut -d' ' -f1-3 /proc/loadavg)"
 for name in "${profiled[@]}"; do
-  echo "profile of the server during $name (perf, user + kernel samples): $(profile_summary "$work/$name.perf" "${cpu_us[$name]}")"
+  echo "profile of the server during $name (perf, user + kernel samples, by the code that caused them): $(profile_summary "$work/$name.perf" "${cpu_us[$name]}")"
 done
 curl -s "http://127.0.0.1:$http/metrics" | grep -E '^fabloc_(rejected_total|site_model_bytes)' || true
