@@ -6,7 +6,9 @@
 // and takes every RSSI shift of the query at once (LocalizeAtBestShift; Localize is one shift). It
 // adds M term by term: for each access point of the query, its postings (the scans that heard it,
 // in scan order) add min(q_i, b_i) at every shift into the scan's eight float lanes, one per shift
-// (knn_lanes.h: AVX2 where there is, else scalar; a scan's lanes are 32 bytes). The scans are
+// (knn_lanes.h: AVX2 where there is, else scalar; a scan's lanes are 32 bytes); at one shift alone
+// (Localize, and a site whose fitted gain range is 0) into one float per scan, the same bits as
+// lane 0 of the eight in an eighth of the memory, so that a block's sums stay in L1. The scans are
 // taken in blocks whose lanes stay in cache, the blocks whose loudest readings can share most with
 // the query first; a block is skipped when even those put all its scans beyond the bound below at
 // every shift. Per shift, a scan's lanes give an approximate distance within a proven error e of
@@ -23,7 +25,8 @@
 // This replaced a document-at-a-time search (postings strongest first, each scan met scored
 // exactly from its readings, bounds pruning what could no longer enter, the shifts after the first
 // cut at a ceiling above the first's mean distance): it met fewer postings but scored thousands of
-// scans exactly per query, at five shifts. For one shift alone it was faster (README, Speed).
+// scans exactly per query, at five shifts. For one shift alone it was faster than the eight lanes,
+// not than the one-float lanes (README, Speed).
 #include "core/knn.h"
 
 #include <algorithm>
@@ -397,14 +400,26 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
     const size_t block_met = met_count;
     for (size_t i = 0; i < terms; ++i) {
       const uint32_t* offsets = block_offsets.data() + static_cast<size_t>(known[i].ap) * (blocks + 1) + b;
-      met_count += AddMinToLanes(posting_scans.data() + offsets[0], posting_values.data() + offsets[0],
-                                 offsets[1] - offsets[0], query_lanes.data() + i * kKnnLanes, lanes.get(),
-                                 met.data() + met_count);
+      const uint32_t* scans = posting_scans.data() + offsets[0];
+      const float* values = posting_values.data() + offsets[0];
+      if constexpr (kShifts == 1) {
+        met_count += AddMinToLane(scans, values, offsets[1] - offsets[0], query_lanes[i * kKnnLanes], lanes.get(),
+                                  met.data() + met_count);
+      } else {
+        met_count += AddMinToLanes(scans, values, offsets[1] - offsets[0], query_lanes.data() + i * kKnnLanes,
+                                   lanes.get(), met.data() + met_count);
+      }
     }
     for (size_t from = block_met; from < met_count; from += kReachingChunk) {
       const size_t count = std::min(kReachingChunk, met_count - from);
-      const size_t found = TakeReachingScans(met.data() + from, count, lanes.get(), scan_sums.data(), query_sums,
-                                             reach, reaching.data());
+      size_t found = 0;
+      if constexpr (kShifts == 1) {
+        found = TakeReachingScansAtOneShift(met.data() + from, count, lanes.get(), scan_sums.data(), query_sums[0],
+                                            reach[0], reaching.data());
+      } else {
+        found = TakeReachingScans(met.data() + from, count, lanes.get(), scan_sums.data(), query_sums, reach,
+                                  reaching.data());
+      }
       for (size_t r = 0; r < found; ++r) {
         const ReachingScan& scan = reaching[r];
         const double scan_sum = scan_spans[scan.scan].sum;

@@ -17,6 +17,14 @@ constexpr float kRoundingAllowance = 1.0f + 0x1p-18f;
 
 std::atomic<KnnLaneKernel> chosen_kernel{KnnLaneKernel::kBest};
 
+// The lanes' test at one lane (knn_lanes.h).
+inline bool Reaches(float sum, float query_sum, float scan_sum, float reach) {
+  const float total = query_sum + scan_sum;
+  const float need = reach * total;
+  const float have = (sum + sum) * kRoundingAllowance;
+  return have >= need;
+}
+
 size_t AddMinScalar(const uint32_t* scans, const float* values, size_t count, const float* query, float* lanes,
                     uint32_t* met) {
   size_t appended = 0;
@@ -38,10 +46,7 @@ size_t TakeReachingScalar(const uint32_t* met, size_t count, float* lanes, const
     float* m = lanes + static_cast<size_t>(s) * kKnnLanes;
     uint32_t shifts = 0;
     for (size_t j = 0; j < kKnnLanes; ++j) {
-      const float total = query_sums[j] + scan_sums[s];
-      const float need = reach[j] * total;
-      const float have = (m[j] + m[j]) * kRoundingAllowance;
-      shifts |= static_cast<uint32_t>(have >= need) << j;
+      shifts |= static_cast<uint32_t>(Reaches(m[j], query_sums[j], scan_sums[s], reach[j])) << j;
     }
     if (shifts != 0) {
       out[written].scan = s;
@@ -121,6 +126,34 @@ size_t AddMinToLanes(const uint32_t* scans, const float* values, size_t count, c
   if (UseAvx2()) return AddMinAvx2(scans, values, count, query, lanes, met);
 #endif
   return AddMinScalar(scans, values, count, query, lanes, met);
+}
+
+size_t AddMinToLane(const uint32_t* scans, const float* values, size_t count, float query, float* lane,
+                    uint32_t* met) {
+  size_t appended = 0;
+  for (size_t i = 0; i < count; ++i) {
+    float& m = lane[scans[i]];
+    met[appended] = scans[i];  // kept only if the scan is met here first (no branch to mispredict)
+    appended += m == 0.0f;
+    m += std::min(query, values[i]);
+  }
+  return appended;
+}
+
+size_t TakeReachingScansAtOneShift(const uint32_t* met, size_t count, float* lane, const float* scan_sums,
+                                   float query_sum, float reach, ReachingScan* out) {
+  size_t written = 0;
+  for (size_t i = 0; i < count; ++i) {
+    const uint32_t s = met[i];
+    if (Reaches(lane[s], query_sum, scan_sums[s], reach)) {
+      out[written].scan = s;
+      out[written].shifts = 1;
+      out[written].lanes[0] = lane[s];
+      ++written;
+    }
+    lane[s] = 0.0f;
+  }
+  return written;
 }
 
 size_t TakeReachingScans(const uint32_t* met, size_t count, float* lanes, const float* scan_sums,

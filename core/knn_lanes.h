@@ -4,7 +4,8 @@
 // two loops are most of a query's cost, so they run eight lanes at once: with AVX2 where the
 // processor has it (chosen at run time; the build targets x86-64-v2), else a scalar loop. Both give
 // the same bits: lane by lane the same float operations in the same order, and no fused
-// multiply-add.
+// multiply-add. A query at one shift has a one-float-per-scan layout of its own (AddMinToLane,
+// TakeReachingScansAtOneShift), whose sums and test are lane 0's bit for bit.
 #pragma once
 
 #include <cstddef>
@@ -38,6 +39,13 @@ struct ReachingScan {
   float lanes[kKnnLanes];
 };
 
+// AddMinToLanes for a query at one shift: lane[scans[i]] += min(query, values[i]), one float per
+// scan (a quarter of a cache line holds sixteen scans, where the eight-lane layout holds two), the
+// same float operations as lane 0 of AddMinToLanes. A scan whose lane was 0 before is appended to
+// `met`.
+size_t AddMinToLane(const uint32_t* scans, const float* values, size_t count, float query, float* lane,
+                    uint32_t* met);
+
 // For each scan s of met[0 .. count): whether, at some shift j, 2 M (1 + 2^-18) >= reach[j] *
 // (query_sums[j] + scan_sums[s]) with M = lanes[s * 8 + j], evaluated in floats. Those scans are
 // written to `out` with the shifts where it holds (the factor covers the float rounding: the test
@@ -45,5 +53,10 @@ struct ReachingScan {
 // Returns how many were written.
 size_t TakeReachingScans(const uint32_t* met, size_t count, float* lanes, const float* scan_sums,
                          const float* query_sums, const float* reach, ReachingScan* out);
+
+// TakeReachingScans for one shift over AddMinToLane's lanes (one float per scan): the same test,
+// evaluated as lane 0 of it; a scan written has shifts 1 and its sum in lanes[0].
+size_t TakeReachingScansAtOneShift(const uint32_t* met, size_t count, float* lane, const float* scan_sums,
+                                   float query_sum, float reach, ReachingScan* out);
 
 }  // namespace fabloc

@@ -89,6 +89,31 @@ TEST_F(KnnLanesTest, AddMinSumsTheLeastOfQueryAndValueLaneByLaneAndListsEachScan
   }
 }
 
+// The one-shift layout (one float per scan) sums each lane j exactly as lane j of the eight: the
+// same bits, the same scans met in the same order.
+TEST_F(KnnLanesTest, OneShiftAddMinGivesTheBitsOfEachLaneOfTheEight) {
+  std::mt19937 rng(6);
+  constexpr uint32_t kScans = 300;
+  const Postings p = RandomPostings(rng, 2000, kScans);
+  const std::vector<float> q = RandomQuery(rng);
+  AlignedLanes lanes(kScans);
+  std::vector<uint32_t> met(kScans + 1);
+  const size_t count = AddMinToLanes(p.scans.data(), p.values.data(), p.scans.size(), q.data(), lanes.data, met.data());
+  for (size_t j = 0; j < kKnnLanes; ++j) {
+    std::vector<float> lane(kScans, 0.0f);
+    std::vector<uint32_t> lane_met(kScans + 1);
+    const size_t half = p.scans.size() / 2;
+    size_t lane_count = AddMinToLane(p.scans.data(), p.values.data(), half, q[j], lane.data(), lane_met.data());
+    lane_count += AddMinToLane(p.scans.data() + half, p.values.data() + half, p.scans.size() - half, q[j],
+                               lane.data(), lane_met.data() + lane_count);
+    ASSERT_EQ(lane_count, count) << "lane " << j;
+    EXPECT_TRUE(std::equal(met.begin(), met.begin() + static_cast<ptrdiff_t>(count), lane_met.begin())) << "lane " << j;
+    for (uint32_t s = 0; s < kScans; ++s) {
+      EXPECT_EQ(std::memcmp(&lane[s], lanes.data + s * kKnnLanes + j, sizeof(float)), 0) << "lane " << j << " scan " << s;
+    }
+  }
+}
+
 // Lanes summed from random postings, and per lane a reach from tight to loose, some exactly at a
 // scan's threshold.
 struct ReachingCase {
@@ -171,6 +196,42 @@ TEST_F(KnnLanesTest, ReachingScansAreThoseWhoseExactTestHoldsAndTheKernelsAgree)
     for (size_t i = 0; i < by_kernel[0].size(); ++i) {
       EXPECT_EQ(by_kernel[0][i].scan, by_kernel[1][i].scan);
       EXPECT_EQ(by_kernel[0][i].shifts, by_kernel[1][i].shifts) << "scan " << by_kernel[0][i].scan;
+    }
+  }
+}
+
+// The one-shift test, given lane j's sums, query sum and reach, writes exactly the scans whose bit j
+// the eight-lane test sets, with their sums, and zeroes the lane (lane 2 has a scan at the threshold).
+TEST_F(KnnLanesTest, OneShiftReachingScansAreThoseOfEachLaneOfTheEight) {
+  std::mt19937 rng(10);
+  constexpr uint32_t kScans = 500;
+  ReachingCase c = RandomReachingCase(rng, kScans);
+  c.reach[6] = -std::numeric_limits<float>::infinity();
+  AlignedLanes lanes(kScans);
+  std::copy(c.lanes.begin(), c.lanes.end(), lanes.data);
+  std::vector<ReachingScan> all(kScans);
+  all.resize(TakeReachingScans(c.met.data(), kScans, lanes.data, c.scan_sums.data(), c.query_sums.data(),
+                               c.reach.data(), all.data()));
+  for (size_t j = 0; j < kKnnLanes; ++j) {
+    std::vector<float> lane(kScans);
+    for (uint32_t s = 0; s < kScans; ++s) lane[s] = c.lanes[s * kKnnLanes + j];
+    std::vector<ReachingScan> out(kScans);
+    out.resize(TakeReachingScansAtOneShift(c.met.data(), kScans, lane.data(), c.scan_sums.data(), c.query_sums[j],
+                                           c.reach[j], out.data()));
+    EXPECT_TRUE(std::all_of(lane.begin(), lane.end(), [](float v) { return v == 0.0f; }));
+    std::vector<uint32_t> want, got;
+    for (const ReachingScan& r : all) {
+      if (r.shifts >> j & 1) want.push_back(r.scan);
+    }
+    for (const ReachingScan& r : out) {
+      got.push_back(r.scan);
+      EXPECT_EQ(r.shifts, 1u);
+      EXPECT_EQ(std::memcmp(&r.lanes[0], c.lanes.data() + r.scan * kKnnLanes + j, sizeof(float)), 0);
+    }
+    EXPECT_EQ(got, want) << "lane " << j;
+    if (j == 2) {
+      ASSERT_FALSE(got.empty());
+      EXPECT_EQ(got[0], 0u) << "the scan at the threshold itself";
     }
   }
 }

@@ -545,6 +545,36 @@ TEST(KnnTest, TheScalarAndTheVectorLanesGiveTheSameAnswers) {
   }
 }
 
+// A site's answer at one shift comes from the one-shift search (one float per scan, knn_lanes.h);
+// the same shift repeated goes through the all-shifts search (eight lanes a scan), whose first
+// copy wins the tie: the two give the same answer bit for bit, with either kernel.
+TEST(KnnTest, TheOneShiftSearchAgreesWithTheAllShiftsSearchAtTheSameShift) {
+  StatusOr<std::vector<LabelledScan>> all = LoadUjiCsvFile(FABLOC_SOURCE_DIR "/data/ujiindoorloc-training.csv.gz");
+  ASSERT_TRUE(all.ok()) << all.status().ToString();
+  std::vector<LabelledScan> train, held_out;
+  for (size_t i = 0; i < all->size(); ++i) (i % 173 == 0 ? held_out : train).push_back((*all)[i]);
+  ASSERT_GT(held_out.size(), 50u);
+  for (int k : {1, 11}) {
+    KnnOptions options;
+    options.k = k;
+    std::unique_ptr<KnnLocalizer> knn = MustBuild(train, options);
+    ASSERT_NE(knn, nullptr);
+    for (KnnLaneKernel kernel : {KnnLaneKernel::kBest, KnnLaneKernel::kScalar}) {
+      UseKnnLaneKernel(kernel);
+      for (double shift : {0.0, -6.0, 7.5}) {
+        const std::vector<double> one = {shift}, twice = {shift, shift}, eight(KnnLocalizer::kMaxShifts, shift);
+        for (size_t q = 0; q < held_out.size(); ++q) {
+          const std::string what = "k " + std::to_string(k) + " shift " + std::to_string(shift) + " scan " + std::to_string(q);
+          const StatusOr<KnnAnswer> alone = knn->LocalizeAtBestShift(held_out[q].readings, one);
+          ExpectSameAnswer(knn->LocalizeAtBestShift(held_out[q].readings, twice), alone, what);
+          ExpectSameAnswer(knn->LocalizeAtBestShift(held_out[q].readings, eight), alone, what);
+        }
+      }
+    }
+    UseKnnLaneKernel(KnnLaneKernel::kBest);
+  }
+}
+
 // The gain search's shifts at range r, and lists of other lengths (1 to kMaxShifts) and orders: one
 // whose first shift is far from the best, and one of shifts so close that the best wins by a hair
 // (mean distances a few ulps to 1e-6 apart, far below the float lanes' rounding: the exact scores
