@@ -22,6 +22,14 @@
 // pass over every scan, bit for bit. Scans sharing no access point are at distance exactly 1 and
 // enter, lowest index first, only when the bound reaches 1.
 //
+// At one shift, once the bound is set, a block's least promising access points of the query (the
+// least min(q, block peak)) are left out of it while together they could add at most half of what a
+// scan needs to come within the bound: a scan hearing only them is beyond it, and each scan met
+// through the others is credited with their most (rounded up) before the lanes' test; the lanes then
+// bound its distance from below rather than approximate it, so a scan that passes is scored exactly
+// on the spot and its exact distance feeds the bound (its error is 0). At several shifts this did
+// not pay (README, Speed).
+//
 // This replaced a document-at-a-time search (postings strongest first, each scan met scored
 // exactly from its readings, bounds pruning what could no longer enter, the shifts after the first
 // cut at a ceiling above the first's mean distance): it met fewer postings but scored thousands of
@@ -54,6 +62,10 @@ constexpr double kPruneMargin = 1e-9;
 // them.
 constexpr size_t kBlockScans = 2048;
 constexpr size_t kReachingChunk = 64;
+// At one shift, a block's least promising access points are left out while together they could add
+// at most this share of what a scan needs to come within the bound (knn.cc's top comment). A speed
+// setting (0.25, 0.5 and 1 tried on localize_bench's RawKnn, UJIIndoorLoc and WiFine).
+constexpr double kLeftOutShareOfReach = 0.5;
 
 struct AlignedDelete {
   void operator()(float* p) const { ::operator delete[](p, std::align_val_t(64)); }
@@ -389,6 +401,38 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
     if (reachable[0] > 0.0) block_order.emplace_back(-reachable[0], static_cast<uint32_t>(b));
   }
   std::sort(block_order.begin(), block_order.end());
+  // At one shift, marks in term_left_out the terms left out of block b, least promising (the least
+  // min(q, peak)) first, while all of them together could add at most half of what a scan needs to
+  // come within the bound (a scan hearing only them is then beyond it), and sets `allowance` to that
+  // sum (widened like the block's own test, rounded up); returns how many. None before the bound is
+  // set, and none at several shifts (there it did not pay: README, Speed).
+  thread_local std::vector<std::pair<double, uint32_t>> term_order;
+  thread_local std::vector<char> term_left_out;
+  term_left_out.assign(terms, 0);
+  float allowance = 0.0f;
+  const double widening = 1.0 + static_cast<double>(terms + 2) * std::numeric_limits<float>::epsilon();
+  auto leave_out_least_promising = [&](size_t b) -> size_t {
+    if (kShifts > 1 || !(bound[0] < 1.0)) return 0;
+    std::fill(term_left_out.begin(), term_left_out.end(), 0);
+    term_order.clear();
+    for (size_t i = 0; i < terms; ++i) {
+      const double peak = block_peaks[static_cast<size_t>(known[i].ap) * blocks + b];
+      term_order.emplace_back(std::min(static_cast<double>(query_lanes[i * kKnnLanes]), peak), static_cast<uint32_t>(i));
+    }
+    std::sort(term_order.begin(), term_order.end());
+    double sum = 0.0;
+    size_t count = 0;
+    for (; count < terms; ++count) {
+      const double u = (sum + term_order[count].first) * widening / kLeftOutShareOfReach;
+      if (!(1.0 - 2.0 * u / (query_sum[0] + u) > bound[0])) break;
+      sum += term_order[count].first;
+      term_left_out[term_order[count].second] = 1;
+    }
+    const double most = sum * widening;
+    allowance = static_cast<float>(most);
+    if (static_cast<double>(allowance) < most) allowance = std::nextafter(allowance, std::numeric_limits<float>::infinity());
+    return count;
+  };
   size_t met_count = 0;
   for (const auto& [unused, b] : block_order) {
     bool hopeless = true;
@@ -397,8 +441,14 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
       hopeless &= 1.0 - 2.0 * u / (query_sum[j] + u) > bound[j];
     }
     if (hopeless) continue;
+    // The block's least promising access points of the query, while even all of them together put
+    // a scan hearing only them farther than the bound at every shift, are left out: their postings
+    // are not added, and each scan met through the others is credited with what they could add at
+    // most (`allowance`), then scored exactly if it still reaches.
     const size_t block_met = met_count;
+    const size_t left_out = leave_out_least_promising(b);
     for (size_t i = 0; i < terms; ++i) {
+      if (term_left_out[i]) continue;
       const uint32_t* offsets = block_offsets.data() + static_cast<size_t>(known[i].ap) * (blocks + 1) + b;
       const uint32_t* scans = posting_scans.data() + offsets[0];
       const float* values = posting_values.data() + offsets[0];
@@ -408,6 +458,11 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
       } else {
         met_count += AddMinToLanes(scans, values, offsets[1] - offsets[0], query_lanes.data() + i * kKnnLanes,
                                    lanes.get(), met.data() + met_count);
+      }
+    }
+    if constexpr (kShifts == 1) {
+      if (left_out > 0) {
+        for (size_t m = block_met; m < met_count; ++m) lanes[met[m]] += allowance;
       }
     }
     for (size_t from = block_met; from < met_count; from += kReachingChunk) {
@@ -423,9 +478,14 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
       for (size_t r = 0; r < found; ++r) {
         const ReachingScan& scan = reaching[r];
         const double scan_sum = scan_spans[scan.scan].sum;
+        // With access points left out, the lanes hold a bound, not an approximation: the exact
+        // distances stand in for the approximate ones (their error is 0).
+        double scored_exactly[kShifts];
+        if (left_out > 0) Distances<kShifts>(scan.scan, query_value.data(), query_sum, scored_exactly);
         for (size_t j = 0; j < shifts; ++j) {
           if ((scan.shifts >> j & 1) == 0) continue;
-          const double approximate = 1.0 - 2.0 * static_cast<double>(scan.lanes[j]) / (query_sum[j] + scan_sum);
+          const double approximate = left_out > 0 ? scored_exactly[j]
+                                                  : 1.0 - 2.0 * static_cast<double>(scan.lanes[j]) / (query_sum[j] + scan_sum);
           if (!(approximate <= bound[j])) continue;
           candidates[j].emplace_back(approximate, scan.scan);
           std::vector<double>& heap = kept[j];
