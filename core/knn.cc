@@ -412,8 +412,8 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   float allowance = 0.0f;
   const double widening = 1.0 + static_cast<double>(terms + 2) * std::numeric_limits<float>::epsilon();
   auto leave_out_least_promising = [&](size_t b) -> size_t {
-    if (kShifts > 1 || !(bound[0] < 1.0)) return 0;
     std::fill(term_left_out.begin(), term_left_out.end(), 0);
+    if (kShifts > 1 || !(bound[0] < 1.0)) return 0;
     term_order.clear();
     for (size_t i = 0; i < terms; ++i) {
       const double peak = block_peaks[static_cast<size_t>(known[i].ap) * blocks + b];
@@ -441,10 +441,8 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
       hopeless &= 1.0 - 2.0 * u / (query_sum[j] + u) > bound[j];
     }
     if (hopeless) continue;
-    // The block's least promising access points of the query, while even all of them together put
-    // a scan hearing only them farther than the bound at every shift, are left out: their postings
-    // are not added, and each scan met through the others is credited with what they could add at
-    // most (`allowance`), then scored exactly if it still reaches.
+    // The postings of the access points left out are not added; the scans met are credited with
+    // `allowance` instead, and scored exactly if they still reach.
     const size_t block_met = met_count;
     const size_t left_out = leave_out_least_promising(b);
     for (size_t i = 0; i < terms; ++i) {
