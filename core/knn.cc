@@ -405,7 +405,7 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   // min(q, peak)) first, while all of them together could add at most half of what a scan needs to
   // come within the bound (a scan hearing only them is then beyond it), and sets `allowance` to that
   // sum (widened like the block's own test, rounded up); returns how many. None before the bound is
-  // set, and none at several shifts (there it did not pay: README, Speed).
+  // set, and none at several shifts (there it did not pay: docs/speed-history.md).
   thread_local std::vector<std::pair<double, uint32_t>> term_order;
   thread_local std::vector<char> term_left_out;
   term_left_out.assign(terms, 0);
