@@ -40,7 +40,7 @@ struct ReachingScan {
 };
 
 // AddMinToLanes for a query at one shift: lane[scans[i]] += min(query, values[i]), one float per
-// scan (a quarter of a cache line holds sixteen scans, where the eight-lane layout holds two), the
+// scan (a cache line holds sixteen scans, where the eight-lane layout holds two), the
 // same float operations as lane 0 of AddMinToLanes. A scan whose lane was 0 before is appended to
 // `met`.
 size_t AddMinToLane(const uint32_t* scans, const float* values, size_t count, float query, float* lane,
