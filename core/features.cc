@@ -46,6 +46,12 @@ int32_t Vocabulary::Find(const std::string& bssid) const {
   return it == index_.end() ? -1 : it->second;
 }
 
+size_t Vocabulary::MemoryBytes() const {
+  size_t bytes = 0;
+  for (const std::string& b : bssids_) bytes += sizeof(std::string) + b.capacity() + 32;
+  return bytes;
+}
+
 FeatureEncoder::FeatureEncoder(Vocabulary vocabulary, BinOptions bins)
     : vocabulary_(std::move(vocabulary)), bins_(bins), bins_per_ap_(bins.ResolvedCount()) {}
 

@@ -40,6 +40,8 @@ class Vocabulary {
   int32_t Find(const std::string& bssid) const;
   size_t size() const { return bssids_.size(); }
   const std::vector<std::string>& bssids() const { return bssids_; }
+  // Its BSSIDs and their index, estimated (a string and a hash node a BSSID).
+  size_t MemoryBytes() const;
 
  private:
   std::vector<std::string> bssids_;

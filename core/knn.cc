@@ -146,15 +146,22 @@ double PowedRssi(double rssi_dbm, double min_rssi_dbm, double beta) {
 struct KnnLocalizer::Impl {
   KnnOptions options;
   Vocabulary vocabulary;
-  // Per access point a, the scans that heard it in scan order: posting_scans/values[ap_offsets[a] ..
-  // ap_offsets[a + 1]); those of block b (scans [b * kBlockScans, (b + 1) * kBlockScans)) from
-  // block_offsets[a * (blocks + 1) + b]. The values are at least the least normal float, so that a
-  // scan's lane 0 is nonzero once met (knn_lanes.h).
-  std::vector<uint32_t> ap_offsets;
-  std::vector<uint32_t> block_offsets;
-  // block_peaks[a * blocks + b]: the loudest value among access point a's postings in block b (0:
-  // none), which bounds what the block's scans share with a query.
-  std::vector<float> block_peaks;
+  // Per access point a, the scans that heard it in scan order, split at the blocks' bounds (block b:
+  // scans [b * kBlockScans, (b + 1) * kBlockScans)): ap_blocks[ap_block_offsets[a] ..
+  // ap_block_offsets[a + 1]) are its blocks where it was heard, in block order, each with its
+  // postings posting_scans/values[start .. the next entry's start) (a last entry closes the last)
+  // and their loudest value, which bounds what the block's scans share with a query. Only the
+  // blocks where an access point is heard are kept, so that the index grows as the postings do
+  // (a dense access points x blocks table grew with the square of the site). The values are at
+  // least the least normal float, so that a scan's lane 0 is nonzero once met (knn_lanes.h), and
+  // so a peak is positive.
+  struct BlockPostings {
+    uint32_t block = 0;
+    uint32_t start = 0;
+    float peak = 0.0f;
+  };
+  std::vector<uint32_t> ap_block_offsets;
+  std::vector<BlockPostings> ap_blocks;
   size_t blocks = 0;
   std::vector<uint32_t> posting_scans;
   std::vector<float> posting_values;
@@ -223,6 +230,7 @@ StatusOr<std::unique_ptr<KnnLocalizer>> KnnLocalizer::Build(const std::vector<La
   impl->scan_spans.resize(scans.size());
   impl->scan_readings.reserve(readings);
   impl->locations.reserve(scans.size());
+  impl->scan_readings.reserve(readings);
   std::vector<uint32_t> heard(impl->vocabulary.size() + 1, 0);
   for (size_t s = 0; s < scans.size(); ++s) {
     Impl::ScanSpan& span = impl->scan_spans[s];
@@ -238,7 +246,7 @@ StatusOr<std::unique_ptr<KnnLocalizer>> KnnLocalizer::Build(const std::vector<La
     impl->locations.push_back(scans[s].location);
   }
   for (size_t a = 0; a + 1 < heard.size(); ++a) heard[a + 1] += heard[a];
-  impl->ap_offsets = heard;
+  const std::vector<uint32_t> ap_offsets = heard;
   impl->posting_scans.resize(readings);
   impl->posting_values.resize(readings);
   for (uint32_t s = 0; s < scans.size(); ++s) {
@@ -248,26 +256,31 @@ StatusOr<std::unique_ptr<KnnLocalizer>> KnnLocalizer::Build(const std::vector<La
       impl->posting_values[slot] = std::max(impl->scan_readings[i].value, std::numeric_limits<float>::min());
     }
   }
-  // The postings were laid in scan order; each access point's split at the blocks' bounds.
+  // The postings were laid in scan order; each access point's split at the blocks' bounds, counted
+  // first so that the arrays take their exact sizes.
   impl->blocks = (scans.size() + kBlockScans - 1) / kBlockScans;
-  const size_t aps = impl->ap_offsets.size() - 1;
-  impl->block_offsets.resize(aps * (impl->blocks + 1));
+  const size_t aps = ap_offsets.size() - 1;
+  auto starts_block = [&](size_t a, uint32_t i) {
+    return i == ap_offsets[a] || impl->posting_scans[i] / kBlockScans != impl->posting_scans[i - 1] / kBlockScans;
+  };
+  size_t entries = 0;
   for (size_t a = 0; a < aps; ++a) {
-    uint32_t i = impl->ap_offsets[a];
-    for (size_t b = 0; b <= impl->blocks; ++b) {
-      while (i < impl->ap_offsets[a + 1] && impl->posting_scans[i] < b * kBlockScans) ++i;
-      impl->block_offsets[a * (impl->blocks + 1) + b] = i;
-    }
+    for (uint32_t i = ap_offsets[a]; i < ap_offsets[a + 1]; ++i) entries += starts_block(a, i);
   }
-  impl->block_peaks.assign(aps * impl->blocks, 0.0f);
+  impl->ap_block_offsets.reserve(aps + 1);
+  impl->ap_blocks.reserve(entries + 1);
+  impl->ap_block_offsets.push_back(0);
   for (size_t a = 0; a < aps; ++a) {
-    for (size_t b = 0; b < impl->blocks; ++b) {
-      const uint32_t* offsets = impl->block_offsets.data() + a * (impl->blocks + 1) + b;
-      for (uint32_t i = offsets[0]; i < offsets[1]; ++i) {
-        impl->block_peaks[a * impl->blocks + b] = std::max(impl->block_peaks[a * impl->blocks + b], impl->posting_values[i]);
+    for (uint32_t i = ap_offsets[a]; i < ap_offsets[a + 1]; ++i) {
+      if (starts_block(a, i)) {
+        impl->ap_blocks.push_back(
+            Impl::BlockPostings{static_cast<uint32_t>(impl->posting_scans[i] / kBlockScans), i, 0.0f});
       }
+      impl->ap_blocks.back().peak = std::max(impl->ap_blocks.back().peak, impl->posting_values[i]);
     }
+    impl->ap_block_offsets.push_back(static_cast<uint32_t>(impl->ap_blocks.size()));
   }
+  impl->ap_blocks.push_back(Impl::BlockPostings{static_cast<uint32_t>(impl->blocks), static_cast<uint32_t>(readings), 0.0f});
   impl->scan_sums.reserve(scans.size());
   for (const Impl::ScanSpan& span : impl->scan_spans) impl->scan_sums.push_back(static_cast<float>(span.sum));
   return std::unique_ptr<KnnLocalizer>(new KnnLocalizer(std::move(impl)));
@@ -388,17 +401,30 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   // bounds fall early; a block is skipped when even its peaks put every scan of it farther than
   // the bound at every shift: a scan sharing at most U (M <= U, M <= B) is at distance at least
   // 1 - 2 U / (Q + U).
+  // Per block b and term i, term_peaks[b * terms + i]: the loudest value of the term's access point
+  // in the block (0: not heard there), and where it is, term_blocks[b * terms + i], its entry in
+  // ap_blocks; filled from the access points' blocks, per query.
   thread_local std::vector<std::pair<double, uint32_t>> block_order;
   thread_local std::vector<double> block_reach;
+  thread_local std::vector<float> term_peaks;
+  thread_local std::vector<uint32_t> term_blocks;
   block_order.clear();
   block_reach.assign(blocks * shifts, 0.0);
-  for (size_t b = 0; b < blocks; ++b) {
-    double* reachable = block_reach.data() + b * shifts;
-    for (size_t i = 0; i < terms; ++i) {
-      const double peak = block_peaks[static_cast<size_t>(known[i].ap) * blocks + b];
+  term_peaks.assign(blocks * terms, 0.0f);
+  if (term_blocks.size() < blocks * terms) term_blocks.resize(blocks * terms);
+  for (size_t i = 0; i < terms; ++i) {
+    // Term by term, as the terms a block does not hear add exactly 0.
+    for (uint32_t e = ap_block_offsets[known[i].ap]; e < ap_block_offsets[known[i].ap + 1]; ++e) {
+      const size_t b = ap_blocks[e].block;
+      const double peak = ap_blocks[e].peak;
+      term_peaks[b * terms + i] = ap_blocks[e].peak;
+      term_blocks[b * terms + i] = e;
+      double* reachable = block_reach.data() + b * shifts;
       for (size_t j = 0; j < shifts; ++j) reachable[j] += std::min(static_cast<double>(query_lanes[i * kKnnLanes + j]), peak);
     }
-    if (reachable[0] > 0.0) block_order.emplace_back(-reachable[0], static_cast<uint32_t>(b));
+  }
+  for (size_t b = 0; b < blocks; ++b) {
+    if (block_reach[b * shifts] > 0.0) block_order.emplace_back(-block_reach[b * shifts], static_cast<uint32_t>(b));
   }
   std::sort(block_order.begin(), block_order.end());
   // At one shift, marks in term_left_out the terms left out of block b, least promising (the least
@@ -416,7 +442,7 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
     if (kShifts > 1 || !(bound[0] < 1.0)) return 0;
     term_order.clear();
     for (size_t i = 0; i < terms; ++i) {
-      const double peak = block_peaks[static_cast<size_t>(known[i].ap) * blocks + b];
+      const double peak = term_peaks[b * terms + i];
       term_order.emplace_back(std::min(static_cast<double>(query_lanes[i * kKnnLanes]), peak), static_cast<uint32_t>(i));
     }
     std::sort(term_order.begin(), term_order.end());
@@ -446,16 +472,16 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
     const size_t block_met = met_count;
     const size_t left_out = leave_out_least_promising(b);
     for (size_t i = 0; i < terms; ++i) {
-      if (term_left_out[i]) continue;
-      const uint32_t* offsets = block_offsets.data() + static_cast<size_t>(known[i].ap) * (blocks + 1) + b;
-      const uint32_t* scans = posting_scans.data() + offsets[0];
-      const float* values = posting_values.data() + offsets[0];
+      if (term_left_out[i] || term_peaks[b * terms + i] == 0.0f) continue;
+      const BlockPostings* entry = ap_blocks.data() + term_blocks[b * terms + i];
+      const uint32_t* scans = posting_scans.data() + entry[0].start;
+      const float* values = posting_values.data() + entry[0].start;
+      const uint32_t count = entry[1].start - entry[0].start;
       if constexpr (kShifts == 1) {
-        met_count += AddMinToLane(scans, values, offsets[1] - offsets[0], query_lanes[i * kKnnLanes], lanes.get(),
-                                  met.data() + met_count);
+        met_count += AddMinToLane(scans, values, count, query_lanes[i * kKnnLanes], lanes.get(), met.data() + met_count);
       } else {
-        met_count += AddMinToLanes(scans, values, offsets[1] - offsets[0], query_lanes.data() + i * kKnnLanes,
-                                   lanes.get(), met.data() + met_count);
+        met_count += AddMinToLanes(scans, values, count, query_lanes.data() + i * kKnnLanes, lanes.get(),
+                                   met.data() + met_count);
       }
     }
     if constexpr (kShifts == 1) {
@@ -622,6 +648,15 @@ StatusOr<std::vector<KnnNeighbour>> KnnLocalizer::Neighbours(const std::vector<R
     out[i] = KnnNeighbour{nearest[i].scan, nearest[i].distance, NeighbourWeight(nearest[i].distance)};
   }
   return out;
+}
+
+size_t KnnLocalizer::MemoryBytes() const {
+  const Impl& m = *impl_;
+  return sizeof(Impl) + m.vocabulary.MemoryBytes() + m.ap_block_offsets.capacity() * sizeof(uint32_t) +
+         m.ap_blocks.capacity() * sizeof(Impl::BlockPostings) + m.posting_scans.capacity() * sizeof(uint32_t) +
+         m.posting_values.capacity() * sizeof(float) + m.scan_spans.capacity() * sizeof(Impl::ScanSpan) +
+         m.scan_readings.capacity() * sizeof(Impl::ScanReading) + m.scan_sums.capacity() * sizeof(float) +
+         m.locations.capacity() * sizeof(Location);
 }
 
 StatusOr<KnnAnswer> KnnLocalizer::Localize(const std::vector<Reading>& readings) const {

@@ -68,6 +68,8 @@ class KnnLocalizer {
   // The k nearest training scans behind Localize's answer, nearest first (ties: lower index
   // first); the same errors.
   StatusOr<std::vector<KnnNeighbour>> Neighbours(const std::vector<Reading>& readings) const;
+  // The database's memory: it grows as the training readings do (linear in the site).
+  size_t MemoryBytes() const;
 
  private:
   struct Impl;

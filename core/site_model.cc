@@ -271,13 +271,14 @@ std::shared_ptr<const SiteModel> SiteModel::WithDetector(const DetectorParams& d
 size_t SiteModel::MemoryBytes() const {
   const Impl& m = *impl_;
   size_t bytes = sizeof(Impl) + m.places.MemoryBytes() + m.tables.MemoryBytes() + m.fingerprints.MemoryBytes() +
-                  m.ap_places.MemoryBytes() + m.areas.MemoryBytes() + 2 * m.knn_scans.MemoryBytes();
+                  m.ap_places.MemoryBytes() + m.areas.MemoryBytes() + m.knn_scans.MemoryBytes() +
+                  (m.knn ? m.knn->MemoryBytes() : 0);
   bytes += (m.tree.parent.capacity() * sizeof(int32_t)) +
            (m.tree.marginal.capacity() + m.tree.given_parent_off.capacity() + m.tree.given_parent_on.capacity()) *
                sizeof(double);
   bytes += (m.child_offsets.capacity() + m.children.capacity()) * sizeof(uint32_t);
   bytes += m.place_headings.capacity() * sizeof(float) + m.walked_network.MemoryBytes();
-  for (const std::string& b : m.encoder.vocabulary().bssids()) bytes += sizeof(std::string) + b.capacity() + 32;
+  bytes += m.encoder.vocabulary().MemoryBytes();
   return bytes;
 }
 

@@ -1,7 +1,7 @@
 // Tests for the weighted-kNN baseline on a synthetic site whose answers are known, against a dense
 // brute-force statement of the method, for its pruned search of the k nearest against a full pass
 // over every training scan (real UJIIndoorLoc scans, ties, scans sharing no access point), and for
-// its error cases.
+// its error cases, and for its memory growing as the site does.
 #include "core/knn.h"
 
 #include "core/csv_dataset.h"
@@ -746,6 +746,49 @@ TEST(KnnTest, RejectsBadDatabasesAndOptions) {
   ASSERT_FALSE(dup.ok());
   EXPECT_THAT(dup.status().message(), HasSubstr("training scan 7"));
   EXPECT_THAT(dup.status().message(), HasSubstr(site[7].readings[0].bssid));
+}
+
+// `copies` copies of a campus of 520 small areas, each with its own four access points heard by its
+// eight scans (random RSSI); each copy has its own access points and buildings, so the copies share
+// nothing, and a campus spans 3 of the search's blocks of scans.
+std::vector<LabelledScan> DisjointCampuses(int copies) {
+  std::mt19937 rng(17);
+  std::uniform_int_distribution<int> rssi(-95, -35);
+  std::vector<LabelledScan> scans;
+  for (int c = 0; c < copies; ++c) {
+    for (int area = 0; area < 520; ++area) {
+      for (int s = 0; s < 8; ++s) {
+        LabelledScan scan;
+        scan.location = Location{c * 520 + area, 0, 10.0 * s, 0.0};
+        for (int ap = 0; ap < 4; ++ap) {
+          scan.readings.push_back(Reading{
+              "c" + std::to_string(c) + "a" + std::to_string(area) + "ap" + std::to_string(ap), static_cast<double>(rssi(rng))});
+        }
+        scans.push_back(std::move(scan));
+      }
+    }
+  }
+  return scans;
+}
+
+// The index keeps, per access point, only the blocks of scans that heard it: eight disjoint copies
+// of a site take eight times the memory of one (a table of every access point x every block took
+// 10.7 times), and a scan of the last copy still finds itself.
+TEST(KnnTest, MemoryGrowsAsTheSiteDoes) {
+  const std::unique_ptr<KnnLocalizer> one = MustBuild(DisjointCampuses(1), KnnOptions{});
+  const std::vector<LabelledScan> eight_copies = DisjointCampuses(8);
+  const std::unique_ptr<KnnLocalizer> eight = MustBuild(eight_copies, KnnOptions{});
+  ASSERT_NE(one, nullptr);
+  ASSERT_NE(eight, nullptr);
+  const double ratio = static_cast<double>(eight->MemoryBytes()) / static_cast<double>(one->MemoryBytes());
+  EXPECT_GT(ratio, 7.5);
+  EXPECT_LT(ratio, 8.4);
+  const LabelledScan& last = eight_copies[eight_copies.size() - 3];
+  StatusOr<std::vector<KnnNeighbour>> nearest = eight->Neighbours(last.readings);
+  ASSERT_TRUE(nearest.ok()) << nearest.status().ToString();
+  ASSERT_FALSE(nearest->empty());
+  EXPECT_EQ(nearest->front().scan, eight_copies.size() - 3);
+  EXPECT_LT(nearest->front().distance, 1e-6);
 }
 
 }  // namespace
