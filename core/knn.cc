@@ -149,7 +149,7 @@ struct KnnLocalizer::Impl {
   // Per access point a, the scans that heard it in scan order, split at the blocks' bounds (block b:
   // scans [b * kBlockScans, (b + 1) * kBlockScans)): ap_blocks[ap_block_offsets[a] ..
   // ap_block_offsets[a + 1]) are its blocks where it was heard, in block order, each with its
-  // postings posting_scans/values[start .. the next entry's start) (a last entry closes the last)
+  // postings posting_scans/values[start .. the next entry's start) (an entry after the last closes it)
   // and their loudest value, which bounds what the block's scans share with a query. Only the
   // blocks where an access point is heard are kept, so that the index grows as the postings do
   // (a dense access points x blocks table grew with the square of the site). The values are at
@@ -230,7 +230,6 @@ StatusOr<std::unique_ptr<KnnLocalizer>> KnnLocalizer::Build(const std::vector<La
   impl->scan_spans.resize(scans.size());
   impl->scan_readings.reserve(readings);
   impl->locations.reserve(scans.size());
-  impl->scan_readings.reserve(readings);
   std::vector<uint32_t> heard(impl->vocabulary.size() + 1, 0);
   for (size_t s = 0; s < scans.size(); ++s) {
     Impl::ScanSpan& span = impl->scan_spans[s];
