@@ -48,7 +48,6 @@
 #include <utility>
 
 #include "core/knn_lanes.h"
-#include "core/knn_narrow_lanes.h"
 
 namespace fabloc {
 namespace {
@@ -69,19 +68,8 @@ constexpr size_t kReachingChunk = 64;
 constexpr double kLeftOutShareOfReach = 0.5;
 
 struct AlignedDelete {
-  void operator()(void* p) const { ::operator delete[](p, std::align_val_t(64)); }
+  void operator()(float* p) const { ::operator delete[](p, std::align_val_t(64)); }
 };
-
-// A zeroed, 64-byte aligned array of `size` T, kept per thread and grown as needed.
-template <typename T>
-T* ZeroedLanes(std::unique_ptr<T[], AlignedDelete>& lanes, size_t& lanes_size, size_t size) {
-  if (lanes_size < size) {
-    lanes.reset(static_cast<T*>(::operator new[](size * sizeof(T), std::align_val_t(64))));
-    std::fill_n(lanes.get(), size, T{0});
-    lanes_size = size;
-  }
-  return lanes.get();
-}
 
 struct Neighbour {
   double distance;
@@ -343,9 +331,6 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   thread_local std::vector<double> query_value;
   thread_local std::unique_ptr<float[], AlignedDelete> lanes;
   thread_local size_t lanes_size = 0;
-  thread_local std::unique_ptr<uint16_t[], AlignedDelete> narrow_lanes;
-  thread_local size_t narrow_lanes_size = 0;
-  thread_local std::vector<uint16_t> query_narrow;
   thread_local std::vector<uint32_t> stamp, scored_at;
   thread_local uint32_t generation = 0;
   thread_local std::vector<uint32_t> met;
@@ -357,6 +342,11 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   const size_t n = locations.size();
   constexpr size_t shifts = kShifts;
   if (query_value.size() < vocabulary.size() * shifts) query_value.resize(vocabulary.size() * shifts, 0.0);
+  if (lanes_size < n * kKnnLanes) {
+    lanes.reset(static_cast<float*>(::operator new[](n * kKnnLanes * sizeof(float), std::align_val_t(64))));
+    std::fill_n(lanes.get(), n * kKnnLanes, 0.0f);
+    lanes_size = n * kKnnLanes;
+  }
   if (stamp.size() < n) {
     stamp.resize(n, 0);
     scored_at.resize(n, 0);
@@ -382,45 +372,12 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
       query_lanes[i * kKnnLanes + j] = std::max(above, std::numeric_limits<float>::min());
     }
   }
-  // At several shifts, the lanes are 16-bit (knn_narrow_lanes.h) at the largest scale (to a
-  // factor 1 + 1e-9) under which no lane can pass kNarrowLaneFull: a lane is at most the sum of its
-  // shift's quantized query values, each at most value scale + 1. A query of more terms than that
-  // leaves room for takes the float lanes.
-  const float scale = [&] {
-    if (kShifts == 1) return 0.0f;
-    double most = 0.0;
-    for (size_t j = 0; j < shifts; ++j) most = std::max(most, query_sum[j]);
-    const double room = static_cast<double>(kNarrowLaneFull) - static_cast<double>(terms) - 1.0;
-    const double wanted = std::min(room / (most * (1.0 + 1e-9)), 0x1p23);
-    float chosen = static_cast<float>(wanted);
-    if (static_cast<double>(chosen) > wanted) chosen = std::nextafter(chosen, 0.0f);
-    return chosen >= 1.0f ? chosen : 0.0f;
-  }();
-  const bool narrow = scale > 0.0f;
-  if (narrow) {
-    query_narrow.assign(terms * kKnnLanes, 0);
-    for (size_t i = 0; i < terms; ++i) {
-      const double* value = query_value.data() + static_cast<size_t>(known[i].ap) * shifts;
-      for (size_t j = 0; j < shifts; ++j) {
-        query_narrow[i * kKnnLanes + j] = static_cast<uint16_t>(std::floor(value[j] * static_cast<double>(scale)) + 1.0);
-      }
-    }
-  }
-  float* const float_lanes = narrow ? nullptr : ZeroedLanes(lanes, lanes_size, n * kKnnLanes);
-  uint16_t* const lanes16 = narrow ? ZeroedLanes(narrow_lanes, narrow_lanes_size, n * kKnnLanes) : nullptr;
-  // Per shift, an error bounds how far a scan's distance from its float lanes, 1 - 2 M / (Q + B),
-  // lies from its exact one: each of the n <= terms terms rounds up by at most a float epsilon of
+  // Per shift, `error` bounds how far a scan's distance from its lanes, 1 - 2 M / (Q + B), lies
+  // from its exact one: each of the n <= terms terms rounds up by at most a float epsilon of
   // itself (or a least normal float), and each of the n additions by half an epsilon of the sum,
   // so |M - exact M| <= (terms + 1) epsilon M + 2 terms least-normal, and 2 M / (Q + B) <= 1. The
-  // margin covers the rounding of the doubles. A scan farther than the k-th least approximate
-  // distance plus `slack` (2 errors) is beyond the k nearest.
-  // From 16-bit lanes L, the approximate distance 1 - 2 (L / scale) / (Q + B) is never above the
-  // exact one and at most `error` below it: each of the n <= terms terms min(q, b) scale is rounded
-  // up by at most 1 (b at least the least normal float, and its float product by a float epsilon
-  // of itself), so 0 <= L / scale - M <= epsilon M + terms (1 / scale + 2 least-normal). The k-th
-  // least exact distance is then at most the k-th least approximate one plus that error, and the
-  // slack is that one error.
-  double slack[kShifts], bound[kShifts];
+  // margin covers the rounding of the doubles.
+  double error[kShifts], bound[kShifts];
   float query_sums[kKnnLanes], reach[kKnnLanes];
   for (size_t j = 0; j < kKnnLanes; ++j) {
     query_sums[j] = 1.0f;
@@ -428,17 +385,8 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   }
   const size_t k = std::min(static_cast<size_t>(options.k), n);
   for (size_t j = 0; j < shifts; ++j) {
-    if (narrow) {
-      slack[j] = std::numeric_limits<float>::epsilon() +
-                 2.0 * static_cast<double>(terms) *
-                     (1.0 / static_cast<double>(scale) + 2.0 * std::numeric_limits<float>::min()) / query_sum[j] +
-                 kPruneMargin;
-    } else {
-      const double error = static_cast<double>(terms + 2) * std::numeric_limits<float>::epsilon() +
-                           4.0 * static_cast<double>(terms + 1) * std::numeric_limits<float>::min() / query_sum[j] +
-                           kPruneMargin;
-      slack[j] = 2.0 * error;
-    }
+    error[j] = static_cast<double>(terms + 2) * std::numeric_limits<float>::epsilon() +
+               4.0 * static_cast<double>(terms + 1) * std::numeric_limits<float>::min() / query_sum[j] + kPruneMargin;
     bound[j] = std::numeric_limits<double>::infinity();
     query_sums[j] = static_cast<float>(query_sum[j]);
     reach[j] = -std::numeric_limits<float>::infinity();
@@ -529,31 +477,25 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
       const float* values = posting_values.data() + entry[0].start;
       const uint32_t count = entry[1].start - entry[0].start;
       if constexpr (kShifts == 1) {
-        met_count += AddMinToLane(scans, values, count, query_lanes[i * kKnnLanes], float_lanes, met.data() + met_count);
-      } else if (narrow) {
-        met_count += AddMinToNarrowLanes(scans, values, count, query_narrow.data() + i * kKnnLanes, scale, lanes16,
-                                         met.data() + met_count);
+        met_count += AddMinToLane(scans, values, count, query_lanes[i * kKnnLanes], lanes.get(), met.data() + met_count);
       } else {
-        met_count += AddMinToLanes(scans, values, count, query_lanes.data() + i * kKnnLanes, float_lanes,
+        met_count += AddMinToLanes(scans, values, count, query_lanes.data() + i * kKnnLanes, lanes.get(),
                                    met.data() + met_count);
       }
     }
     if constexpr (kShifts == 1) {
       if (left_out > 0) {
-        for (size_t m = block_met; m < met_count; ++m) float_lanes[met[m]] += allowance;
+        for (size_t m = block_met; m < met_count; ++m) lanes[met[m]] += allowance;
       }
     }
     for (size_t from = block_met; from < met_count; from += kReachingChunk) {
       const size_t count = std::min(kReachingChunk, met_count - from);
       size_t found = 0;
       if constexpr (kShifts == 1) {
-        found = TakeReachingScansAtOneShift(met.data() + from, count, float_lanes, scan_sums.data(), query_sums[0],
+        found = TakeReachingScansAtOneShift(met.data() + from, count, lanes.get(), scan_sums.data(), query_sums[0],
                                             reach[0], reaching.data());
-      } else if (narrow) {
-        found = TakeReachingNarrowScans(met.data() + from, count, lanes16, scan_sums.data(), query_sums, reach,
-                                        reaching.data());
       } else {
-        found = TakeReachingScans(met.data() + from, count, float_lanes, scan_sums.data(), query_sums, reach,
+        found = TakeReachingScans(met.data() + from, count, lanes.get(), scan_sums.data(), query_sums, reach,
                                   reaching.data());
       }
       for (size_t r = 0; r < found; ++r) {
@@ -565,9 +507,8 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
         if (left_out > 0) Distances<kShifts>(scan.scan, query_value.data(), query_sum, scored_exactly);
         for (size_t j = 0; j < shifts; ++j) {
           if ((scan.shifts >> j & 1) == 0) continue;
-          const double share = narrow ? static_cast<double>(scan.lanes[j]) / static_cast<double>(scale)
-                                      : static_cast<double>(scan.lanes[j]);
-          const double approximate = left_out > 0 ? scored_exactly[j] : 1.0 - 2.0 * share / (query_sum[j] + scan_sum);
+          const double approximate = left_out > 0 ? scored_exactly[j]
+                                                  : 1.0 - 2.0 * static_cast<double>(scan.lanes[j]) / (query_sum[j] + scan_sum);
           if (!(approximate <= bound[j])) continue;
           candidates[j].emplace_back(approximate, scan.scan);
           std::vector<double>& heap = kept[j];
@@ -580,10 +521,9 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
             std::push_heap(heap.begin(), heap.end());
           }
           if (heap.size() == k) {
-            bound[j] = heap.front() + slack[j];
-            // The lanes' test at a reach no higher than 1 - bound (in the lanes' scale): it lets
-            // through every scan within it.
-            const double r_exact = (1.0 - bound[j]) * (narrow ? static_cast<double>(scale) : 1.0);
+            bound[j] = heap.front() + 2.0 * error[j];
+            // The lanes' test at a reach no higher than 1 - bound: it lets through every scan within it.
+            const double r_exact = 1.0 - bound[j];
             float r_float = static_cast<float>(r_exact);
             if (static_cast<double>(r_float) > r_exact) r_float = std::nextafter(r_float, -std::numeric_limits<float>::infinity());
             reach[j] = r_float;

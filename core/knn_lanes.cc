@@ -12,13 +12,16 @@
 namespace fabloc {
 namespace {
 
+// 1 + 2^-18: the float test's allowance for its rounding (knn_lanes.h).
+constexpr float kRoundingAllowance = 1.0f + 0x1p-18f;
+
 std::atomic<KnnLaneKernel> chosen_kernel{KnnLaneKernel::kBest};
 
 // The lanes' test at one lane (knn_lanes.h).
 inline bool Reaches(float sum, float query_sum, float scan_sum, float reach) {
   const float total = query_sum + scan_sum;
   const float need = reach * total;
-  const float have = (sum + sum) * kKnnReachAllowance;
+  const float have = (sum + sum) * kRoundingAllowance;
   return have >= need;
 }
 
@@ -84,7 +87,7 @@ bool HasAvx2() {
                                                 const float* scan_sums, const float* query_sums, const float* reach,
                                                 ReachingScan* out) {
   const __m256 q = _mm256_loadu_ps(query_sums), r = _mm256_loadu_ps(reach);
-  const __m256 allowance = _mm256_set1_ps(kKnnReachAllowance), zero = _mm256_setzero_ps();
+  const __m256 allowance = _mm256_set1_ps(kRoundingAllowance), zero = _mm256_setzero_ps();
   size_t written = 0;
   for (size_t i = 0; i < count; ++i) {
     const uint32_t s = met[i];
@@ -116,8 +119,6 @@ bool UseAvx2() {
 }  // namespace
 
 void UseKnnLaneKernel(KnnLaneKernel kernel) { chosen_kernel.store(kernel, std::memory_order_relaxed); }
-
-KnnLaneKernel ChosenKnnLaneKernel() { return chosen_kernel.load(std::memory_order_relaxed); }
 
 size_t AddMinToLanes(const uint32_t* scans, const float* values, size_t count, const float* query, float* lanes,
                      uint32_t* met) {

@@ -14,8 +14,6 @@
 namespace fabloc {
 
 inline constexpr size_t kKnnLanes = 8;
-// 1 + 2^-18: the reaching tests' allowance for their float rounding (TakeReachingScans).
-inline constexpr float kKnnReachAllowance = 1.0f + 0x1p-18f;
 
 enum class KnnLaneKernel {
   kBest,    // AVX2 where the processor has it, else scalar
@@ -25,8 +23,6 @@ enum class KnnLaneKernel {
 // The kernel the calls below use from now on, in every thread (default kBest): for tests and
 // benchmarks that compare the two.
 void UseKnnLaneKernel(KnnLaneKernel kernel);
-// The kernel chosen (for knn_narrow_lanes.h's kernels, which follow the same choice).
-KnnLaneKernel ChosenKnnLaneKernel();
 
 // For each posting i in [0, count): lanes[scans[i] * 8 + j] += min(query[j], values[i]) for j in
 // [0, 8). A scan whose lane 0 was 0 before is appended to `met` (values and query lane 0 must be
