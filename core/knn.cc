@@ -28,7 +28,8 @@
 // through the others is credited with their most (rounded up) before the lanes' test; the lanes then
 // bound its distance from below rather than approximate it, so a scan that passes is scored exactly
 // on the spot and its exact distance feeds the bound (its error is 0). At several shifts this did
-// not pay (docs/speed-history.md).
+// not pay (docs/speed-history.md), nor did 16-bit lanes (16 bytes a scan, in L1): the adds are not
+// held back by the float lanes' memory.
 //
 // This replaced a document-at-a-time search (postings strongest first, each scan met scored
 // exactly from its readings, bounds pruning what could no longer enter, the shifts after the first
