@@ -11,9 +11,10 @@ endif()
 math(EXPR FABLOC_UNIT_TEST_TIMEOUT "600 * ${FABLOC_TEST_TIMEOUT_SCALE}")
 math(EXPR FABLOC_INTEGRATION_TEST_TIMEOUT "900 * ${FABLOC_TEST_TIMEOUT_SCALE}")
 
-# Under a sanitizer the suites' own code compiles at -O1, which takes about 0.6x the time of -O2
-# there (GoogleTest's macros under ASan and UBSan are most of a test file's compile); the code under
-# test, the libraries and the binaries the integration tests start, keeps the build's -O2.
+# Under a sanitizer the suites' own code compiles at -O1: a test file's compile there is mostly
+# code generation for GoogleTest's macros under ASan and UBSan, and takes about 0.6x as long at -O1
+# as at -O2 (core_tests whole, with its link, 0.78x). The code under test, the libraries and the
+# binaries the integration tests start, keeps the build's -O2.
 set(FABLOC_TEST_COMPILE_OPTIONS "")
 if(FABLOC_SANITIZE)
   set(FABLOC_TEST_COMPILE_OPTIONS -O1)
