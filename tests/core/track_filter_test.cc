@@ -268,8 +268,11 @@ TEST(TrackFilterTest, ATeleportRestartsAtTheScansOwnAnswerOffTheWalkedNetwork) {
     TrackState next;
     ASSERT_FALSE(AdvanceTrack(places, evidence, state, 2.0, 2000 * k, params, 4, &answer, &next, nullptr, nullptr,
                               nullptr, &network));
-    if (k == 0) EXPECT_EQ(answer.location.y, single.location.y) << "a fresh track answers the scan alone";
-    if (k > 0) EXPECT_EQ(answer.location.y, 0.0) << "a continuing one is on the network";
+    if (k == 0) {
+      EXPECT_EQ(answer.location.y, single.location.y) << "a fresh track answers the scan alone";
+    } else {
+      EXPECT_EQ(answer.location.y, 0.0) << "a continuing one is on the network";
+    }
     state = next;
   }
   // 140 m in 2 s: the track restarts at the scan's own answer, which stays where the scan put it.
