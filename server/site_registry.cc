@@ -38,11 +38,11 @@ ModelHandle MakeServed(std::shared_ptr<const SiteModel> model, const std::string
   return served;
 }
 
-// Frees a replaced model now (unless a request in flight still holds it). glibc keeps freed heap
-// mapped (a replaced model, a training's scratch); installs run on training and watcher threads
-// only, so handing it back to the OS here costs no request any latency.
+// Frees a replaced model now (unless a request in flight still holds it), and hands the heap freed
+// since back to the OS: glibc keeps it mapped (a replaced model, and a training's scratch, which a
+// site's first model replaces nothing but leaves behind). Installs run on training and watcher
+// threads only, so this costs no request any latency.
 void Release(ModelHandle previous) {
-  if (previous == nullptr) return;
   previous.reset();
   malloc_trim(0);
 }
