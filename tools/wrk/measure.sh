@@ -29,6 +29,8 @@
 # caused it (tools/wrk/profile_split.py): the engine (all under SiteModel::Localize), fabloc's
 # server code (JSON, the hand-off to the pool, metrics, ...), the HTTP or gRPC stack (with the
 # kernel work each asks for), and the kernel's flat share, with fabloc's largest server functions.
+# FABLOC_MEASURE_FLAMEGRAPHS=DIR (with FABLOC_MEASURE_PROFILE=1): also draws each profiled row's
+# flame graph, DIR/<row>.svg (tools/wrk/flamegraph.py), coloured by the same split.
 set -euo pipefail
 here=$(cd "$(dirname "$0")" && pwd)
 build=${1:-build}
@@ -187,8 +189,10 @@ stop_profile() {
 }
 # Where the server's CPU went during a profiled row, split by the code that caused each sample
 # (tools/wrk/profile_split.py), with the row's server CPU per request (us) in microseconds too.
+# The samples' stacks are written out once (FILE.txt), for this and for the flame graphs.
 profile_summary() {
-  perf script -i "$1" -F ip,sym,dso 2>/dev/null | python3 "$here/profile_split.py" "${2:-}"
+  perf script -i "$1" -F ip,sym,dso >"$1.txt" 2>/dev/null
+  python3 "$here/profile_split.py" "${2:-}" <"$1.txt"
 }
 
 run_wrk nginx "http://127.0.0.1:$nginx_port/"
@@ -239,5 +243,11 @@ echo "batch scans/s / single localize requests/s: HTTP $(ratio "$http_batch_sps"
 echo "load average: $(cut -d' ' -f1-3 /proc/loadavg)"
 for name in "${profiled[@]}"; do
   echo "profile of the server during $name (perf, user + kernel samples, by the code that caused them): $(profile_summary "$work/$name.perf" "${cpu_us[$name]}")"
+  if [ -n "${FABLOC_MEASURE_FLAMEGRAPHS:-}" ]; then
+    mkdir -p "$FABLOC_MEASURE_FLAMEGRAPHS"
+    python3 "$here/flamegraph.py" "fabloc-server during $name, ${cpu_us[$name]} us of CPU a request" \
+      <"$work/$name.perf.txt" >"$FABLOC_MEASURE_FLAMEGRAPHS/$name.svg"
+    echo "flame graph: $FABLOC_MEASURE_FLAMEGRAPHS/$name.svg"
+  fi
 done
 curl -s "http://127.0.0.1:$http/metrics" | grep -E '^fabloc_(rejected_total|site_model_bytes)' || true
