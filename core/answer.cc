@@ -12,11 +12,12 @@
 #endif
 
 #include "core/bounded_exp.h"
+#include "core/query_scratch.h"
 
 namespace fabloc {
 namespace {
 
-// Grows `v` to at least n elements, never shrinking it: the answer's per-thread arrays are written
+// Grows `v` to at least n elements, never shrinking it: the answer's scratch arrays are written
 // before they are read and their sizes vary by query, so a resize to each query's count would
 // value-initialize, query after query, the part a smaller query before had cut off.
 template <typename T>
@@ -175,7 +176,8 @@ double NewPlaceLogLikelihood(const PlaceDatabase& places, const std::vector<doub
   const uint32_t n = places.num_places();
   const std::vector<Location>& at = places.sample_locations();
   if (at.empty() || !(options.new_place_exclusion_m > 0.0)) return LogMeanExp(ll.data() + n, ll.data() + ll.size());
-  thread_local std::vector<double> kept;
+  static const QueryScratch<std::vector<double>> kept_slot;
+  std::vector<double>& kept = kept_slot.Get();
   kept.resize(at.size());
   double* keep = kept.data();
   size_t count = 0;
@@ -197,13 +199,15 @@ KnownPosterior PosteriorOverKnown(const PlaceDatabase& places, const std::vector
   const uint32_t n = places.num_places();
   KnownPosterior post;
   const double* known = ll.data();
-  thread_local std::vector<double> block_max;
+  static const QueryScratch<std::vector<double>> block_max_slot;
+  std::vector<double>& block_max = block_max_slot.Get();
   post.best = FirstLargest(known, n, &block_max);
   post.top = known[post.best];
   post.block_max = &block_max;
   if (!with_sum) return post;
   // The few places near the best first, without a branch per place, then their terms in order.
-  thread_local std::vector<uint32_t> near;
+  static const QueryScratch<std::vector<uint32_t>> near_slot;
+  std::vector<uint32_t>& near = near_slot.Get();
   near.resize(n);
   uint32_t* near_place = near.data();
   uint32_t count = 0;
@@ -232,7 +236,7 @@ KnownPosterior PosteriorOverKnown(const PlaceDatabase& places, const std::vector
 // on how the database numbers its floors.
 class FloorMass {
  public:
-  // The per-thread masses are zero between answers but for the floors the answer before reached:
+  // The scratch masses are zero between answers but for the floors the answer before reached:
   // those are cleared, not every floor of the site.
   explicit FloorMass(const PlaceDatabase& places)
       : floors_(places.floors()), mass_(Masses()), order_(Order()), seen_(Seen()) {
@@ -303,19 +307,19 @@ class FloorMass {
   }
 
  private:
-  // Per-thread storage, reused across answers; one FloorMass lives at a time per thread. Held by
-  // reference: each access to a thread_local object goes through its initialization check.
+  // Query scratch (core/query_scratch.h), reused across answers; one FloorMass lives at a time per
+  // call. Held by reference: each Get() is a call.
   static std::vector<double>& Masses() {
-    thread_local std::vector<double> mass;
-    return mass;
+    static const QueryScratch<std::vector<double>> mass;
+    return mass.Get();
   }
   static std::vector<uint32_t>& Order() {
-    thread_local std::vector<uint32_t> order;
-    return order;
+    static const QueryScratch<std::vector<uint32_t>> order;
+    return order.Get();
   }
   static std::vector<uint8_t>& Seen() {
-    thread_local std::vector<uint8_t> seen;
-    return seen;
+    static const QueryScratch<std::vector<uint8_t>> seen;
+    return seen.Get();
   }
   const std::vector<std::pair<int32_t, int32_t>>& floors_;
   std::vector<double>& mass_;
@@ -357,7 +361,8 @@ void AddTopMatches(const PlaceDatabase& places, const std::vector<double>& ll, c
   const uint32_t k = std::min<uint32_t>(static_cast<uint32_t>(top_k), n);
   // The k most likely places, most likely first (ties: the lower index), in one pass that keeps
   // only k of them: no array of every place, no sort of it, for each request that asks for matches.
-  thread_local std::vector<uint32_t> order;
+  static const QueryScratch<std::vector<uint32_t>> order_slot;
+  std::vector<uint32_t>& order = order_slot.Get();
   order.clear();
   auto more_likely = [&](uint32_t a, uint32_t b) { return known[a] > known[b] || (known[a] == known[b] && a < b); };
   for (uint32_t p = 0; p < n; ++p) {
@@ -387,8 +392,10 @@ struct Evidence {
 // one per place, else the listed ones and the others at 1.
 Evidence CompleteEvidence(uint32_t n, const Evidence& listed, const std::vector<double>* distances,
                           const double* ll) {
-  thread_local std::vector<uint32_t> identity;
-  thread_local std::vector<double> dense;
+  static const QueryScratch<std::vector<uint32_t>> identity_slot;
+  std::vector<uint32_t>& identity = identity_slot.Get();
+  static const QueryScratch<std::vector<double>> dense_slot;
+  std::vector<double>& dense = dense_slot.Get();
   if (identity.size() < n) {
     const size_t from = identity.size();
     identity.resize(n);
@@ -468,8 +475,10 @@ class SparseUnlisted {
     if (!(heaviest_untouched_ >= threshold)) return;
     const auto [first, last] = scope.whole_building ? ll_.areas->OfBuilding(scope.building)
                                                     : ll_.areas->OfFloor(scope.floor_index);
-    thread_local std::vector<uint32_t> passing_place;
-    thread_local std::vector<double> passing_ll;
+    static const QueryScratch<std::vector<uint32_t>> passing_place_slot;
+    std::vector<uint32_t>& passing_place = passing_place_slot.Get();
+    static const QueryScratch<std::vector<double>> passing_ll_slot;
+    std::vector<double>& passing_ll = passing_ll_slot.Get();
     const size_t n = static_cast<size_t>(last - first);
     GrowTo(&passing_place, n);
     GrowTo(&passing_ll, n);
@@ -493,7 +502,8 @@ class SparseUnlisted {
   // Every place, the unlisted ones at distance 1: a pass over every place, for the rare answers
   // whose bounds cannot exclude the unlisted ones (a non-finite best likelihood or temperature).
   Evidence Complete(const Evidence& listed) const {
-    thread_local std::vector<double> every;
+    static const QueryScratch<std::vector<double>> every_slot;
+    std::vector<double>& every = every_slot.Get();
     every.resize(ll_.num_places);
     for (uint32_t p = 0; p < ll_.num_places; ++p) every[p] = ll_.ll(p);
     return CompleteEvidence(ll_.num_places, listed, nullptr, every.data());
@@ -567,7 +577,7 @@ double ListedLogWeights(double top, double t, const Evidence& evidence, double l
 // the unlisted ones) and both engines, which reach the places differently, get the same bits.
 // scale_bits leaves room for `terms` weights of 1 in 63 bits, and is at most 52, where a
 // weight's truncation is below a unit in the last place of the heaviest one.
-// Its per-thread sums are zero between answers: Add puts weights only on the floors Finish reads
+// Its scratch sums are zero between answers: Add puts weights only on the floors Finish reads
 // and clears (a weight of 0 on any other), so no answer passes over every floor of the site.
 class ExactFloorMass {
  public:
@@ -609,7 +619,8 @@ class ExactFloorMass {
 
  private:
   static std::vector<int64_t>& Fixed() {
-    thread_local std::vector<int64_t> fixed;
+    static const QueryScratch<std::vector<int64_t>> fixed_slot;
+    std::vector<int64_t>& fixed = fixed_slot.Get();
     return fixed;
   }
   static constexpr size_t kCopies = 4;
@@ -716,7 +727,8 @@ class Nearest {
 
  private:
   static std::vector<std::pair<double, uint32_t>>& Kept() {
-    thread_local std::vector<std::pair<double, uint32_t>> kept;  // (log-weight, place)
+    static const QueryScratch<std::vector<std::pair<double, uint32_t>>> kept_slot;  // (log-weight, place)
+    std::vector<std::pair<double, uint32_t>>& kept = kept_slot.Get();
     return kept;
   }
   std::vector<std::pair<double, uint32_t>>& kept_;
@@ -774,7 +786,8 @@ void FabMapPosterior(const PlaceDatabase& places, const std::vector<double>& ll,
   const double* known = ll.data();
   const double top = post.top, t = options.temperature;
   const uint32_t* floor_of_place = places.floor_of_place();
-  thread_local std::vector<double> log_weights;
+  static const QueryScratch<std::vector<double>> log_weights_slot;
+  std::vector<double>& log_weights = log_weights_slot.Get();
   log_weights.resize(n);
   double* log_weight = log_weights.data();
   for (uint32_t p = 0; p < n; ++p) log_weight[p] = t * (known[p] - top);
@@ -833,30 +846,35 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // temperature spreads the weight over many places, and a big building's many weak matches must
   // not outvote a small building's few strong ones.
   double building_share = 1.0;
-  thread_local std::vector<std::pair<double, uint32_t>> voters;
+  static const QueryScratch<std::vector<std::pair<double, uint32_t>>> voters_slot;
+  std::vector<std::pair<double, uint32_t>>& voters = voters_slot.Get();
   const int32_t building = VoteBuilding(places, evidence, &building_share, &voters);
   // The nearest place's distance keys the fitted new-place probability and the accuracy radius.
   const double nearest_distance = NearestDistance(voters);
   if (FittedNewPlace(options)) result->new_place_probability = FingerprintNewPlace(nearest_distance, options);
   // Per floor index, 1 on the building's floors: zero between answers, set and cleared here on the
   // building's floors alone.
-  thread_local std::vector<uint8_t> in_building;
+  static const QueryScratch<std::vector<uint8_t>> in_building_slot;
+  std::vector<uint8_t>& in_building = in_building_slot.Get();
   GrowTo(&in_building, floors.size());
   const auto [building_floors, building_floors_end] = places.FloorsOf(building);
   for (const uint32_t* f = building_floors; f != building_floors_end; ++f) in_building[*f] = 1;
   struct ClearOnExit {
     const uint32_t* first;
     const uint32_t* last;
+    uint8_t* marks;
     ~ClearOnExit() {
-      for (const uint32_t* f = first; f != last; ++f) in_building[*f] = 0;
+      for (const uint32_t* f = first; f != last; ++f) marks[*f] = 0;
     }
-  } clear_in_building{building_floors, building_floors_end};
+  } clear_in_building{building_floors, building_floors_end, in_building.data()};
   // The building has every floor (a site of one building).
   const bool every_floor = static_cast<size_t>(building_floors_end - building_floors) == floors.size();
   const uint8_t* listed_in_building = every_floor ? nullptr : in_building.data();
 
-  thread_local std::vector<double> log_weights;
-  thread_local std::vector<uint32_t> listed_floors;
+  static const QueryScratch<std::vector<double>> log_weights_slot;
+  std::vector<double>& log_weights = log_weights_slot.Get();
+  static const QueryScratch<std::vector<uint32_t>> listed_floors_slot;
+  std::vector<uint32_t>& listed_floors = listed_floors_slot.Get();
   GrowTo(&log_weights, evidence.count);
   GrowTo(&listed_floors, evidence.count);
   double heaviest = ListedLogWeights(top, t, evidence, lambda, floor_of_place, listed_in_building, log_weights.data(),
@@ -864,10 +882,18 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // The unlisted places of the building that may carry weight (log-likelihood at least
   // `gathered_from`), beside the listed ones: the mass below is exact, so it does not need them in
   // place order among the others.
-  // Per-thread arrays sized to every place once (a visit writes its slot, without push_back's
+  // Scratch arrays sized to every place once (a visit writes its slot, without push_back's
   // bookkeeping per array), `gathered` of them filled.
-  thread_local std::vector<uint32_t> gathered_place, gathered_floor;
-  thread_local std::vector<double> gathered_ll, gathered_weight;
+  struct Gathered {
+    std::vector<uint32_t> place, floor;
+    std::vector<double> ll, weight;
+  };
+  static const QueryScratch<Gathered> gathered_slot;
+  Gathered& gathered_scratch = gathered_slot.Get();
+  std::vector<uint32_t>& gathered_place = gathered_scratch.place;
+  std::vector<uint32_t>& gathered_floor = gathered_scratch.floor;
+  std::vector<double>& gathered_ll = gathered_scratch.ll;
+  std::vector<double>& gathered_weight = gathered_scratch.weight;
   if (gathered_place.size() < places.num_places()) {
     gathered_place.resize(places.num_places());
     gathered_floor.resize(places.num_places());
@@ -913,7 +939,9 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   // their weights relative to the heaviest, 0 for the others, then the sums, whose precision
   // depends on how many carry weight.
   const double cutoff = heaviest - kTemperedCutoff;
-  thread_local std::vector<double> listed_mass, gathered_mass;
+  static const QueryScratch<std::vector<double>> listed_mass_slot, gathered_mass_slot;
+  std::vector<double>& listed_mass = listed_mass_slot.Get();
+  std::vector<double>& gathered_mass = gathered_mass_slot.Get();
   GrowTo(&listed_mass, evidence.count);
   GrowTo(&gathered_mass, gathered);
   const size_t count = BoundedExpAbove(log_weights.data(), evidence.count, heaviest, cutoff, listed_mass.data()) +
@@ -940,7 +968,8 @@ void FingerprintPosterior(const PlaceDatabase& places, double top, const Unliste
   Nearest nearest(static_cast<size_t>(std::max(1, options.position_places)));
   // The listed places of the floor first, without a branch per place (a building's floors
   // interleave in place order).
-  thread_local std::vector<uint32_t> on_floor;
+  static const QueryScratch<std::vector<uint32_t>> on_floor_slot;
+  std::vector<uint32_t>& on_floor = on_floor_slot.Get();
   GrowTo(&on_floor, evidence.count);
   size_t on_floor_count = 0;
   size_t listed = 0;
@@ -1021,7 +1050,8 @@ LocalizeResult MakeFastAnswer(const PlaceDatabase& places, const std::vector<dou
                               const FingerprintMatches* matches, AnswerMode mode, const AnswerOptions& options,
                               int top_k, double* spread_m) {
   if (mode == AnswerMode::kPosterior && matches != nullptr && options.fingerprint_weight > 0.0) {
-    thread_local std::vector<double> visited_ll;
+    static const QueryScratch<std::vector<double>> visited_ll_slot;
+    std::vector<double>& visited_ll = visited_ll_slot.Get();
     visited_ll.resize(matches->places.size());
     for (size_t i = 0; i < visited_ll.size(); ++i) visited_ll[i] = ll[matches->places[i]];
     const Evidence visited{matches->places.data(), matches->distances.data(), visited_ll.data(),
@@ -1077,7 +1107,8 @@ void CollectPlaceEvidence(const PlaceDatabase& places, const std::vector<double>
   const double tp = options.position_temperature;
   const bool fused = matches != nullptr && options.fingerprint_weight > 0.0;
   const double lambda = fused ? options.fingerprint_weight : 0.0;
-  thread_local std::vector<std::pair<double, uint32_t>> kept;  // (log-weight, place)
+  static const QueryScratch<std::vector<std::pair<double, uint32_t>>> kept_slot;  // (log-weight, place)
+  std::vector<std::pair<double, uint32_t>>& kept = kept_slot.Get();
   kept.clear();
   size_t visited_count = 0;
   if (fused) {

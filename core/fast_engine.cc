@@ -15,13 +15,15 @@
 #include <emmintrin.h>
 #endif
 
+#include "core/query_scratch.h"
 #include "core/site_model_impl.h"
 #include "core/sparse_likelihoods.h"
 
 namespace fabloc {
 namespace {
 
-// Per-thread scratch, sized lazily to the largest model seen; stamps avoid clearing between queries.
+// Query scratch (core/query_scratch.h), sized lazily to the largest model seen; stamps avoid clearing
+// between queries.
 struct Scratch {
   std::vector<uint32_t> feature_stamp;
   std::vector<uint32_t> ap_stamp;
@@ -46,7 +48,7 @@ struct Scratch {
   uint32_t generation = 0;
 };
 
-thread_local Scratch scratch;
+const QueryScratch<Scratch> scratch;
 
 // at[0] += add[0], at[1] += add[1]: both sums in one add.
 inline void AddPair(double* at, const double* add) {
@@ -245,7 +247,7 @@ void AddPlacePostings(const SiteModel::Impl& model, uint32_t ap, bool heard, Scr
 
 void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, std::vector<double>* out,
                         FingerprintMatches* matches) {
-  Scratch& s = scratch;
+  Scratch& s = scratch.Get();
   size_t heard = 0;
   const double constant = PrepareQuery(model, query, s, &heard);
   const uint32_t k = static_cast<uint32_t>(model.encoder.bins_per_ap());
@@ -295,7 +297,7 @@ void FastLogLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, 
 }
 
 void FastSparseLikelihoods(const SiteModel::Impl& model, const EncodedScan& query, SparseLikelihoods* out) {
-  Scratch& s = scratch;
+  Scratch& s = scratch.Get();
   const PlaceDatabase& db = model.places;
   const uint32_t n = db.num_places();
   const uint32_t words = (n + 63) / 64, summary_words = (words + 63) / 64;

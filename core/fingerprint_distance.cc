@@ -13,6 +13,7 @@
 #endif
 
 #include "core/knn.h"
+#include "core/query_scratch.h"
 
 namespace fabloc {
 
@@ -69,11 +70,15 @@ void PlaceFingerprints::FinishDistances(double query_sum, const uint32_t* visite
 void PlaceFingerprints::Matches(const PlaceDatabase& places, const EncodedScan& query,
                                 FingerprintMatches* out) const {
   const uint32_t n = places.num_places();
-  // Per-thread scratch, all zero between calls: each call clears what it touched.
-  thread_local std::vector<double> overlap;
-  thread_local std::vector<uint8_t> touched;  // a plain store per posting: bits would chain on one word
-  thread_local std::vector<double> term;       // the overlap term of each place level, for one query level
-  thread_local std::vector<double> visited_overlap;
+  // Query scratch, all zero between calls: each call clears what it touched.
+  struct Scratch {
+    std::vector<double> overlap;
+    std::vector<uint8_t> touched;  // a plain store per posting: bits would chain on one word
+    std::vector<double> term;      // the overlap term of each place level, for one query level
+    std::vector<double> visited_overlap;
+  };
+  static const QueryScratch<Scratch> scratch;
+  auto& [overlap, touched, term, visited_overlap] = scratch.Get();
   if (overlap.size() < n) overlap.assign(n, 0.0), touched.assign((n + 7) / 8 * 8, 0);
   term.resize(levels());
   // Raw pointers: through the vectors, every byte stored to `touched` could alias their insides.
@@ -114,7 +119,8 @@ void PlaceFingerprints::Matches(const PlaceDatabase& places, const EncodedScan& 
 
 void PlaceFingerprints::Distances(const PlaceDatabase& places, const EncodedScan& query,
                                   std::vector<double>* out) const {
-  thread_local FingerprintMatches matches;
+  static const QueryScratch<FingerprintMatches> scratch;
+  FingerprintMatches& matches = scratch.Get();
   Matches(places, query, &matches);
   out->assign(places.num_places(), 1.0);
   for (size_t i = 0; i < matches.places.size(); ++i) (*out)[matches.places[i]] = matches.distances[i];

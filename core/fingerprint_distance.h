@@ -33,7 +33,7 @@ class PlaceFingerprints {
   // Sorensen distance in [0, 1] from `query` to each place (entries [0, num_places)), into `out`.
   void Distances(const PlaceDatabase& places, const EncodedScan& query, std::vector<double>* out) const;
   // The same distances, only for the places sharing an access point with `query`. Bit for bit the
-  // values Distances gives them. Uses per-thread scratch; thread-safe.
+  // values Distances gives them. Uses query scratch (core/query_scratch.h); thread-safe.
   void Matches(const PlaceDatabase& places, const EncodedScan& query, FingerprintMatches* out) const;
 
   // The pieces of Matches, for the engine's pass that sums these distances together with the

@@ -49,6 +49,7 @@
 #include <utility>
 
 #include "core/knn_lanes.h"
+#include "core/query_scratch.h"
 
 namespace fabloc {
 namespace {
@@ -117,7 +118,8 @@ Status ValidateReadings(const std::vector<Reading>& readings, const std::string&
 // Picks the label with the largest total weight; ties go to the label met first (the nearest).
 template <typename LabelOf>
 int32_t WeightedVote(const std::vector<Neighbour>& neighbours, const std::vector<double>& weights, LabelOf label_of) {
-  thread_local std::vector<std::pair<int32_t, double>> totals;
+  static const QueryScratch<std::vector<std::pair<int32_t, double>>> totals_slot;
+  std::vector<std::pair<int32_t, double>>& totals = totals_slot.Get();
   totals.clear();
   for (size_t i = 0; i < neighbours.size(); ++i) {
     const auto labelled = label_of(neighbours[i].scan);
@@ -326,20 +328,36 @@ void KnnLocalizer::Impl::Distances(uint32_t s, const double* query_value, const 
 template <size_t kShifts>
 void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const double* shift_dbs,
                                    std::vector<Neighbour>* nearest) const {
-  // Per-thread scratch, left as found after every query except `stamp`: the query's value per
+  // Query scratch, left as found after every query except `stamp`: the query's value per
   // access point and shift; per scan its lanes (zero but while its block is searched), and a stamp
   // marking the scans scored exactly with the index of their distances in `exact`.
-  thread_local std::vector<double> query_value;
-  thread_local std::unique_ptr<float[], AlignedDelete> lanes;
-  thread_local size_t lanes_size = 0;
-  thread_local std::vector<uint32_t> stamp, scored_at;
-  thread_local uint32_t generation = 0;
-  thread_local std::vector<uint32_t> met;
-  thread_local std::vector<float> query_lanes;
-  thread_local std::vector<double> exact;
-  thread_local std::vector<ReachingScan> reaching(kReachingChunk);
-  thread_local std::vector<std::pair<double, uint32_t>> candidates[kShifts];
-  thread_local std::vector<double> kept[kShifts];
+  struct Scratch {
+    std::vector<double> query_value;
+    std::unique_ptr<float[], AlignedDelete> lanes;
+    size_t lanes_size = 0;
+    std::vector<uint32_t> stamp, scored_at;
+    uint32_t generation = 0;
+    std::vector<uint32_t> met;
+    std::vector<float> query_lanes;
+    std::vector<double> exact;
+    std::vector<ReachingScan> reaching = std::vector<ReachingScan>(kReachingChunk);
+    std::vector<std::pair<double, uint32_t>> candidates[kShifts];
+    std::vector<double> kept[kShifts];
+  };
+  static const QueryScratch<Scratch> scratch_slot;
+  Scratch& scratch = scratch_slot.Get();
+  std::vector<double>& query_value = scratch.query_value;
+  std::unique_ptr<float[], AlignedDelete>& lanes = scratch.lanes;
+  size_t& lanes_size = scratch.lanes_size;
+  std::vector<uint32_t>& stamp = scratch.stamp;
+  std::vector<uint32_t>& scored_at = scratch.scored_at;
+  uint32_t& generation = scratch.generation;
+  std::vector<uint32_t>& met = scratch.met;
+  std::vector<float>& query_lanes = scratch.query_lanes;
+  std::vector<double>& exact = scratch.exact;
+  std::vector<ReachingScan>& reaching = scratch.reaching;
+  auto& candidates = scratch.candidates;
+  auto& kept = scratch.kept;
   const size_t n = locations.size();
   constexpr size_t shifts = kShifts;
   if (query_value.size() < vocabulary.size() * shifts) query_value.resize(vocabulary.size() * shifts, 0.0);
@@ -404,10 +422,14 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   // Per block b and term i, term_peaks[b * terms + i]: the loudest value of the term's access point
   // in the block (0: not heard there), and where it is, term_blocks[b * terms + i], its entry in
   // ap_blocks; filled from the access points' blocks, per query.
-  thread_local std::vector<std::pair<double, uint32_t>> block_order;
-  thread_local std::vector<double> block_reach;
-  thread_local std::vector<float> term_peaks;
-  thread_local std::vector<uint32_t> term_blocks;
+  static const QueryScratch<std::vector<std::pair<double, uint32_t>>> block_order_slot;
+  std::vector<std::pair<double, uint32_t>>& block_order = block_order_slot.Get();
+  static const QueryScratch<std::vector<double>> block_reach_slot;
+  std::vector<double>& block_reach = block_reach_slot.Get();
+  static const QueryScratch<std::vector<float>> term_peaks_slot;
+  std::vector<float>& term_peaks = term_peaks_slot.Get();
+  static const QueryScratch<std::vector<uint32_t>> term_blocks_slot;
+  std::vector<uint32_t>& term_blocks = term_blocks_slot.Get();
   block_order.clear();
   block_reach.assign(blocks * shifts, 0.0);
   term_peaks.assign(blocks * terms, 0.0f);
@@ -432,8 +454,10 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   // come within the bound (a scan hearing only them is then beyond it), and sets `allowance` to that
   // sum (widened like the block's own test, rounded up); returns how many. None before the bound is
   // set, and none at several shifts (there it did not pay: docs/speed-history.md).
-  thread_local std::vector<std::pair<double, uint32_t>> term_order;
-  thread_local std::vector<char> term_left_out;
+  static const QueryScratch<std::vector<std::pair<double, uint32_t>>> term_order_slot;
+  std::vector<std::pair<double, uint32_t>>& term_order = term_order_slot.Get();
+  static const QueryScratch<std::vector<char>> term_left_out_slot;
+  std::vector<char>& term_left_out = term_left_out_slot.Get();
   term_left_out.assign(terms, 0);
   float allowance = 0.0f;
   const double widening = 1.0 + static_cast<double>(terms + 2) * std::numeric_limits<float>::epsilon();
@@ -557,10 +581,12 @@ void KnnLocalizer::Impl::NearestAt(const std::vector<KnownReading>& known, const
   bool any_far = false;
   for (size_t j = 0; j < shifts; ++j) any_far |= bound[j] >= 1.0;
   if (any_far) {
-    thread_local std::vector<uint32_t> met_sorted;
+    static const QueryScratch<std::vector<uint32_t>> met_sorted_slot;
+    std::vector<uint32_t>& met_sorted = met_sorted_slot.Get();
     met_sorted.assign(met.begin(), met.begin() + static_cast<ptrdiff_t>(met_count));
     std::sort(met_sorted.begin(), met_sorted.end());
-    thread_local std::vector<uint32_t> far;
+    static const QueryScratch<std::vector<uint32_t>> far_slot;
+    std::vector<uint32_t>& far = far_slot.Get();
     far.clear();
     size_t next_met = 0;
     for (uint32_t s = 0; s < n && far.size() < k; ++s) {
@@ -602,7 +628,8 @@ size_t KnnLocalizer::Impl::Nearest(const std::vector<KnownReading>& known, std::
 }
 
 KnnAnswer KnnLocalizer::Impl::Answer(const std::vector<Neighbour>& nearest, int32_t unknown) const {
-  thread_local std::vector<double> weights;
+  static const QueryScratch<std::vector<double>> weights_slot;
+  std::vector<double>& weights = weights_slot.Get();
   weights.resize(nearest.size());
   for (size_t i = 0; i < nearest.size(); ++i) weights[i] = NeighbourWeight(nearest[i].distance);
   KnnAnswer answer;
@@ -637,7 +664,9 @@ KnnAnswer KnnLocalizer::Impl::Answer(const std::vector<Neighbour>& nearest, int3
 }
 
 StatusOr<std::vector<KnnNeighbour>> KnnLocalizer::Neighbours(const std::vector<Reading>& readings) const {
-  thread_local std::vector<KnownReading> known;
+  QueryScratchLease lease;
+  static const QueryScratch<std::vector<KnownReading>> known_slot;
+  std::vector<KnownReading>& known = known_slot.Get();
   std::vector<Neighbour> nearest;
   int32_t unknown = 0;
   FABLOC_RETURN_IF_ERROR(impl_->Known(readings, &known, &unknown));
@@ -670,7 +699,9 @@ StatusOr<KnnAnswer> KnnLocalizer::LocalizeAtBestShift(const std::vector<Reading>
     return Status::InvalidArgument("kNN: between 1 and " + std::to_string(kMaxShifts) + " RSSI shifts, got " +
                                    std::to_string(shifts_db.size()));
   }
-  thread_local std::vector<KnownReading> known;
+  QueryScratchLease lease;
+  static const QueryScratch<std::vector<KnownReading>> known_slot;
+  std::vector<KnownReading>& known = known_slot.Get();
   int32_t unknown = 0;
   FABLOC_RETURN_IF_ERROR(impl_->Known(readings, &known, &unknown));
   // The shifts under which every reading stays finite (a shifted copy with a non-finite reading
@@ -683,8 +714,9 @@ StatusOr<KnnAnswer> KnnLocalizer::LocalizeAtBestShift(const std::vector<Reading>
     if (finite) tried[tries++] = shift;
   }
   if (tries == 0) return Status::InvalidArgument("scan: every RSSI shift tried makes a reading non-finite");
-  thread_local std::vector<Neighbour> nearest[kMaxShifts];
-  const size_t best = impl_->Nearest(known, std::span<const double>(tried, tries), nearest);
+  static const QueryScratch<std::array<std::vector<Neighbour>, kMaxShifts>> nearest_slot;
+  std::array<std::vector<Neighbour>, kMaxShifts>& nearest = nearest_slot.Get();
+  const size_t best = impl_->Nearest(known, std::span<const double>(tried, tries), nearest.data());
   return impl_->Answer(nearest[best], unknown);
 }
 

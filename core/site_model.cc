@@ -7,6 +7,7 @@
 #include <cmath>
 
 #include "core/knn_gain_offset.h"
+#include "core/query_scratch.h"
 #include "core/site_model_impl.h"
 #include "core/track_fitting.h"
 #include "core/track_headings.h"
@@ -233,24 +234,29 @@ const std::vector<Location>& SiteModel::place_locations() const { return impl_->
 StatusOr<LocalizeResult> SiteModel::Localize(const std::vector<Reading>& readings,
                                              const LocalizeOptions& options) const {
   if (options.top_k < 0) return Status::InvalidArgument("top_k must not be negative");
+  QueryScratchLease lease;
   auto query = impl_->encoder.Encode(readings);
   if (!query.ok()) return query.status();
-  thread_local std::vector<double> log_likelihoods;
+  static const QueryScratch<std::vector<double>> log_likelihoods_slot;
+  std::vector<double>& log_likelihoods = log_likelihoods_slot.Get();
   LocalizeResult result;
   // The reference engine answers with the plain MakeAnswer over every place, the fast one with its
   // sparse twin: two independent paths that tests and benchmarks hold to the same answers. The
   // default answer takes the sparse engine's likelihoods, whose cost does not grow with the site.
   if (options.engine == EngineKind::kReference) {
-    thread_local std::vector<double> distances;
+    static const QueryScratch<std::vector<double>> distances_slot;
+    std::vector<double>& distances = distances_slot.Get();
     ReferenceLogLikelihoods(*impl_, *query, &log_likelihoods);
     impl_->AnswerDistances(*query, options.answer, impl_->answer, &distances);
     result = MakeAnswer(impl_->places, log_likelihoods, distances, options.answer, impl_->answer, options.top_k);
   } else if (SparseAnswerApplies(options.answer, impl_->answer, options.top_k)) {
-    thread_local SparseLikelihoods sparse;
+    static const QueryScratch<SparseLikelihoods> sparse_slot;
+    SparseLikelihoods& sparse = sparse_slot.Get();
     FastSparseLikelihoods(*impl_, *query, &sparse);
     result = MakeSparseAnswer(impl_->places, sparse, impl_->answer);
   } else {
-    thread_local FingerprintMatches matches;
+    static const QueryScratch<FingerprintMatches> matches_slot;
+    FingerprintMatches& matches = matches_slot.Get();
     const FingerprintMatches* used = impl_->FastEvidence(*query, options.answer, impl_->answer, &log_likelihoods, &matches);
     result = MakeFastAnswer(impl_->places, log_likelihoods, used, options.answer, impl_->answer, options.top_k);
   }

@@ -31,8 +31,8 @@ struct SparseLikelihoods {
   const uint32_t* by_base = nullptr;  // every place, largest base first (LikelihoodTables::places_by_base)
   double constant = 0.0;
   uint32_t num_places = 0;
-  // Marks the touched places (matched or others): stamp[p] == generation. Per-thread engine scratch,
-  // valid until the thread's next query.
+  // Marks the touched places (matched or others): stamp[p] == generation. Query scratch
+  // (core/query_scratch.h), valid until the next query that uses the same scratch set.
   const uint32_t* stamp = nullptr;
   uint32_t generation = 0;
 

@@ -6,6 +6,7 @@
 #include <string>
 #include <utility>
 
+#include "core/query_scratch.h"
 #include "core/site_model_impl.h"
 #include "core/track_headings.h"
 
@@ -147,11 +148,13 @@ bool FilterStep(const std::vector<Location>& locations, const std::vector<PlaceE
 
   const double sigma = params.min_sigma_m + params.speed_mps * std::max(0.0, elapsed_s);
   const double inverse_two_sigma2 = 1.0 / (2.0 * sigma * sigma);
-  thread_local std::vector<double> predicted;
+  static const QueryScratch<std::vector<double>> predicted_slot;
+  std::vector<double>& predicted = predicted_slot.Get();
   predicted.assign(posterior->size(), 0.0);
   double support = 0.0;
   // The carried weights, faded (kCarriedPower) before they predict.
-  thread_local std::vector<double> carried;
+  static const QueryScratch<std::vector<double>> carried_slot;
+  std::vector<double>& carried = carried_slot.Get();
   carried.clear();
   double carried_total = 0.0;
   for (const TrackPlace& from : previous.places) {
@@ -406,7 +409,9 @@ static bool AdvanceFilteredTrack(const std::vector<Location>& locations, const s
                                  TrackState* next, const AccuracyCalibration* calibration,
                                  const std::vector<float>* place_headings, double* tracked_spread_m,
                                  const WalkedNetwork* network) {
-  thread_local std::vector<TrackPlace> posterior, averaged;
+  static const QueryScratch<std::vector<TrackPlace>> posterior_slot, averaged_slot;
+  std::vector<TrackPlace>& posterior = posterior_slot.Get();
+  std::vector<TrackPlace>& averaged = averaged_slot.Get();
   averaged.clear();
   const LocalizeResult single = *answer;
   const Heading heading = TrackHeading(locations, evidence, previous, params, place_headings, single.location);
@@ -502,12 +507,16 @@ StatusOr<TrackedAnswer> LocalizeTracked(const SiteModel& model, const std::vecto
                                         const LocalizeOptions& options, const TrackState& previous,
                                         double elapsed_s, int64_t timestamp_ms) {
   if (options.top_k < 0) return Status::InvalidArgument("top_k must not be negative");
+  QueryScratchLease lease;
   const SiteModel::Impl& impl = model.impl();
   auto query = impl.encoder.Encode(readings);
   if (!query.ok()) return query.status();
-  thread_local std::vector<double> log_likelihoods;
-  thread_local FingerprintMatches matches;
-  thread_local std::vector<PlaceEvidence> evidence;
+  static const QueryScratch<std::vector<double>> log_likelihoods_slot;
+  std::vector<double>& log_likelihoods = log_likelihoods_slot.Get();
+  static const QueryScratch<FingerprintMatches> matches_slot;
+  FingerprintMatches& matches = matches_slot.Get();
+  static const QueryScratch<std::vector<PlaceEvidence>> evidence_slot;
+  std::vector<PlaceEvidence>& evidence = evidence_slot.Get();
   // The tracked evidence is the posterior answer's whatever the answer mode asked for.
   const FingerprintMatches* evidence_matches =
       impl.FastEvidence(*query, AnswerMode::kPosterior, impl.answer, &log_likelihoods, &matches);

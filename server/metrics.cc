@@ -5,6 +5,8 @@
 #include <cstdio>
 #include <cstdlib>
 
+#include "core/query_scratch.h"
+
 namespace fabloc::server {
 namespace {
 
@@ -115,6 +117,11 @@ std::string Metrics::Render(const std::vector<PoolGauges>& pools,
   for (const PoolGauges& p : pools) {
     out += "fabloc_rejected_total{pool=\"" + p.pool + "\"} " + std::to_string(p.rejected) + "\n";
   }
+  // The engine's buffers (about 2 MB a set for UJIIndoorLoc) grow with this, not with threads.
+  out += "# HELP fabloc_engine_scratch_sets Sets of the engine's reusable buffers, each lent to one "
+         "localize or training query at a time: as many as ever ran at once.\n";
+  out += "# TYPE fabloc_engine_scratch_sets gauge\n";
+  out += "fabloc_engine_scratch_sets " + std::to_string(CountQueryScratchSets().lent_sets) + "\n";
   size_t loaded = 0;
   for (const SiteSnapshot& s : sites) loaded += s.served != nullptr;
   out += "# HELP fabloc_sites_loaded Sites with a model in memory.\n";

@@ -6,6 +6,7 @@
 //   fabloc_queue_depth{pool}, fabloc_queue_capacity{pool}, fabloc_busy_threads{pool},
 //   fabloc_rejected_total{pool}                                 gauges / counter of the dispatchers
 //   fabloc_sites_loaded, fabloc_site_model_bytes{site,version}, fabloc_site_state{site,state}
+//   fabloc_engine_scratch_sets                                  gauge (core/query_scratch.h)
 // The `site` label holds only names of sites that exist (other requests count as site="");
 // unknown names a caller makes up cannot grow the series without bound.
 #pragma once

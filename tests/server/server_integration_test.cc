@@ -481,6 +481,43 @@ TEST(ServerIntegrationTest, HealthReadinessMetricsAndRequestIds) {
   EXPECT_THAT(metrics->body, HasSubstr("fabloc_site_model_bytes{site=\"campus\""));
 }
 
+// The engine's buffers are lent to each localize (core/query_scratch.h): however many HTTP and
+// gRPC threads take requests, the server holds no more sets than localizes ran at once, which the
+// localize pool's places bound.
+TEST(ServerIntegrationTest, EngineScratchSetsAreNoMoreThanThePoolsPlaces) {
+  ScopedTempDir models;
+  InstallModel(models.path(), "campus", "000001");
+  auto server = ServerProcess::Start({.args = {"--threads", "2"}, .model_dir = models.path()});
+  ASSERT_NE(server, nullptr);
+  const std::vector<LabelledScan> queries = Queries();
+  std::vector<std::unique_ptr<client::Client>> clients;
+  for (int i = 0; i < 4; ++i) clients.push_back(GrpcClientFor(*server));
+  for (int i = 0; i < 4; ++i) clients.push_back(HttpClientFor(*server));
+  std::atomic<int> failed{0};
+  std::vector<std::thread> threads;
+  for (auto& c : clients) {
+    threads.emplace_back([&, client = c.get()] {
+      for (int round = 0; round < 5; ++round) {
+        for (const LabelledScan& q : queries) failed += !client->Localize(RequestFor("campus", q)).ok();
+      }
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  EXPECT_EQ(failed.load(), 0);
+
+  httplib::Client http("127.0.0.1", server->http_port());
+  auto metrics = http.Get("/metrics");
+  ASSERT_TRUE(metrics);
+  const std::string key = "\nfabloc_engine_scratch_sets ";
+  const size_t at = metrics->body.find(key);
+  ASSERT_NE(at, std::string::npos) << metrics->body;
+  const int sets = std::stoi(metrics->body.substr(at + key.size()));
+  EXPECT_GE(sets, 1);
+  EXPECT_LE(sets, 2) << "8 clients at once, 2 places";
+  clients.clear();
+  EXPECT_EQ(server->Stop(), 0) << server->Log();
+}
+
 // ThreadSanitizer runs the server 5 to 15 times slower: its waits scale by the factor the suite's
 // time limits do under it (tests/CMakeLists.txt).
 #if defined(__SANITIZE_THREAD__)
