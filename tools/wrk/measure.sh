@@ -12,10 +12,11 @@
 #                    due, so p99 is what a client sees at that load (the target: under 5 ms)
 #   HTTP / gRPC batch LocalizeBatch of 100 scans a call (`fabloc bench --call batch`), in scans/s
 #                    and server CPU per scan, against the single calls above
-# then the ratios HTTP localize / healthz and gRPC localize / health, and the server's resident
-# memory. Each fabloc row also gives the server's CPU time per request (user + system, from
-# /proc/PID/stat over the run): on a shared machine requests/s follow whatever else runs, while CPU
-# per request is the server's own cost. fabloc-server starts with the default site (the bundled UJIIndoorLoc set; trained on first
+# then the ratios HTTP localize / healthz and gRPC localize / health, the server's resident memory,
+# and how many sets of engine scratch it holds (fabloc_engine_scratch_sets). Each fabloc row also
+# gives the server's CPU time per request (user + system, from /proc/PID/stat over the run): on a
+# shared machine requests/s follow whatever else runs, while CPU per request is the server's own
+# cost. fabloc-server starts with the default site (the bundled UJIIndoorLoc set; trained on first
 # start, then loaded from MODEL_DIR) and is measured once /readyz says 200.
 #
 # usage: tools/wrk/measure.sh [BUILD_DIR] [MODEL_DIR] [SECONDS] [CONNECTIONS] [SERVER FLAGS...]
@@ -250,4 +251,4 @@ for name in "${profiled[@]}"; do
     echo "flame graph: $FABLOC_MEASURE_FLAMEGRAPHS/$name.svg"
   fi
 done
-curl -s "http://127.0.0.1:$http/metrics" | grep -E '^fabloc_(rejected_total|site_model_bytes)' || true
+curl -s "http://127.0.0.1:$http/metrics" | grep -E '^fabloc_(rejected_total|site_model_bytes|engine_scratch_sets)' || true
