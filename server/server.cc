@@ -87,6 +87,11 @@ Status Server::StartGrpc() {
   builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS, 5 * 60 * 1000);
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, 60 * 1000);
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20 * 1000);
+  // gRPC reads every call a client opens and keeps it until a thread takes it, however many: a
+  // client that sends faster than the server answers grew it by hundreds of MB, and no call
+  // reached the localize queue's limit to be refused (docs/configuration.md). HTTP/2's stream
+  // limit keeps the excess on the client's side, where its deadline runs.
+  builder.AddChannelArgument(GRPC_ARG_MAX_CONCURRENT_STREAMS, options_.grpc_max_streams);
   builder.RegisterService(grpc_service_.get());
   grpc_server_ = builder.BuildAndStart();
   if (grpc_server_ == nullptr || grpc_port_ == 0) {

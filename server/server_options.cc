@@ -31,6 +31,9 @@ std::optional<int> ParseServerOptions(int argc, char** argv, const std::string& 
       ->envname("FABLOC_TRAIN_QUEUE")->check(CLI::NonNegativeNumber)->capture_default_str();
   app.add_option("--http-threads", o->http_threads, "HTTP connections served at once")
       ->envname("FABLOC_HTTP_THREADS")->check(CLI::PositiveNumber)->capture_default_str();
+  app.add_option("--grpc-max-streams", o->grpc_max_streams,
+                 "gRPC calls one connection may have open at once; a client's further calls wait on its side")
+      ->envname("FABLOC_GRPC_MAX_STREAMS")->check(CLI::PositiveNumber)->capture_default_str();
   app.add_option("--default-site", o->default_site,
                  "site trained from --default-site-csv at start when it has no stored model (\"\": none)")
       ->envname("FABLOC_DEFAULT_SITE")->capture_default_str();

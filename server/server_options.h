@@ -27,6 +27,7 @@ struct ServerOptions {
   int train_threads = 1;   // trainings at once (each uses the cores its TrainOptions allow)
   int train_queue = 4;     // trainings that may wait for one of those; more are refused (503)
   int http_threads = 32;   // HTTP connections served at once
+  int grpc_max_streams = 100;  // gRPC calls one connection may have open at once
   // Trained from default_site_csv at start when it has no stored model. Empty: no default site.
   std::string default_site = "ujiindoorloc";
   std::string default_site_csv;  // the bundled UJIIndoorLoc training set unless given

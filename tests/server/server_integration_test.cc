@@ -690,6 +690,47 @@ TEST(ServerIntegrationTest, AFullQueueAnswersAtOnce503AndResourceExhausted) {
   EXPECT_THAT(metrics->body, ::testing::ContainsRegex(R"(fabloc_rejected_total\{pool="localize"\} [1-9])"));
 }
 
+// A client that opens more calls on one connection than --grpc-max-streams allows waits on its own
+// side until one ends: the server does not take them in (gRPC would hold every one in memory).
+TEST(ServerIntegrationTest, AConnectionGetsNoMoreGrpcCallsInThanTheStreamLimit) {
+  auto server = ServerProcess::Start({.args = {"--grpc-max-streams", "1"}});
+  ASSERT_NE(server, nullptr);
+  // Two connections: channels with their own subchannel pools do not share one.
+  auto connect = [&] {
+    grpc::ChannelArguments args;
+    args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+    return v1::Localizer::NewStub(
+        grpc::CreateCustomChannel(server->grpc_target(), grpc::InsecureChannelCredentials(), args));
+  };
+  auto held = connect();
+  auto other = connect();
+  const v1::LocalizeRequest request = RequestFor("nowhere", Queries()[0]);
+  auto localize = [&](v1::Localizer::Stub* stub, std::chrono::milliseconds within) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + within);
+    v1::LocalizeResponse response;
+    return stub->Localize(&context, request, &response).error_code();
+  };
+  constexpr std::chrono::milliseconds kAnswered(30000), kShort(500);
+  // The first call also brings the client the connection's settings, the limit among them.
+  ASSERT_EQ(localize(held.get(), kAnswered), grpc::StatusCode::NOT_FOUND);
+  grpc::ClientContext train_context;
+  train_context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+  v1::TrainResponse trained;
+  auto train = held->Train(&train_context, &trained);
+  v1::TrainRequest header;
+  header.mutable_header()->set_site("lobby");
+  ASSERT_TRUE(train->Write(header));
+  // The open Train stream is the connection's one call: another waits, here past its deadline,
+  // while a second connection is answered.
+  EXPECT_EQ(localize(held.get(), kShort), grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_EQ(localize(other.get(), kAnswered), grpc::StatusCode::NOT_FOUND);
+  train->WritesDone();
+  const grpc::Status train_status = train->Finish();
+  EXPECT_EQ(train_status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << train_status.error_message();
+  EXPECT_EQ(localize(held.get(), kAnswered), grpc::StatusCode::NOT_FOUND);
+}
+
 TEST(ServerIntegrationTest, ReadyFileAndFlagsFromTheEnvironment) {
   // The environment fills flags the command line does not give; the queue shows in /metrics as
   // the localize pool's capacity.
