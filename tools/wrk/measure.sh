@@ -12,6 +12,9 @@
 #                    due, so p99 is what a client sees at that load (the target: under 5 ms)
 #   HTTP / gRPC batch LocalizeBatch of 100 scans a call (`fabloc bench --call batch`), in scans/s
 #                    and server CPU per scan, against the single calls above
+#   gRPC overload    open loop at twice the closed-loop gRPC rate: the server's memory after it
+#                    shows that the calls it cannot answer yet wait on the client
+#                    (--grpc-max-streams), not in the server
 # then the ratios HTTP localize / healthz and gRPC localize / health, the server's resident memory,
 # and how many sets of engine scratch it holds (fabloc_engine_scratch_sets). Each fabloc row also
 # gives the server's CPU time per request (user + system, from /proc/PID/stat over the run): on a
@@ -215,14 +218,20 @@ run_bench grpc_open --rate "$grpc_rate"
 run_bench http_batch --http "127.0.0.1:$http" -c 4 --call batch --batch-size 100
 run_bench grpc_batch --call batch --batch-size 100 --in-flight 8
 rss "after batches"
+# Open loop at twice the closed-loop gRPC rate, more than the server can answer: the calls beyond
+# --grpc-max-streams a connection wait on the client, so the server's memory must stay put.
+grpc_overload_rate=$(python3 -c "import sys; print(max(1, round(2 * float(sys.argv[1]))))" "$grpc_rps")
+run_bench grpc_overload --rate "$grpc_overload_rate"
+rss "after the gRPC overload"
 
 echo
 printf '%-16s %12s %9s %9s %18s\n' "what" "requests/s" "p50 ms" "p99 ms" "server CPU us/req"
-for name in nginx healthz http_localize grpc_localize grpc_health http_open grpc_open http_batch grpc_batch; do
+for name in nginx healthz http_localize grpc_localize grpc_health http_open grpc_open http_batch grpc_batch grpc_overload; do
   read -r rps p50 p99 note <<<"${figures[$name]}"
   case $name in
     http_open) note="open loop at $http_rate/s ${note:-}" ;;
     grpc_open) note="open loop at $grpc_rate/s ${note:-}" ;;
+    grpc_overload) note="open loop at $grpc_overload_rate/s, twice the closed loop's: the latencies are its queue ${note:-}" ;;
     *_batch) note="scans/s and CPU per scan, 100 scans a call ${note:-}" ;;
   esac
   printf '%-16s %12s %9s %9s %18s %s\n' "$name" "$rps" "$p50" "$p99" "${cpu_us[$name]:--}" "${note:-}"
