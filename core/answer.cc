@@ -495,7 +495,7 @@ class SparseUnlisted {
       const double lp = base[p] + constant;
       place[count] = p;
       ll[count] = lp;
-      count += (lp >= threshold) & (stamp[p] != generation) ? 1 : 0;
+      count += static_cast<size_t>((lp >= threshold) & (stamp[p] != generation));
     }
     for (size_t i = 0; i < count; ++i) visit(place[i], ll[i]);
   }
