@@ -207,11 +207,12 @@ run_bench grpc_localize
 run_bench grpc_health --call health
 rss "after gRPC load"
 # Open loop at 80 % of what the closed loops reached in this run: the p99 a client sees there.
-eighty() { python3 -c "import sys; print(max(1, round(0.8 * float(sys.argv[1]))))" "$1"; }
+# A request rate: SHARE of the requests/s RATE, at least 1.
+rate_at() { python3 -c "import sys; print(max(1, round(float(sys.argv[1]) * float(sys.argv[2]))))" "$1" "$2"; }
 read -r http_rps _ <<<"${figures[http_localize]}"
 read -r grpc_rps _ <<<"${figures[grpc_localize]}"
-http_rate=$(eighty "$http_rps")
-grpc_rate=$(eighty "$grpc_rps")
+http_rate=$(rate_at 0.8 "$http_rps")
+grpc_rate=$(rate_at 0.8 "$grpc_rps")
 run_bench http_open --http "127.0.0.1:$http" -c "$connections" --rate "$http_rate"
 run_bench grpc_open --rate "$grpc_rate"
 # Batches of 100 scans, a few calls in flight: scans/s against the single calls' requests/s.
@@ -220,7 +221,7 @@ run_bench grpc_batch --call batch --batch-size 100 --in-flight 8
 rss "after batches"
 # Open loop at twice the closed-loop gRPC rate, more than the server can answer: the calls beyond
 # --grpc-max-streams a connection wait on the client, so the server's memory must stay put.
-grpc_overload_rate=$(python3 -c "import sys; print(max(1, round(2 * float(sys.argv[1]))))" "$grpc_rps")
+grpc_overload_rate=$(rate_at 2 "$grpc_rps")
 run_bench grpc_overload --rate "$grpc_overload_rate"
 rss "after the gRPC overload"
 
