@@ -115,9 +115,25 @@ struct MethodEval {
   nlohmann::json out;
   EvalMetrics metrics;
   std::vector<double> latency_ms;
-  std::vector<ScanPrediction> predictions;
+  std::vector<ScanPrediction> predictions;  // with --track, the tracked answers
+  std::optional<MethodRun> single_scan_run;  // --track --report: the same scans answered alone
   std::shared_ptr<const SiteModel> model;
 };
+
+// The name of the single-scan run beside a tracked one in --report (the method's name, then this).
+constexpr const char* kSingleScanRunSuffix = "-single-scan";
+
+// The metrics --json prints for a set of answers.
+nlohmann::json MetricsJson(const EvalMetrics& m) {
+  return {{"score", m.score},
+          {"e_d_m", m.e_d_m},
+          {"building_accuracy", m.building_accuracy},
+          {"floor_accuracy", m.floor_accuracy},
+          {"mean_error_m", m.mean_error_m},
+          {"p75_error_m", m.p75_error_m},
+          {"evaal_error_m", m.evaal_error_m},
+          {"test_scans", m.scans}};
+}
 
 StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<LabelledScan>* train,
                                     const std::vector<LabelledScan>* test, std::optional<FloorId> unmapped,
@@ -223,29 +239,31 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
       ++failed;
       metrics.Add(truth, fallback);
     }
-    if (keep_predictions) {
-      ScanPrediction p;
-      p.truth = truth;
-      p.answered = answer.ok();
-      p.answer = answer.ok() ? answer->location : fallback;
-      p.error_m = std::hypot(truth.x - p.answer.x, truth.y - p.answer.y);
-      if (answer.ok()) {
-        p.confidence = answer->confidence;
-        p.accuracy_m = answer->accuracy_m;
-        p.new_place_probability = answer->new_place_probability;
-      }
-      predictions.push_back(p);
-    }
+    if (keep_predictions) predictions.push_back(PredictionOf(truth, answer.ok() ? &*answer : nullptr, fallback));
     if (i % 64 == 0 || i + 1 == test->size()) progress.Show("localizing", i + 1, test->size());
   }
   EvalMetrics m = metrics.Finish();
   nlohmann::json tracking = nlohmann::json::object();
   std::optional<double> tracked_coverage, tracked_mean_accuracy;
+  std::optional<MethodRun> single_scan_run;
   if (args.track && model) {
     LocalizeOptions lo;
     lo.answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
-    auto tracked = EvaluateTracks(*model, *test, lo, fallback);
+    std::vector<ScanPrediction> tracked_predictions;
+    auto tracked = EvaluateTracks(*model, *test, lo, fallback, keep_predictions ? &tracked_predictions : nullptr);
     if (!tracked.ok()) return tracked.status();
+    if (keep_predictions) {
+      // The report shows the tracked answers as the method's, as --json scores them, and the same
+      // scans answered alone beside them.
+      nlohmann::json single_summary = MetricsJson(m);
+      single_summary["method"] = args.method + kSingleScanRunSuffix;
+      if (quality.accuracy_coverage()) {
+        single_summary["accuracy_coverage"] = *quality.accuracy_coverage();
+        single_summary["mean_accuracy_m"] = *quality.mean_accuracy_m();
+      }
+      single_scan_run = MethodRun{args.method + kSingleScanRunSuffix, std::move(single_summary), std::move(predictions)};
+      predictions = std::move(tracked_predictions);
+    }
     m = tracked->tracked;
     // The accuracy figures below are the tracked answers' too.
     tracked_coverage = tracked->accuracy_coverage;
@@ -256,23 +274,16 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
                 {"single_scan_mean_error_m", tracked->single.mean_error_m},
                 {"single_scan_score", tracked->single.score}};
   }
-  nlohmann::json out = {
+  nlohmann::json out = MetricsJson(m);
+  out.update({
       {"method", args.method},
-      {"score", m.score},
-      {"e_d_m", m.e_d_m},
-      {"building_accuracy", m.building_accuracy},
-      {"floor_accuracy", m.floor_accuracy},
-      {"mean_error_m", m.mean_error_m},
-      {"p75_error_m", m.p75_error_m},
-      {"evaal_error_m", m.evaal_error_m},
       {"places", places},
       {"features", features},
       {"train_seconds", train_seconds},
       {"query_ms_p50", Percentile(latency_ms, 0.50)},
       {"query_ms_p99", Percentile(latency_ms, 0.99)},
-      {"test_scans", m.scans},
       {"unanswered", failed},
-  };
+  });
   if (args.track && model) {
     if (tracked_coverage) {
       out["accuracy_coverage"] = *tracked_coverage;
@@ -296,7 +307,8 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
   }
   out.update(tracking);
   if (!track_fit.is_null()) out["track_fit"] = track_fit;
-  return MethodEval{std::move(out), m, std::move(latency_ms), std::move(predictions), std::move(model)};
+  return MethodEval{std::move(out), m, std::move(latency_ms), std::move(predictions), std::move(single_scan_run),
+                    std::move(model)};
 }
 
 // The distinct locations of the training scans: the kNN baseline's "places".
@@ -318,6 +330,7 @@ Status WriteReport(const EvalArgs& args, const std::vector<LabelledScan>& train,
   input.train_path = args.train_path;
   input.test_path = args.test_path;
   input.runs.push_back({args.method, main.out, std::move(main.predictions)});
+  if (main.single_scan_run) input.runs.push_back(std::move(*main.single_scan_run));
   if (compared != nullptr) input.runs.push_back({args.compare, compared->out, std::move(compared->predictions)});
   if (main.model) {
     input.known_places = main.model->place_locations();

@@ -389,6 +389,20 @@ std::string PredictionsCsv(const EvalReportInput& input) {
 
 }  // namespace
 
+ScanPrediction PredictionOf(const Location& truth, const LocalizeResult* answer, const Location& fallback) {
+  ScanPrediction p;
+  p.truth = truth;
+  p.answered = answer != nullptr;
+  p.answer = answer != nullptr ? answer->location : fallback;
+  p.error_m = std::hypot(truth.x - p.answer.x, truth.y - p.answer.y);
+  if (answer != nullptr) {
+    p.confidence = answer->confidence;
+    p.accuracy_m = answer->accuracy_m;
+    p.new_place_probability = answer->new_place_probability;
+  }
+  return p;
+}
+
 Status PrepareReportDir(const std::string& dir) {
   std::error_code ec;
   std::filesystem::create_directories(dir, ec);

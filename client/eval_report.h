@@ -24,6 +24,10 @@ struct ScanPrediction {
   double new_place_probability = 0.0;
 };
 
+// A test scan's prediction: its truth and `answer`, or, when the method refused the scan (null),
+// the `fallback` location it is scored at.
+ScanPrediction PredictionOf(const Location& truth, const LocalizeResult* answer, const Location& fallback);
+
 // One method's evaluation: what `--json` prints for it, and its answers in test-file order.
 struct MethodRun {
   std::string method;
@@ -33,7 +37,9 @@ struct MethodRun {
 
 struct EvalReportInput {
   std::string train_path, test_path;
-  std::vector<MethodRun> runs;  // the evaluated method first, then the --compare one
+  // The evaluated method first (with --track, its tracked answers, then its single-scan ones), then
+  // the --compare one.
+  std::vector<MethodRun> runs;
   std::vector<Location> known_places;
   std::vector<TuningPoint> tuning_surface;  // empty: the detector was given, not tuned
   DetectorParams chosen;                    // the detector the model uses

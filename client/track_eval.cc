@@ -18,8 +18,10 @@ constexpr int64_t kClockOrigin = 1'000'000'000'000;
 }  // namespace
 
 StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::vector<LabelledScan>& test,
-                                           const LocalizeOptions& options, const Location& fallback) {
+                                           const LocalizeOptions& options, const Location& fallback,
+                                           std::vector<ScanPrediction>* predictions) {
   TrackedEvaluation out;
+  if (predictions != nullptr) predictions->assign(test.size(), ScanPrediction());
   MetricsAccumulator tracked, single;
   AnswerQualityAccumulator quality;
   const std::vector<std::vector<size_t>> tracks = SplitIntoTracks(test);
@@ -37,6 +39,7 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
       scan.timestamp_ms = kClockOrigin + s.timestamp * 1000;
       scan.now_ms = scan.timestamp_ms;
       StatusOr<TrackStep> step = LocalizeInTrack(model, scan, s.readings, options);
+      if (predictions != nullptr) (*predictions)[i] = PredictionOf(s.location, step.ok() ? &step->result : nullptr, fallback);
       if (!step.ok()) {
         tracked.Add(s.location, fallback);
         token.clear();

@@ -10,6 +10,7 @@
 #include <optional>
 #include <vector>
 
+#include "client/eval_report.h"
 #include "core/evaluation.h"
 #include "core/scan.h"
 #include "core/site_model.h"
@@ -28,8 +29,10 @@ struct TrackedEvaluation {
   std::optional<double> accuracy_coverage, mean_accuracy_m;
 };
 
-// Scans the model refuses are scored at `fallback`, alone and tracked alike.
+// Scans the model refuses are scored at `fallback`, alone and tracked alike. With `predictions`,
+// the tracked answers too, one per test scan in test-file order (for --report).
 StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::vector<LabelledScan>& test,
-                                           const LocalizeOptions& options, const Location& fallback);
+                                           const LocalizeOptions& options, const Location& fallback,
+                                           std::vector<ScanPrediction>* predictions = nullptr);
 
 }  // namespace fabloc::cli

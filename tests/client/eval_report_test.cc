@@ -5,9 +5,11 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <map>
 #include <regex>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -112,6 +114,53 @@ TEST_F(EvalReportTest, TunedRunWritesASelfContainedPageWithEverySection) {
   EXPECT_EQ(fabmap_rows, scans);
   EXPECT_EQ(rows, 2 * scans);
   EXPECT_NEAR(fabmap_error_sum / scans, summary["mean_error_m"].get<double>(), 1e-2);
+}
+
+// The mean error of each method's rows of DIR/predictions.csv, by method.
+std::map<std::string, std::pair<size_t, double>> MeanErrorByMethod(const std::string& dir) {
+  std::map<std::string, std::pair<size_t, double>> out;
+  std::ifstream csv(dir + "/predictions.csv");
+  std::string line;
+  std::getline(csv, line);
+  while (std::getline(csv, line)) {
+    std::vector<std::string> cols;
+    std::stringstream fields(line);
+    for (std::string f; std::getline(fields, f, ',');) cols.push_back(f);
+    if (cols.size() != 15u) {
+      ADD_FAILURE() << line;
+      continue;
+    }
+    auto& [rows, sum] = out[cols[0]];
+    ++rows;
+    sum += std::stod(cols[11]);
+  }
+  for (auto& [method, entry] : out) entry.second /= static_cast<double>(entry.first);
+  return out;
+}
+
+// With --track the report shows what --json scores: the tracked answers as the method's, and the
+// same scans answered alone beside them.
+TEST_F(EvalReportTest, TrackedRunReportsTheTrackedAnswersBesideTheSingleScanOnes) {
+  const std::string dir = work_.path() + "/tracked";
+  const testing::CommandResult run = Eval({"--report", dir, "--track", "--json"});
+  ASSERT_EQ(run.exit_code, 0) << run;
+  const nlohmann::json summary = nlohmann::json::parse(run.out);
+  const double tracked = summary["mean_error_m"].get<double>();
+  const double single = summary["single_scan_mean_error_m"].get<double>();
+  ASSERT_GT(std::abs(tracked - single), 0.05) << "tracking changed nothing here: the test could not tell the two apart";
+
+  const auto by_method = MeanErrorByMethod(dir);
+  ASSERT_EQ(by_method.size(), 2u);
+  ASSERT_TRUE(by_method.count("fabmap") && by_method.count("fabmap-single-scan"));
+  const size_t scans = summary["test_scans"].get<size_t>();
+  EXPECT_EQ(by_method.at("fabmap").first, scans);
+  EXPECT_EQ(by_method.at("fabmap-single-scan").first, scans);
+  EXPECT_NEAR(by_method.at("fabmap").second, tracked, 1e-3);
+  EXPECT_NEAR(by_method.at("fabmap-single-scan").second, single, 1e-3);
+
+  const std::string html = testing::FileContents(dir + "/index.html");
+  EXPECT_NE(html.find("<th>fabmap-single-scan</th>"), std::string::npos);
+  EXPECT_TRUE(ExternalReferences(html).empty());
 }
 
 TEST_F(EvalReportTest, FixedDetectorRunSaysThereIsNoSurface) {
