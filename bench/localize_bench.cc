@@ -2,15 +2,21 @@
 // bins): per-query latency of the fast engine (p50/p99 counters, and each query's least over a few
 // rounds, default answer beside top-1, on this model and on the one the server serves for its
 // default site), the reference engine on the same
-// queries with the speed ratio and a check that both give the same log-likelihoods and answers, and
+// queries with the speed ratio and a check that both give the same log-likelihoods and answers, the
+// served default answer's throughput from several threads at once (the engine's own ceiling), and
 // the model's resident and file size.
 #include <benchmark/benchmark.h>
 
+#include <time.h>
+
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
 #include <memory>
+#include <thread>
+#include <utility>
 #include <vector>
 
 #include "bench/bench_support.h"
@@ -280,6 +286,60 @@ void BM_FastVersusReference(benchmark::State& state) {
   state.counters["queries"] = static_cast<double>(reference_runs);
 }
 
+// CPU seconds the whole process has used.
+double ProcessCpuSeconds() {
+  timespec now{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &now);
+  return static_cast<double>(now.tv_sec) + 1e-9 * static_cast<double>(now.tv_nsec);
+}
+
+// Localize calls per second, and CPU microseconds per call, of `threads` threads answering the
+// queries in turn with the served default answer for `seconds`.
+std::pair<double, double> ServedThroughput(int threads, double seconds) {
+  const SiteModel& model = ServedModel();
+  const auto& queries = Queries();
+  std::atomic<bool> stop{false};
+  std::atomic<int64_t> calls{0};
+  const double cpu_start = ProcessCpuSeconds();
+  const auto start = std::chrono::steady_clock::now();
+  std::vector<std::thread> workers;
+  for (int t = 0; t < threads; ++t) {
+    workers.emplace_back([&, t] {
+      int64_t made = 0;
+      // Each thread starts elsewhere in the queries, as independent clients would.
+      for (size_t q = static_cast<size_t>(t) * 97; !stop.load(std::memory_order_relaxed); ++q, ++made) {
+        auto answer = model.Localize(queries[q % queries.size()], LocalizeOptions());
+        benchmark::DoNotOptimize(answer);
+      }
+      calls.fetch_add(made);
+    });
+  }
+  std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+  stop = true;
+  for (std::thread& worker : workers) worker.join();
+  const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double cpu = ProcessCpuSeconds() - cpu_start;
+  const auto made = static_cast<double>(calls.load());
+  return {made / elapsed, made > 0 ? 1e6 * cpu / made : 0.0};
+}
+
+// The engine's own throughput ceiling on this machine, with no protocol in the way: the served
+// default answer from `range(0)` threads at once for 3 s, beside one thread for as long in the same
+// run (the reference). tools/wrk/measure.sh's localize rows are to be read against it.
+void BM_ServedThroughput(benchmark::State& state) {
+  constexpr double kSeconds = 3.0;
+  std::pair<double, double> one, many;
+  for (auto _ : state) {
+    one = ServedThroughput(1, kSeconds);
+    many = ServedThroughput(static_cast<int>(state.range(0)), kSeconds);
+  }
+  state.counters["localize_per_s"] = many.first;
+  state.counters["cpu_us_per_localize"] = many.second;
+  state.counters["one_thread_localize_per_s"] = one.first;
+  state.counters["one_thread_cpu_us_per_localize"] = one.second;
+  state.counters["over_one_thread"] = one.first > 0.0 ? many.first / one.first : 0.0;
+}
+
 // Resident bytes of the model (SiteModel::MemoryBytes) and the size of its model file.
 void BM_ModelMemory(benchmark::State& state) {
   const SiteModel& model = BundledModel();
@@ -300,6 +360,8 @@ BENCHMARK(BM_RawKnn)->Setup([](const benchmark::State&) { Queries(); })->ArgName
     ->UseRealTime();
 BENCHMARK(BM_ServedKnnGainSearch)->Setup([](const benchmark::State&) { ServedModel(); Queries(); })
     ->ArgNames({"rounds"})->Arg(8)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_ServedThroughput)->Setup([](const benchmark::State&) { ServedModel(); Queries(); })
+    ->ArgNames({"threads"})->Arg(2)->Arg(4)->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_FastVersusReference)->Setup(PrepareBoth)->ArgNames({"queries", "served"})
     ->Args({12, 0})->Args({12, 1})->Iterations(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 BENCHMARK(BM_ModelMemory)->Setup(Prepare)->Iterations(3)->Unit(benchmark::kMillisecond);

@@ -15,6 +15,9 @@
 #   gRPC overload    open loop at twice the closed-loop gRPC rate: the server's memory after it
 #                    shows that the calls it cannot answer yet wait on the client
 #                    (--grpc-max-streams), not in the server
+#   engine           the served model's default answer in process from two threads, no protocol
+#                    (BUILD_DIR/bin/localize_bench's ServedThroughput on the model file the server
+#                    serves): the most the localize rows could reach if the protocols cost nothing
 # then the ratios HTTP localize / healthz and gRPC localize / health, the server's resident memory,
 # and how many sets of engine scratch it holds (fabloc_engine_scratch_sets). Each fabloc row also
 # gives the server's CPU time per request (user + system, from /proc/PID/stat over the run): on a
@@ -224,16 +227,31 @@ rss "after batches"
 grpc_overload_rate=$(rate_at 2 "$grpc_rps")
 run_bench grpc_overload --rate "$grpc_overload_rate"
 rss "after the gRPC overload"
+# The engine alone, with the server idle: its calls/s and CPU per call from two threads.
+engine_bench=$build/bin/localize_bench
+model_file=$(ls -t "$models"/ujiindoorloc/*.fabloc 2>/dev/null | head -n 1 || true)
+if [ -x "$engine_bench" ] && [ -n "$model_file" ]; then
+  echo "== engine: localize_bench --benchmark_filter=ServedThroughput/threads:2/ on $model_file"
+  FABLOC_BENCH_MODEL=$model_file "$engine_bench" --benchmark_filter='ServedThroughput/threads:2/' \
+    --benchmark_format=json >"$work/engine.json" 2>"$work/engine.log"
+  read -r engine_rps engine_cpu <<<"$(python3 -c "import json,sys; b=json.load(open(sys.argv[1]))['benchmarks'][0]; print(f\"{b['localize_per_s']:.0f} {b['cpu_us_per_localize']:.0f}\")" "$work/engine.json")"
+  figures[engine]="$engine_rps - -"
+  cpu_us[engine]=$engine_cpu
+else
+  echo "== engine: skipped ($engine_bench or a model file in $models/ujiindoorloc missing)"
+fi
 
 echo
 printf '%-16s %12s %9s %9s %18s\n' "what" "requests/s" "p50 ms" "p99 ms" "server CPU us/req"
-for name in nginx healthz http_localize grpc_localize grpc_health http_open grpc_open http_batch grpc_batch grpc_overload; do
+for name in nginx healthz http_localize grpc_localize grpc_health http_open grpc_open http_batch grpc_batch grpc_overload engine; do
+  [ -n "${figures[$name]:-}" ] || continue
   read -r rps p50 p99 note <<<"${figures[$name]}"
   case $name in
     http_open) note="open loop at $http_rate/s ${note:-}" ;;
     grpc_open) note="open loop at $grpc_rate/s ${note:-}" ;;
     grpc_overload) note="open loop at $grpc_overload_rate/s, twice the closed loop's: the latencies are its queue ${note:-}" ;;
     *_batch) note="scans/s and CPU per scan, 100 scans a call ${note:-}" ;;
+    engine) note="in process, two threads, no protocol: calls/s and CPU per call" ;;
   esac
   printf '%-16s %12s %9s %9s %18s %s\n' "$name" "$rps" "$p50" "$p99" "${cpu_us[$name]:--}" "${note:-}"
 done
@@ -251,6 +269,9 @@ echo "ratio healthz / nginx:             $(ratio "$healthz_rps" "$nginx_rps")"
 echo "server CPU per request, localize / stack alone: HTTP $(ratio "${cpu_us[http_localize]}" "${cpu_us[healthz]}"), gRPC $(ratio "${cpu_us[grpc_localize]}" "${cpu_us[grpc_health]}")"
 echo "p99 at 80 % of the closed-loop load (open loop): HTTP $http_open_p99 ms at $http_rate/s, gRPC $grpc_open_p99 ms at $grpc_rate/s"
 echo "batch scans/s / single localize requests/s: HTTP $(ratio "$http_batch_sps" "$http_rps"), gRPC $(ratio "$grpc_batch_sps" "$grpc_rps"); server CPU per scan, batch / single: HTTP $(ratio "${cpu_us[http_batch]}" "${cpu_us[http_localize]}"), gRPC $(ratio "${cpu_us[grpc_batch]}" "${cpu_us[grpc_localize]}")"
+if [ -n "${figures[engine]:-}" ]; then
+  echo "localize requests/s / the engine's own calls/s in process: HTTP $(ratio "$http_rps" "$engine_rps"), gRPC $(ratio "$grpc_rps" "$engine_rps")"
+fi
 echo "load average: $(cut -d' ' -f1-3 /proc/loadavg)"
 for name in "${profiled[@]}"; do
   echo "profile of the server during $name (perf, user + kernel samples, by the code that caused them): $(profile_summary "$work/$name.perf" "${cpu_us[$name]}")"
