@@ -261,7 +261,8 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
         single_summary["accuracy_coverage"] = *quality.accuracy_coverage();
         single_summary["mean_accuracy_m"] = *quality.mean_accuracy_m();
       }
-      single_scan_run = MethodRun{args.method + kSingleScanRunSuffix, std::move(single_summary), std::move(predictions)};
+      single_scan_run =
+          MethodRun{args.method + kSingleScanRunSuffix, std::move(single_summary), std::move(predictions)};
       predictions = std::move(tracked_predictions);
     }
     m = tracked->tracked;

@@ -39,7 +39,9 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
       scan.timestamp_ms = kClockOrigin + s.timestamp * 1000;
       scan.now_ms = scan.timestamp_ms;
       StatusOr<TrackStep> step = LocalizeInTrack(model, scan, s.readings, options);
-      if (predictions != nullptr) (*predictions)[i] = PredictionOf(s.location, step.ok() ? &step->result : nullptr, fallback);
+      if (predictions != nullptr) {
+        (*predictions)[i] = PredictionOf(s.location, step.ok() ? &step->result : nullptr, fallback);
+      }
       if (!step.ok()) {
         tracked.Add(s.location, fallback);
         token.clear();
