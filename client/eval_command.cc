@@ -273,7 +273,11 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
                 {"track_resets", tracked->resets},
                 {"max_track_token_chars", tracked->max_token_chars},
                 {"single_scan_mean_error_m", tracked->single.mean_error_m},
-                {"single_scan_score", tracked->single.score}};
+                {"single_scan_score", tracked->single.score},
+                {"single_scan_query_ms_p50", Percentile(latency_ms, 0.50)},
+                {"single_scan_query_ms_p99", Percentile(latency_ms, 0.99)}};
+    // Like the other keys, query_ms_* are then the tracked calls'.
+    latency_ms = std::move(tracked->latency_ms);
   }
   nlohmann::json out = MetricsJson(m);
   out.update({
@@ -404,9 +408,9 @@ int RunEval(const EvalArgs& args) {
   std::printf("places / features %u / %u\n", places, features);
   std::printf("training          %.2f s\n", train_seconds);
   if (out.contains("tracks")) {
-    std::printf("tracked           %zu tracks; single scans: mean error %.2f m, score %.4f\n",
+    std::printf("tracked           %zu tracks; single scans: mean error %.2f m, score %.4f, query p50 %.4f ms\n",
                 out["tracks"].get<size_t>(), out["single_scan_mean_error_m"].get<double>(),
-                out["single_scan_score"].get<double>());
+                out["single_scan_score"].get<double>(), out["single_scan_query_ms_p50"].get<double>());
   }
   std::printf("query latency     p50 %.4f ms, p99 %.4f ms\n", Percentile(latency_ms, 0.50), Percentile(latency_ms, 0.99));
   if (out.contains("accuracy_coverage")) {

@@ -2,6 +2,7 @@
 #include "client/track_eval.h"
 
 #include <algorithm>
+#include <chrono>
 #include <string>
 
 #include "core/answer_quality.h"
@@ -26,6 +27,7 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
   AnswerQualityAccumulator quality;
   const std::vector<std::vector<size_t>> tracks = SplitIntoTracks(test);
   out.tracks = tracks.size();
+  out.latency_ms.reserve(test.size());
   for (const std::vector<size_t>& track : tracks) {
     std::string token;
     for (size_t i : track) {
@@ -38,7 +40,9 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
       scan.token = token;
       scan.timestamp_ms = kClockOrigin + s.timestamp * 1000;
       scan.now_ms = scan.timestamp_ms;
+      const auto start = std::chrono::steady_clock::now();
       StatusOr<TrackStep> step = LocalizeInTrack(model, scan, s.readings, options);
+      out.latency_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
       if (predictions != nullptr) {
         (*predictions)[i] = PredictionOf(s.location, step.ok() ? &step->result : nullptr, fallback);
       }

@@ -27,6 +27,9 @@ struct TrackedEvaluation {
   // accuracy_m of the tracked answers: the share whose error it covers, and its mean (unset when no
   // tracked answer carried one).
   std::optional<double> accuracy_coverage, mean_accuracy_m;
+  // Each tracked call's time (LocalizeInTrack: the token read, the answer, the filter and the new
+  // token), in ms, in replay order: what a client of the token API waits for.
+  std::vector<double> latency_ms;
 };
 
 // Scans the model refuses are scored at `fallback`, alone and tracked alike. With `predictions`,

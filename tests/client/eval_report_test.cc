@@ -148,6 +148,12 @@ TEST_F(EvalReportTest, TrackedRunReportsTheTrackedAnswersBesideTheSingleScanOnes
   const double tracked = summary["mean_error_m"].get<double>();
   const double single = summary["single_scan_mean_error_m"].get<double>();
   ASSERT_GT(std::abs(tracked - single), 0.05) << "tracking changed nothing here: the test could not tell the two apart";
+  // Latencies too: query_ms_* are the tracked calls', the single-scan calls' beside them.
+  for (const char* key : {"query_ms_p50", "query_ms_p99", "single_scan_query_ms_p50", "single_scan_query_ms_p99"}) {
+    ASSERT_TRUE(summary.contains(key)) << key;
+    EXPECT_GT(summary[key].get<double>(), 0.0) << key;
+  }
+  EXPECT_LE(summary["query_ms_p50"].get<double>(), summary["query_ms_p99"].get<double>());
 
   const auto by_method = MeanErrorByMethod(dir);
   ASSERT_EQ(by_method.size(), 2u);
