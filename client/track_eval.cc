@@ -42,7 +42,8 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
       scan.now_ms = scan.timestamp_ms;
       const auto start = std::chrono::steady_clock::now();
       StatusOr<TrackStep> step = LocalizeInTrack(model, scan, s.readings, options);
-      out.latency_ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
+      const std::chrono::duration<double, std::milli> took = std::chrono::steady_clock::now() - start;
+      out.latency_ms.push_back(took.count());
       if (predictions != nullptr) {
         (*predictions)[i] = PredictionOf(s.location, step.ok() ? &step->result : nullptr, fallback);
       }
