@@ -33,6 +33,18 @@ if(FABLOC_SANITIZE)
   add_link_options(-fsanitize=${FABLOC_SANITIZE})
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# Two false positives of GCC's own, raised inside libstdc++'s headers: GCC 12 takes `"text" +
+# std::string` for an overlapping memcpy of 2^63 bytes at -O2 and above (GCC bug 105329), and from
+# GCC 12 on std::regex's states read as maybe uninitialized under the sanitizers (GCC bug 105616).
+# They filled every build log and hid the warnings that matter.
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU" AND CMAKE_CXX_COMPILER_VERSION VERSION_GREATER_EQUAL 12)
+  if(CMAKE_CXX_COMPILER_VERSION VERSION_LESS 13)
+    add_compile_options(-Wno-restrict)
+  endif()
+  if(FABLOC_SANITIZE)
+    add_compile_options(-Wno-maybe-uninitialized)
+  endif()
+endif()
 
 find_package(Threads REQUIRED)
 find_package(ZLIB REQUIRED)
