@@ -257,6 +257,8 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
       // scans answered alone beside them.
       nlohmann::json single_summary = MetricsJson(m);
       single_summary["method"] = args.method + kSingleScanRunSuffix;
+      single_summary["query_ms_p50"] = Percentile(latency_ms, 0.50);
+      single_summary["query_ms_p99"] = Percentile(latency_ms, 0.99);
       if (quality.accuracy_coverage()) {
         single_summary["accuracy_coverage"] = *quality.accuracy_coverage();
         single_summary["mean_accuracy_m"] = *quality.mean_accuracy_m();
@@ -274,6 +276,7 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
                 {"max_track_token_chars", tracked->max_token_chars},
                 {"single_scan_mean_error_m", tracked->single.mean_error_m},
                 {"single_scan_score", tracked->single.score},
+                {"replayed_mean_error_m", tracked->replayed.mean_error_m},
                 {"single_scan_query_ms_p50", Percentile(latency_ms, 0.50)},
                 {"single_scan_query_ms_p99", Percentile(latency_ms, 0.99)}};
     // Like the other keys, query_ms_* are then the tracked calls'.
@@ -411,6 +414,8 @@ int RunEval(const EvalArgs& args) {
     std::printf("tracked           %zu tracks; single scans: mean error %.2f m, score %.4f, query p50 %.4f ms\n",
                 out["tracks"].get<size_t>(), out["single_scan_mean_error_m"].get<double>(),
                 out["single_scan_score"].get<double>(), out["single_scan_query_ms_p50"].get<double>());
+    std::printf("replayed          mean error %.2f m (the tracks replayed as logs: later scans revise earlier ones)\n",
+                out["replayed_mean_error_m"].get<double>());
   }
   std::printf("query latency     p50 %.4f ms, p99 %.4f ms\n", Percentile(latency_ms, 0.50), Percentile(latency_ms, 0.99));
   if (out.contains("accuracy_coverage")) {

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "core/answer_quality.h"
+#include "core/track_replay.h"
 #include "core/track_sequences.h"
 #include "core/track_session.h"
 
@@ -23,13 +24,17 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
                                            std::vector<ScanPrediction>* predictions) {
   TrackedEvaluation out;
   if (predictions != nullptr) predictions->assign(test.size(), ScanPrediction());
-  MetricsAccumulator tracked, single;
+  MetricsAccumulator tracked, single, replayed;
   AnswerQualityAccumulator quality;
   const std::vector<std::vector<size_t>> tracks = SplitIntoTracks(test);
   out.tracks = tracks.size();
   out.latency_ms.reserve(test.size());
+  std::vector<ReplayedScan> replay;
+  std::vector<size_t> replay_scans;  // the test scan of each of `replay`
   for (const std::vector<size_t>& track : tracks) {
     std::string token;
+    replay.clear();
+    replay_scans.clear();
     for (size_t i : track) {
       const LabelledScan& s = test[i];
       StatusOr<LocalizeResult> alone = model.Localize(s.readings, options);
@@ -49,18 +54,26 @@ StatusOr<TrackedEvaluation> EvaluateTracks(const SiteModel& model, const std::ve
       }
       if (!step.ok()) {
         tracked.Add(s.location, fallback);
+        replayed.Add(s.location, fallback);
         token.clear();
         continue;
       }
       tracked.Add(s.location, step->result.location);
+      // As LocalizeBatch replays a batch: the answered scans, a segment starting where the track did.
+      replay.push_back(ReplayedScan{step->result.location, step->result.accuracy_m, scan.timestamp_ms,
+                                    token.empty() || step->reset != TrackResetReason::kNone});
+      replay_scans.push_back(i);
       quality.Add(s.location, step->result);
       out.resets += step->reset != TrackResetReason::kNone;
       token = std::move(step->token);
       out.max_token_chars = std::max(out.max_token_chars, token.size());
     }
+    ReplayTrack(&replay);
+    for (size_t k = 0; k < replay.size(); ++k) replayed.Add(test[replay_scans[k]].location, replay[k].location);
   }
   out.tracked = tracked.Finish();
   out.single = single.Finish();
+  out.replayed = replayed.Finish();
   out.accuracy_coverage = quality.accuracy_coverage();
   out.mean_accuracy_m = quality.mean_accuracy_m();
   return out;

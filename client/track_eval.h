@@ -21,6 +21,9 @@ namespace fabloc::cli {
 struct TrackedEvaluation {
   EvalMetrics tracked;
   EvalMetrics single;
+  // The tracked answers replayed as a log (track_replay.h: each revised by the scans after it in its
+  // track), as LocalizeBatch with `replay` answers them.
+  EvalMetrics replayed;
   size_t tracks = 0;
   size_t resets = 0;  // scans a track restarted at (not counting the first of each track)
   size_t max_token_chars = 0;

@@ -76,7 +76,12 @@ paths:
         parallel. With `track: true` they are one track in order: the first scan's `trackToken` (if
         any) continues an existing track, every later scan continues the one before (later scans
         must not carry a token), and every answer carries its `trackToken`; send the last one with
-        the next scan of the walk.
+        the next scan of the walk. With `replay: true` as well, the batch is answered as a recorded
+        log: each answer's position is revised by the scans after it (a fixed-interval smoother over
+        the tracked answers, cut where the track restarted, changed floor or jumped), where a live
+        track answers each scan from those before it alone; building, floor, confidence,
+        `accuracyM`, `trackReset` and the tokens stay the live answers'. Scans without
+        `timestampMs` keep their answers. `replay` without `track` is a 400 naming `replay`.
 
         Every scan is answered. A scan that fails on its own content (a reading out of range, a
         bad `timestampMs`, or no known access point) gets an empty answer in its slot (no `location`,
@@ -498,6 +503,7 @@ components:
           maxItems: 1000
           items: {$ref: "#/components/schemas/LocalizeRequest"}
         track: {type: boolean, description: "the scans are one track, in order"}
+        replay: {type: boolean, description: "with track: answer the batch as a recorded log, each position revised by the later scans"}
     LocalizeBatchResponse:
       type: object
       properties:

@@ -10,8 +10,10 @@
 #include <memory>
 #include <random>
 #include <utility>
+#include <vector>
 
 #include "core/csv_dataset.h"
+#include "core/track_replay.h"
 #include "core/track_session.h"
 #include "server/error_reason.h"
 #include "server/page_token.h"
@@ -58,6 +60,27 @@ bool IsScanError(const Status& status) {
 
 // A tracked batch's first track_token is the batch's, not one scan's: refusing it refuses the call
 // (as for a single Localize), rather than every scan of the track one by one.
+// A tracked batch's answers revised as a replayed log (LocalizeBatchRequest.replay): the answered
+// scans in order, each starting a segment where its track restarted.
+void ReplayAnswers(const v1::LocalizeBatchRequest& request, v1::LocalizeBatchResponse* response) {
+  std::vector<ReplayedScan> scans;
+  std::vector<int> answered;
+  for (int i = 0; i < response->answers_size(); ++i) {
+    const v1::LocalizeResponse& answer = response->answers(i);
+    if (!answer.has_location()) continue;
+    const v1::Location& at = answer.location();
+    scans.push_back(ReplayedScan{Location{at.building(), at.floor(), at.x(), at.y()}, answer.accuracy_m(),
+                                 request.scans(i).timestamp_ms(), answered.empty() || answer.has_track_reset()});
+    answered.push_back(i);
+  }
+  ReplayTrack(&scans);
+  for (size_t k = 0; k < scans.size(); ++k) {
+    v1::Location* at = response->mutable_answers(answered[k])->mutable_location();
+    at->set_x(scans[k].location.x);
+    at->set_y(scans[k].location.y);
+  }
+}
+
 Status CheckFirstTrackToken(const ServiceCore& core, const v1::LocalizeBatchRequest& request) {
   const std::string& token = request.scans(0).track_token();
   if (token.empty()) return Status::Ok();
@@ -202,6 +225,9 @@ Status LocalizerService::CheckBatch(const RequestContext& ctx, const v1::Localiz
   FABLOC_RETURN_IF_ERROR(ValidateSiteName(request.site()));
   FABLOC_RETURN_IF_ERROR(core_.auth->Authorize(ctx.authorization, Scope::kLocalize, request.site()));
   if (request.scans_size() == 0) return Status::InvalidArgument("scans: empty; a batch needs at least one scan");
+  if (request.replay() && !request.track()) {
+    return Status::InvalidArgument("replay: a batch is replayed as one track; set track: true with it");
+  }
   if (request.scans_size() > static_cast<int>(kMaxBatchScans)) {
     return Status::InvalidArgument("scans: " + std::to_string(request.scans_size()) + " scans; a batch may have at most " +
                                    std::to_string(kMaxBatchScans));
@@ -302,6 +328,7 @@ void LocalizerService::LocalizeBatch(const RequestContext& ctx, const v1::Locali
         e.set_reason(ReasonOf(s));
         e.set_message(s.message());
       }
+      if (req.replay()) ReplayAnswers(req, batch->response);
       finish_share(share, Status::Ok());
     });
     if (!queued.ok()) {

@@ -138,6 +138,20 @@ std::map<std::string, std::pair<size_t, double>> MeanErrorByMethod(const std::st
   return out;
 }
 
+// The cells after the key in the report's summary table row for `key`, one per run.
+std::vector<std::string> SummaryRow(const std::string& html, const std::string& key) {
+  const std::string start = "<tr><td><code>" + key + "</code></td>";
+  const size_t at = html.find(start);
+  if (at == std::string::npos) return {};
+  const size_t end = html.find("</tr>", at);
+  std::vector<std::string> cells;
+  for (size_t cell = html.find("<td>", at + start.size()); cell < end; cell = html.find("<td>", cell + 1)) {
+    const size_t close = html.find("</td>", cell);
+    cells.push_back(html.substr(cell + 4, close - cell - 4));
+  }
+  return cells;
+}
+
 // With --track the report shows what --json scores: the tracked answers as the method's, and the
 // same scans answered alone beside them.
 TEST_F(EvalReportTest, TrackedRunReportsTheTrackedAnswersBesideTheSingleScanOnes) {
@@ -154,6 +168,10 @@ TEST_F(EvalReportTest, TrackedRunReportsTheTrackedAnswersBesideTheSingleScanOnes
     EXPECT_GT(summary[key].get<double>(), 0.0) << key;
   }
   EXPECT_LE(summary["query_ms_p50"].get<double>(), summary["query_ms_p99"].get<double>());
+  // The same tracks replayed as logs (track_replay.h), scored beside them.
+  ASSERT_TRUE(summary.contains("replayed_mean_error_m"));
+  EXPECT_GT(summary["replayed_mean_error_m"].get<double>(), 0.0);
+  EXPECT_NE(summary["replayed_mean_error_m"].get<double>(), tracked) << "the replay moved no answer";
 
   const auto by_method = MeanErrorByMethod(dir);
   ASSERT_EQ(by_method.size(), 2u);
@@ -166,6 +184,13 @@ TEST_F(EvalReportTest, TrackedRunReportsTheTrackedAnswersBesideTheSingleScanOnes
 
   const std::string html = testing::FileContents(dir + "/index.html");
   EXPECT_NE(html.find("<th>fabmap-single-scan</th>"), std::string::npos);
+  // The summary table's latency rows carry both runs' own figures, the tracked calls' first.
+  for (const char* key : {"query_ms_p50", "query_ms_p99"}) {
+    const std::vector<std::string> cells = SummaryRow(html, key);
+    ASSERT_EQ(cells.size(), 2u) << key;
+    EXPECT_NE(cells[0], "&ndash;") << key;
+    EXPECT_NE(cells[1], "&ndash;") << key << ": the single-scan run has no latency";
+  }
   EXPECT_TRUE(ExternalReferences(html).empty());
 }
 

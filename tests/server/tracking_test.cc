@@ -1,8 +1,9 @@
 // Tracking through the real server: track tokens round trip over gRPC and HTTP, bad tokens are
 // refused naming track_token, a retrain resets a track, LocalizeBatch answers like the single
-// calls and answers every scan (listing the ones that failed alone), and two replicas behind nginx answer alternate scans of a track exactly as one replica
+// calls (and, replayed, like core's replay of them) and answers every scan (listing the ones that failed alone), and two replicas behind nginx answer alternate scans of a track exactly as one replica
 // answers them all.
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <iterator>
 #include <memory>
@@ -13,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include "client/client.h"
+#include "core/track_replay.h"
 #include "core/track_sequences.h"
 #include "tests/testing/http_call.h"
 #include "tests/testing/nginx_balancer.h"
@@ -269,6 +271,71 @@ TEST_F(TrackingTest, LocalizeBatchAnswersInOrderLikeTheSingleCalls) {
     EXPECT_NE(refused.status().message().find("1000"), std::string::npos);
 
   }
+}
+
+// With `replay`, a tracked batch is answered as a recorded log: the live answers (building, floor,
+// confidence, radius, resets) with each position revised by the later scans, exactly as
+// core/track_replay.h revises the live answers; `replay` without `track` is refused naming it.
+TEST_F(TrackingTest, AReplayedBatchRevisesTheLiveAnswersWithTheLaterScans) {
+  ASSERT_NO_FATAL_FAILURE(StartTrained());
+  auto& [server, grpc, http] = served_;
+  const std::vector<fabloc::v1::LocalizeResponse> live = Follow({grpc.get()}, walk_);
+  ASSERT_EQ(live.size(), walk_.size());
+  std::vector<ReplayedScan> expected;
+  for (size_t k = 0; k < live.size(); ++k) {
+    const fabloc::v1::Location& at = live[k].location();
+    expected.push_back(ReplayedScan{Location{at.building(), at.floor(), at.x(), at.y()}, live[k].accuracy_m(),
+                                    kStart + 3000 * static_cast<int64_t>(k), k == 0 || live[k].has_track_reset()});
+  }
+  ReplayTrack(&expected);
+  size_t moved = 0;
+  for (size_t k = 0; k < live.size(); ++k) {
+    moved += std::hypot(expected[k].location.x - live[k].location().x(), expected[k].location.y - live[k].location().y()) > 1e-6;
+  }
+  ASSERT_GT(moved, 0u) << "the replay moved no answer of this walk: the test could not tell it from the live answers";
+
+  fabloc::v1::LocalizeBatchRequest replayed;
+  replayed.set_site(kSite);
+  replayed.set_track(true);
+  replayed.set_replay(true);
+  for (size_t k = 0; k < walk_.size(); ++k) {
+    *replayed.add_scans() = Request(walk_[k], kStart + 3000 * static_cast<int64_t>(k), "");
+  }
+  for (client::Client* client : {grpc.get(), http.get()}) {
+    const char* protocol = client::ProtocolName(client->protocol());
+    StatusOr<fabloc::v1::LocalizeBatchResponse> batch = client->LocalizeBatch(replayed);
+    ASSERT_TRUE(batch.ok()) << protocol << ": " << batch.status().ToString();
+    ASSERT_EQ(batch->answers_size(), static_cast<int>(live.size())) << protocol;
+    for (size_t k = 0; k < live.size(); ++k) {
+      const fabloc::v1::LocalizeResponse& answer = batch->answers(static_cast<int>(k));
+      EXPECT_EQ(answer.location().building(), live[k].location().building()) << protocol << " scan " << k;
+      EXPECT_EQ(answer.location().floor(), live[k].location().floor()) << protocol << " scan " << k;
+      EXPECT_DOUBLE_EQ(answer.confidence(), live[k].confidence()) << protocol << " scan " << k;
+      EXPECT_DOUBLE_EQ(answer.accuracy_m(), live[k].accuracy_m()) << protocol << " scan " << k;
+      EXPECT_FALSE(answer.track_token().empty()) << protocol << " scan " << k;
+      EXPECT_EQ(answer.has_track_reset(), live[k].has_track_reset()) << protocol << " scan " << k;
+      EXPECT_DOUBLE_EQ(answer.location().x(), expected[k].location.x) << protocol << " scan " << k;
+      EXPECT_DOUBLE_EQ(answer.location().y(), expected[k].location.y) << protocol << " scan " << k;
+    }
+
+    fabloc::v1::LocalizeBatchRequest untracked = replayed;
+    untracked.set_track(false);
+    StatusOr<fabloc::v1::LocalizeBatchResponse> refused = client->LocalizeBatch(untracked);
+    ASSERT_FALSE(refused.ok()) << protocol;
+    EXPECT_EQ(refused.status().code(), StatusCode::kInvalidArgument) << protocol;
+    EXPECT_EQ(refused.status().message().rfind("replay: ", 0), 0u) << protocol << ": " << refused.status().message();
+  }
+
+  // The HTTP JSON field is `replay`, refused with a 400 and a JSON error body without `track`.
+  nlohmann::json body = {{"replay", true}, {"scans", nlohmann::json::array()}};
+  nlohmann::json readings = nlohmann::json::array();
+  for (const Reading& r : walk_[0].readings) readings.push_back({{"bssid", r.bssid}, {"rssiDbm", r.rssi_dbm}});
+  body["scans"].push_back({{"readings", readings}});
+  const testing::HttpAnswer raw = testing::HttpCall(server->http_base(), "POST",
+                                                    std::string("/v1/sites/") + kSite + ":localizeBatch", body.dump());
+  ASSERT_EQ(raw.status, 400) << raw;
+  EXPECT_NE(nlohmann::json::parse(raw.body)["error"]["message"].get<std::string>().find("replay"), std::string::npos)
+      << raw.body;
 }
 
 // A scan that cannot be answered (only unknown access points; a reading out of range) gets an
