@@ -3,8 +3,9 @@
 // own tracks (track_sequences.h) replayed scan by scan, each scan answered alone (SiteModel::Localize)
 // and in its track through the token code path (LocalizeInTrack: token parsed, MAC checked, filter
 // step, next token issued), alternately in one run. Reports microseconds per scan of each and their
-// ratio. Run it on a site whose filter is on (its fit gained on held-out walks, e.g. WiFine's
-// train.csv.gz) to measure the filter's full step; `filter_on` says which it was.
+// ratio, and what replaying each track as a log (track_replay.h) adds per scan. Run it on a site
+// whose filter is on (its fit gained on held-out walks, e.g. WiFine's train.csv.gz) to measure the
+// filter's full step; `filter_on` says which it was.
 #include <benchmark/benchmark.h>
 
 #include <chrono>
@@ -17,6 +18,7 @@
 #include "bench/bench_support.h"
 #include "core/site_model.h"
 #include "core/track_filter.h"
+#include "core/track_replay.h"
 #include "core/track_sequences.h"
 #include "core/track_session.h"
 
@@ -32,11 +34,13 @@ void BM_TrackedVersusSingle(benchmark::State& state) {
   const std::vector<LabelledScan>& scans = UjiScans();
   const std::vector<std::vector<size_t>> tracks = SplitIntoTracks(scans);
   const LocalizeOptions options;
-  double single_us = 0.0, tracked_us = 0.0;
+  double single_us = 0.0, tracked_us = 0.0, replay_us = 0.0;
   size_t count = 0, failed = 0;
+  std::vector<ReplayedScan> replay;
   for (auto _ : state) {
     for (const std::vector<size_t>& track : tracks) {
       std::string token;
+      replay.clear();
       for (size_t i : track) {
         auto start = std::chrono::steady_clock::now();
         auto alone = model.Localize(scans[i].readings, options);
@@ -52,6 +56,8 @@ void BM_TrackedVersusSingle(benchmark::State& state) {
         auto step = LocalizeInTrack(model, scan, scans[i].readings, options);
         tracked_us += Micros(start);
         if (step.ok()) {
+          replay.push_back(ReplayedScan{step->result.location, step->result.accuracy_m, scan.timestamp_ms,
+                                        token.empty() || step->reset != TrackResetReason::kNone});
           token = std::move(step->token);
         } else {
           ++failed;
@@ -59,6 +65,10 @@ void BM_TrackedVersusSingle(benchmark::State& state) {
         }
         ++count;
       }
+      const auto start = std::chrono::steady_clock::now();
+      ReplayTrack(&replay);
+      replay_us += Micros(start);
+      benchmark::DoNotOptimize(replay);
     }
   }
   state.counters["scans"] = static_cast<double>(count);
@@ -66,6 +76,8 @@ void BM_TrackedVersusSingle(benchmark::State& state) {
   state.counters["single_us"] = single_us / static_cast<double>(count);
   state.counters["tracked_us"] = tracked_us / static_cast<double>(count);
   state.counters["tracked_over_single"] = tracked_us / single_us;
+  state.counters["replay_us"] = replay_us / static_cast<double>(count);  // the replay's own, per scan
+  state.counters["replay_over_tracked"] = replay_us / tracked_us;
   state.counters["filter_on"] = TrackParamsOf(model).enabled ? 1.0 : 0.0;
 }
 
