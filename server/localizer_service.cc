@@ -58,8 +58,6 @@ bool IsScanError(const Status& status) {
   return status.code() == StatusCode::kInvalidArgument || status.reason() == reason::kNoKnownAccessPoint;
 }
 
-// A tracked batch's first track_token is the batch's, not one scan's: refusing it refuses the call
-// (as for a single Localize), rather than every scan of the track one by one.
 // A tracked batch's answers revised as a replayed log (LocalizeBatchRequest.replay): the answered
 // scans in order, each starting a segment where its track restarted.
 void ReplayAnswers(const v1::LocalizeBatchRequest& request, v1::LocalizeBatchResponse* response) {
@@ -81,6 +79,8 @@ void ReplayAnswers(const v1::LocalizeBatchRequest& request, v1::LocalizeBatchRes
   }
 }
 
+// A tracked batch's first track_token is the batch's, not one scan's: refusing it refuses the call
+// (as for a single Localize), rather than every scan of the track one by one.
 Status CheckFirstTrackToken(const ServiceCore& core, const v1::LocalizeBatchRequest& request) {
   const std::string& token = request.scans(0).track_token();
   if (token.empty()) return Status::Ok();
