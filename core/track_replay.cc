@@ -17,7 +17,8 @@ struct Covariance {
 };
 
 // One scan's forward pass: the prediction before its answer and the estimate after, per axis
-// (position, velocity), and the time step from the scan before (0 at a segment's first).
+// (position, velocity), and the time step from the scan before (0, and no prediction, at a
+// piece's first).
 struct ForwardStep {
   double dt = 0.0;
   double predicted_x[2] = {0.0, 0.0}, predicted_y[2] = {0.0, 0.0};
@@ -99,8 +100,7 @@ void SmoothSegment(size_t first, size_t last, const ReplayParams& params, std::v
     const double noise = Noise(scan, params);
     const double r = noise * noise;
     ForwardStep& step = steps[k];
-    bool fresh = k == piece;
-    if (!fresh) {
+    if (k > piece) {
       const ForwardStep& before = steps[k - 1];
       const double dt = static_cast<double>(scan.timestamp_ms - (*scans)[first + k - 1].timestamp_ms) / 1000.0;
       step.dt = dt;
@@ -114,31 +114,28 @@ void SmoothSegment(size_t first, size_t last, const ReplayParams& params, std::v
       p.pv = f.pv + dt * f.vv + q2 * dt * dt / 2.0;
       p.vv = f.vv + q2 * dt;
       const double ix = scan.location.x - step.predicted_x[0], iy = scan.location.y - step.predicted_y[0];
-      if (ix * ix + iy * iy > params.gate * params.gate * (p.pp + r)) {
-        SmoothBackward(steps, piece, k, first + piece, scans);
-        piece = k;
-        fresh = true;
+      const double innovation_variance = p.pp + r;
+      if (ix * ix + iy * iy <= params.gate * params.gate * innovation_variance) {
+        const double gain_position = p.pp / innovation_variance, gain_velocity = p.pv / innovation_variance;
+        step.filtered_x[0] = step.predicted_x[0] + gain_position * ix;
+        step.filtered_x[1] = step.predicted_x[1] + gain_velocity * ix;
+        step.filtered_y[0] = step.predicted_y[0] + gain_position * iy;
+        step.filtered_y[1] = step.predicted_y[1] + gain_velocity * iy;
+        step.filtered.pp = p.pp - gain_position * p.pp;
+        step.filtered.pv = p.pv - gain_position * p.pv;
+        step.filtered.vv = p.vv - gain_velocity * p.pv;
+        continue;
       }
+      SmoothBackward(steps, piece, k, first + piece, scans);
+      piece = k;
     }
-    if (fresh) {
-      step = ForwardStep();
-      step.predicted_x[0] = step.filtered_x[0] = scan.location.x;
-      step.predicted_y[0] = step.filtered_y[0] = scan.location.y;
-      step.predicted.pp = step.filtered.pp = r;
-      step.predicted.vv = step.filtered.vv = kInitialSpeedVariance;
-      continue;
-    }
-    const Covariance& p = step.predicted;
-    const double innovation_variance = p.pp + r;
-    const double gain_position = p.pp / innovation_variance, gain_velocity = p.pv / innovation_variance;
-    const double ix = scan.location.x - step.predicted_x[0], iy = scan.location.y - step.predicted_y[0];
-    step.filtered_x[0] = step.predicted_x[0] + gain_position * ix;
-    step.filtered_x[1] = step.predicted_x[1] + gain_velocity * ix;
-    step.filtered_y[0] = step.predicted_y[0] + gain_position * iy;
-    step.filtered_y[1] = step.predicted_y[1] + gain_velocity * iy;
-    step.filtered.pp = p.pp - gain_position * p.pp;
-    step.filtered.pv = p.pv - gain_position * p.pv;
-    step.filtered.vv = p.vv - gain_velocity * p.pv;
+    // A piece's first scan: its answer, at an unknown speed (the backward pass never reads its
+    // prediction).
+    step = ForwardStep();
+    step.filtered_x[0] = scan.location.x;
+    step.filtered_y[0] = scan.location.y;
+    step.filtered.pp = r;
+    step.filtered.vv = kInitialSpeedVariance;
   }
   SmoothBackward(steps, piece, steps.size(), first + piece, scans);
 }

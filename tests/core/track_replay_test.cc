@@ -1,5 +1,5 @@
 // The replay smoother (core/track_replay.h): on a noisy walk it lands nearer the walk than the
-// answers it revises and nearer than the forward pass alone could; it never averages across a
+// answers it revises, its first scans included (which a forward pass cannot move); it never averages across a
 // restart, a floor change or a teleport; scans without a time keep their answers, and answers
 // without a radius weigh as the fallback noise.
 #include "core/track_replay.h"
