@@ -1,7 +1,9 @@
 // The dashboard's track replay: reads a CSV of scans in the UJIIndoorLoc layout, localizes the
-// chosen track twice through POST /v1/sites/{site}:localizeBatch (once as one track, once scan by
-// scan, in batches of at most 1000), and animates both answers step by step on the site's plot,
-// beside the truth when the CSV has it. Uses app.js's api(), plot and state.
+// chosen track three times through POST /v1/sites/{site}:localizeBatch, in batches of at most 1000:
+// as one live track (each answer from the scans before it), as a replayed log (`replay`: each
+// position revised by the scans after it too) and scan by scan; and animates the three answers step
+// by step on the site's plot, beside the truth when the CSV has it. Uses app.js's api(), plot and
+// state.
 "use strict";
 
 const BATCH_LIMIT = 1000;         // scans per localizeBatch call (the server's limit)
@@ -14,9 +16,11 @@ const RELATIVE_CLOCK_ORIGIN_S = 1e9;
 const replay = {
   tracks: [],      // [{label, scans}] of the CSV read last
   scans: [],       // the replayed track: [{line, readings, timestampMs, seconds, truth}]
-  tracked: [],     // per scan: its LocalizeResponse in the track, or null
+  tracked: [],     // per scan: its LocalizeResponse in the live track, or null
+  replayed: [],    // per scan: its LocalizeResponse in the replayed track, or null
   single: [],      // per scan: its single-scan LocalizeResponse, or null
   trackedErrors: new Map(),  // scan index -> ScanError of the tracked batch
+  replayedErrors: new Map(),
   singleErrors: new Map(),
   step: 0,
   timer: null,
@@ -107,10 +111,12 @@ function loadReplayText(text) {
 
 // ---- Localizing ----
 
-// The scans of `scans` localized through localizeBatch, `track` or not, in calls of at most
-// BATCH_LIMIT scans (a track goes on from one call to the next through its last token). Fills
-// `answers` and `errors` (scan index -> ScanError).
-async function localizeAll(site, scans, track, answers, errors) {
+// The scans of `scans` localized through localizeBatch with `how` ({track, replay}, the request's
+// fields), in calls of at most BATCH_LIMIT scans (a track goes on from one call to the next through
+// its last token; a replayed one is revised within each call). Fills `answers` and `errors` (scan
+// index -> ScanError).
+async function localizeAll(site, scans, how, answers, errors) {
+  const track = how.track;
   let token = "";
   for (let begin = 0; begin < scans.length; begin += BATCH_LIMIT) {
     const chunk = scans.slice(begin, begin + BATCH_LIMIT).map((s, i) => {
@@ -121,7 +127,7 @@ async function localizeAll(site, scans, track, answers, errors) {
       }
       return scan;
     });
-    const answer = await api("POST", "/v1/sites/" + encodeURIComponent(site) + ":localizeBatch", { track, scans: chunk });
+    const answer = await api("POST", "/v1/sites/" + encodeURIComponent(site) + ":localizeBatch", { ...how, scans: chunk });
     const failed = new Set();
     for (const e of answer.errors || []) {
       errors.set(begin + e.index, e);
@@ -148,18 +154,20 @@ async function runReplay() {
   const site = state.site;
   stopReplay();
   $("replay-submit").disabled = true;
-  $("replay-status").textContent = "localizing " + track.scans.length + " scans as a track and one by one…";
+  $("replay-status").textContent = "localizing " + track.scans.length + " scans as a live track, as a replayed log and one by one…";
   try {
-    const tracked = new Array(track.scans.length).fill(null), single = new Array(track.scans.length).fill(null);
-    const trackedErrors = new Map(), singleErrors = new Map();
-    await localizeAll(site, track.scans, true, tracked, trackedErrors);
-    await localizeAll(site, track.scans, false, single, singleErrors);
+    const answers = () => new Array(track.scans.length).fill(null);
+    const tracked = answers(), replayed = answers(), single = answers();
+    const trackedErrors = new Map(), replayedErrors = new Map(), singleErrors = new Map();
+    await localizeAll(site, track.scans, { track: true }, tracked, trackedErrors);
+    await localizeAll(site, track.scans, { track: true, replay: true }, replayed, replayedErrors);
+    await localizeAll(site, track.scans, { track: false }, single, singleErrors);
     if (state.site !== site) return;
-    Object.assign(replay, { scans: track.scans, tracked, single, trackedErrors, singleErrors, step: 0 });
+    Object.assign(replay, { scans: track.scans, tracked, replayed, single, trackedErrors, replayedErrors, singleErrors, step: 0 });
     state.answer = null;  // the replay takes the plot from a tried scan
     $("answer").hidden = true;
     drawPlot();
-    const failed = new Set([...trackedErrors.keys(), ...singleErrors.keys()]).size;
+    const failed = new Set([...trackedErrors.keys(), ...replayedErrors.keys(), ...singleErrors.keys()]).size;
     $("replay-status").textContent = track.label + ": " + track.scans.length + " scans" +
       (failed ? ", " + failed + " without an answer (see their steps)" : "");
     $("replay").hidden = false;
@@ -179,18 +187,22 @@ function distance(answer, truth) {
   return Math.hypot(answer.location.x - truth.x, answer.location.y - truth.y);
 }
 
-// Mean 2D error and floor hits of each method over the scans both answered that have a truth.
+const METHODS = ["tracked", "replayed", "single"];
+
+// Per method, the summed 2D error and the floor hits over the scans that every method answered and
+// that have a truth (`scans` of them).
 function replayFigures() {
-  const figures = { scans: 0, tracked: 0, single: 0, trackedFloors: 0, singleFloors: 0 };
+  const figures = { scans: 0 };
+  for (const m of METHODS) figures[m] = { error: 0, floors: 0 };
   replay.scans.forEach((s, i) => {
-    const t = replay.tracked[i], o = replay.single[i];
-    if (!s.truth || !t || !o) return;
+    const answers = METHODS.map((m) => replay[m][i]);
+    if (!s.truth || answers.some((a) => !a)) return;
     figures.scans += 1;
-    figures.tracked += distance(t, s.truth);
-    figures.single += distance(o, s.truth);
-    const onFloor = (a) => a.location.building === s.truth.building && a.location.floor === s.truth.floor;
-    if (onFloor(t)) figures.trackedFloors += 1;
-    if (onFloor(o)) figures.singleFloors += 1;
+    METHODS.forEach((m, j) => {
+      const l = answers[j].location;
+      figures[m].error += distance(answers[j], s.truth);
+      if (l.building === s.truth.building && l.floor === s.truth.floor) figures[m].floors += 1;
+    });
   });
   return figures;
 }
@@ -204,31 +216,28 @@ function resetsOf() {
 function renderReplaySummary() {
   const body = $("replay-summary").tBodies[0];
   body.replaceChildren();
-  const row = (label, tracked, single) => {
+  // One row: its label, then a cell per method (METHODS' order).
+  const row = (label, cells) => {
     const tr = document.createElement("tr");
     const th = document.createElement("th");
     th.textContent = label;
     tr.appendChild(th);
-    cell(tr, tracked);
-    cell(tr, single);
+    for (const text of cells) cell(tr, text);
     body.appendChild(tr);
     return tr;
   };
-  const answered = (list) => list.filter(Boolean).length;
-  row("answered scans", answered(replay.tracked) + " / " + replay.scans.length, answered(replay.single) + " / " + replay.scans.length);
+  row("answered scans", METHODS.map((m) => replay[m].filter(Boolean).length + " / " + replay.scans.length));
   const f = replayFigures();
   const box = $("replay");
   box.dataset.scans = replay.scans.length;
-  delete box.dataset.trackedMeanErrorM;
-  delete box.dataset.singleMeanErrorM;
+  for (const m of METHODS) delete box.dataset[m + "MeanErrorM"];
   if (f.scans) {
-    box.dataset.trackedMeanErrorM = f.tracked / f.scans;
-    box.dataset.singleMeanErrorM = f.single / f.scans;
-    row("mean error (" + f.scans + " scans)", (f.tracked / f.scans).toFixed(2) + " m", (f.single / f.scans).toFixed(2) + " m").id = "replay-mean-error";
-    row("right floor", percent(f.trackedFloors / f.scans), percent(f.singleFloors / f.scans));
+    for (const m of METHODS) box.dataset[m + "MeanErrorM"] = f[m].error / f.scans;
+    row("mean error (" + f.scans + " scans)", METHODS.map((m) => (f[m].error / f.scans).toFixed(2) + " m")).id = "replay-mean-error";
+    row("right floor", METHODS.map((m) => percent(f[m].floors / f.scans)));
   }
   const resets = resetsOf();
-  row("filter resets", String(resets.length), "–");
+  row("filter resets", [String(resets.length), "–", "–"]);
   const list = $("replay-resets");
   list.replaceChildren();
   if (!resets.length) return;
@@ -281,7 +290,7 @@ function where(answer, truth) {
 function showStep(step) {
   replay.step = Math.max(0, Math.min(replay.scans.length - 1, step));
   const i = replay.step;
-  const s = replay.scans[i], t = replay.tracked[i], o = replay.single[i];
+  const s = replay.scans[i], t = replay.tracked[i], r = replay.replayed[i], o = replay.single[i];
   $("replay-slider").value = String(i);
   const previous = i > 0 ? replay.scans[i - 1] : null;
   const clock = s.seconds >= RELATIVE_CLOCK_ORIGIN_S ? new Date(s.seconds * 1000).toISOString().replace(".000Z", "Z") : "t = " + s.seconds + " s";
@@ -289,6 +298,7 @@ function showStep(step) {
     (previous ? " (+" + (s.seconds - previous.seconds) + " s)" : "") + ", CSV line " + s.line;
   const failure = (errors) => errors.has(i) ? "no answer: " + errors.get(i).reason + ": " + errors.get(i).message : "no answer";
   $("replay-tracked").textContent = t ? where(t, s.truth) : failure(replay.trackedErrors);
+  $("replay-replayed").textContent = r ? where(r, s.truth) : failure(replay.replayedErrors);
   $("replay-single").textContent = o ? where(o, s.truth) : failure(replay.singleErrors);
   $("replay-truth").textContent = s.truth ? "building " + s.truth.building + ", floor " + s.truth.floor + " at " +
     s.truth.x.toFixed(2) + ", " + s.truth.y.toFixed(2) : "not in the CSV";
@@ -310,8 +320,9 @@ function showStep(step) {
   }
 }
 
-// The steps up to the current one: polylines and dots of the truth, the single-scan answers and
-// the tracked path, in the plotted building; another floor's dots faded; the step's markers.
+// The steps up to the current one: polylines and dots of the truth, the single-scan answers, the
+// tracked path and the replayed one, in the plotted building; another floor's dots faded; the
+// step's markers.
 function drawReplayLayer(plot, frame) {
   const old = document.getElementById("replay-layer");
   if (old) old.remove();
@@ -322,6 +333,7 @@ function drawReplayLayer(plot, frame) {
     { name: "truth", at: (i) => replay.scans[i].truth },
     { name: "single", at: (i) => replay.single[i] && replay.single[i].location },
     { name: "tracked", at: (i) => replay.tracked[i] && replay.tracked[i].location },
+    { name: "replayed", at: (i) => replay.replayed[i] && replay.replayed[i].location },
   ];
   const current = {};
   for (const { name, at } of series) {
@@ -342,11 +354,11 @@ function drawReplayLayer(plot, frame) {
     if (points.length > 1) layer.insertBefore(svg("polyline", { points: points.join(" "), class: "path " + name }), dots);
   }
   if (current.truth) {
-    for (const name of ["single", "tracked"]) {
+    for (const name of ["single", "tracked", "replayed"]) {
       if (current[name]) svg("line", { x1: current.truth.x, y1: current.truth.y, x2: current[name].x, y2: current[name].y, class: "miss " + name }, layer);
     }
   }
-  for (const name of ["truth", "single", "tracked"]) {
+  for (const name of ["truth", "single", "tracked", "replayed"]) {
     const c = current[name];
     if (c) svg("circle", { cx: c.x, cy: c.y, r: 7, id: "replay-now-" + name, class: "now " + name + (c.onFloor ? "" : " off-floor") }, layer);
   }
@@ -360,7 +372,7 @@ function replayZoom(building) {
   if (!replay.scans.length) return null;
   let x0 = Infinity, x1 = -Infinity, y0 = Infinity, y1 = -Infinity;
   replay.scans.forEach((s, i) => {
-    for (const l of [s.truth, replay.tracked[i] && replay.tracked[i].location, replay.single[i] && replay.single[i].location]) {
+    for (const l of [s.truth, ...METHODS.map((m) => replay[m][i] && replay[m][i].location)]) {
       if (!l || l.building !== building) continue;
       x0 = Math.min(x0, l.x); x1 = Math.max(x1, l.x);
       y0 = Math.min(y0, l.y); y1 = Math.max(y1, l.y);
@@ -380,7 +392,8 @@ function replayZoom(building) {
 
 function clearReplay() {
   stopReplay();
-  Object.assign(replay, { scans: [], tracked: [], single: [], trackedErrors: new Map(), singleErrors: new Map(), step: 0 });
+  Object.assign(replay, { scans: [], tracked: [], replayed: [], single: [], trackedErrors: new Map(), replayedErrors: new Map(),
+    singleErrors: new Map(), step: 0 });
   $("replay").hidden = true;
   $("replay-legend").hidden = true;
 }

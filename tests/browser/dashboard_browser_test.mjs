@@ -229,9 +229,13 @@ async function testReplay(page, base) {
   console.log("replay of a walk of " + replayScans.length + " scans");
   const batch = (body) => call(base, "POST", "/v1/sites/campus:localizeBatch", viewerToken, JSON.stringify(body));
   const tracked = await batch({ track: true, scans: replayScans });
+  const replayed = await batch({ track: true, replay: true, scans: replayScans });
   const single = await batch({ track: false, scans: replayScans.map((s) => ({ readings: s.readings })) });
-  check(tracked.answers.length === replayScans.length && single.answers.length === replayScans.length,
-        "localizeBatch answers every scan, tracked and alone");
+  check(tracked.answers.length === replayScans.length && replayed.answers.length === replayScans.length &&
+        single.answers.length === replayScans.length, "localizeBatch answers every scan, tracked, replayed and alone");
+  const movedByReplay = replayed.answers.filter((a, i) => a.location && (a.location.x !== tracked.answers[i].location.x ||
+    a.location.y !== tracked.answers[i].location.y)).length;
+  check(movedByReplay > 0, "the replay moves " + movedByReplay + " of the tracked answers");
   // Besides step 20, the data's own scans that heard nothing fail alone too.
   const failedIn = (answer) => (answer.errors || []).map((e) => e.index);
   const failed = failedIn(tracked);
@@ -266,15 +270,18 @@ async function testReplay(page, base) {
   const drawn = (name) => page.evaluate(`[...document.querySelectorAll('#replay-layer circle.step.${name}')].map((c) =>
     ({ step: Number(c.dataset.step), x: Number(c.dataset.x), y: Number(c.dataset.y), floor: Number(c.dataset.floor),
        reset: c.classList.contains('reset') }))`);
-  const pageTracked = await drawn("tracked"), pageSingle = await drawn("single"), pageTruth = await drawn("truth");
+  const pageTracked = await drawn("tracked"), pageReplayed = await drawn("replayed"), pageSingle = await drawn("single");
+  const pageTruth = await drawn("truth");
   const answered = replayScans.length - failed.length;
-  check(pageTracked.length === answered && pageSingle.length === answered && pageTruth.length === replayScans.length,
-        "at the last step the plot has " + answered + " tracked and single-scan steps and " + replayScans.length +
-        " truths (drew " + pageTracked.length + ", " + pageSingle.length + ", " + pageTruth.length + ")");
+  check(pageTracked.length === answered && pageReplayed.length === answered && pageSingle.length === answered &&
+        pageTruth.length === replayScans.length,
+        "at the last step the plot has " + answered + " tracked, replayed and single-scan steps and " + replayScans.length +
+        " truths (drew " + pageTracked.length + ", " + pageReplayed.length + ", " + pageSingle.length + ", " + pageTruth.length + ")");
   const same = (drawnSteps, answers) => drawnSteps.every((d) => answers[d.step].location &&
     d.x === answers[d.step].location.x && d.y === answers[d.step].location.y && d.floor === answers[d.step].location.floor);
   check(same(pageTracked, tracked.answers) && !pageTracked.some((d) => d.step === 20),
         "every tracked step is drawn where the tracked localizeBatch put it");
+  check(same(pageReplayed, replayed.answers), "every replayed step is drawn where the replayed localizeBatch put it");
   check(same(pageSingle, single.answers), "every single-scan step is drawn where the untracked localizeBatch put it");
   const pageResets = pageTracked.filter((d) => d.reset).map((d) => d.step);
   check(pageResets.join() === resets.join(), "the plot marks the API's resets (steps " + pageResets.join(", ") + ")");
@@ -297,18 +304,18 @@ async function testReplay(page, base) {
   check(await page.evaluate("document.querySelectorAll('#replay-layer circle.step.tracked').length") === moving + 2 - failed.filter((i) => i <= moving + 1).length,
         "the path is drawn up to the current step");
 
-  let trackedSum = 0, singleSum = 0, both = 0;
+  const sums = { tracked: 0, replayed: 0, single: 0 };
+  let all = 0;
   replayTruth.forEach((t, i) => {
-    const a = tracked.answers[i].location, b = single.answers[i].location;
-    if (!a || !b) return;
-    both += 1;
-    trackedSum += Math.hypot(a.x - t.x, a.y - t.y);
-    singleSum += Math.hypot(b.x - t.x, b.y - t.y);
+    const located = { tracked: tracked.answers[i].location, replayed: replayed.answers[i].location, single: single.answers[i].location };
+    if (Object.values(located).some((l) => !l)) return;
+    all += 1;
+    for (const [m, l] of Object.entries(located)) sums[m] += Math.hypot(l.x - t.x, l.y - t.y);
   });
   const shownErrors = await page.evaluate("({...document.getElementById('replay').dataset})");
-  check(Math.abs(Number(shownErrors.trackedMeanErrorM) - trackedSum / both) < 1e-9 &&
-        Math.abs(Number(shownErrors.singleMeanErrorM) - singleSum / both) < 1e-9,
-        "the page shows both mean errors against the truth (tracked " + (trackedSum / both).toFixed(2) + " m, single " + (singleSum / both).toFixed(2) + " m)");
+  check(Object.keys(sums).every((m) => Math.abs(Number(shownErrors[m + "MeanErrorM"]) - sums[m] / all) < 1e-9),
+        "the page shows the three mean errors against the truth (" +
+        Object.keys(sums).map((m) => m + " " + (sums[m] / all).toFixed(2) + " m").join(", ") + ")");
 
   // The picture: the first walk up to its last answered step, its answers beside the truth.
   await stepTo(Math.max(...[...Array(46).keys()].filter((i) => tracked.answers[i].location)));
