@@ -140,17 +140,22 @@ void LocalizerService::Finish(const RequestContext& ctx, const char* method,
 namespace {
 
 // The model serving `site` for a caller allowed to localize there; NOT_FOUND or UNAVAILABLE when
-// there is none.
+// there is none. Once the site is known to exist, serving or not, `response` names it: that is the
+// request's metrics label, so that a site without a model has its refusals counted under its name.
 StatusOr<ModelHandle> ServingModel(const ServiceCore& core, const RequestContext& ctx,
-                                   const std::string& site) {
+                                   const std::string& site, v1::LocalizeResponse* response) {
   FABLOC_RETURN_IF_ERROR(ValidateSiteName(site));
   FABLOC_RETURN_IF_ERROR(core.auth->Authorize(ctx.authorization, Scope::kLocalize, site));
   ModelHandle handle = core.registry->Find(site);
-  if (handle != nullptr) return handle;
+  if (handle != nullptr) {
+    response->set_site(site);
+    return handle;
+  }
   std::optional<SiteSnapshot> snap = core.registry->Get(site);
   if (!snap) {
     return Status::NotFound("site '" + site + "' does not exist").WithReason(reason::kSiteNotFound);
   }
+  response->set_site(site);
   if (snap->state == SiteState::kTraining) {
     return Status::Unavailable("site '" + site + "' has no model yet: its first training is running")
         .WithReason(reason::kSiteNotServing);
@@ -201,9 +206,8 @@ Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestConte
                                      const v1::LocalizeRequest& request, v1::LocalizeResponse* response,
                                      bool track) {
   const std::string& site = request.site();
-  StatusOr<ModelHandle> handle = ServingModel(core, ctx, site);
+  StatusOr<ModelHandle> handle = ServingModel(core, ctx, site, response);
   if (!handle.ok()) return handle.status();
-  response->set_site(site);  // from here on the site is a known one (a metrics label)
   StatusOr<LocalizeOptions> options = LocalizeOptionsFromProto(request);
   if (!options.ok()) return options.status();
   StatusOr<std::vector<Reading>> readings = ReadingsFromProto(request.readings(), "", false);
@@ -214,9 +218,8 @@ Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestConte
 
 Status LocalizerService::RunLocalize(const ServiceCore& core, const RequestContext& ctx,
                                      const LocalizeScan& scan, v1::LocalizeResponse* response) {
-  StatusOr<ModelHandle> handle = ServingModel(core, ctx, scan.site);
+  StatusOr<ModelHandle> handle = ServingModel(core, ctx, scan.site, response);
   if (!handle.ok()) return handle.status();
-  response->set_site(scan.site);
   return AnswerScan(*handle, scan.site, scan.readings, scan.options, scan.track_token,
                     scan.timestamp_ms, false, response);
 }

@@ -6,6 +6,7 @@
 #include <cstdlib>
 
 #include "core/query_scratch.h"
+#include "server/process_metrics.h"
 
 namespace fabloc::server {
 namespace {
@@ -100,14 +101,17 @@ std::string Metrics::Render(const std::vector<PoolGauges>& pools,
   for (const PoolGauges& p : pools) {
     out += "fabloc_queue_depth{pool=\"" + p.pool + "\"} " + std::to_string(p.queue_depth) + "\n";
   }
+  out += "# HELP fabloc_queue_capacity Tasks that may wait for a thread of a pool; beyond it a request is refused.\n";
   out += "# TYPE fabloc_queue_capacity gauge\n";
   for (const PoolGauges& p : pools) {
     out += "fabloc_queue_capacity{pool=\"" + p.pool + "\"} " + std::to_string(p.queue_capacity) + "\n";
   }
+  out += "# HELP fabloc_pool_threads Threads of a pool.\n";
   out += "# TYPE fabloc_pool_threads gauge\n";
   for (const PoolGauges& p : pools) {
     out += "fabloc_pool_threads{pool=\"" + p.pool + "\"} " + std::to_string(p.threads) + "\n";
   }
+  out += "# HELP fabloc_busy_threads Threads of a pool running a task.\n";
   out += "# TYPE fabloc_busy_threads gauge\n";
   for (const PoolGauges& p : pools) {
     out += "fabloc_busy_threads{pool=\"" + p.pool + "\"} " + std::to_string(p.busy_threads) + "\n";
@@ -140,6 +144,13 @@ std::string Metrics::Render(const std::vector<PoolGauges>& pools,
     out += "fabloc_site_state{site=\"" + Esc(s.name) + "\",state=\"" + SiteStateName(s.state) +
            "\"} 1\n";
   }
+  out += "# HELP fabloc_site_error 1 when the site's last load or training failed (GET /v1/sites/{site} says "
+         "why; a serving site keeps its model), else 0.\n";
+  out += "# TYPE fabloc_site_error gauge\n";
+  for (const SiteSnapshot& s : sites) {
+    out += "fabloc_site_error{site=\"" + Esc(s.name) + "\"} " + (s.error.empty() ? "0" : "1") + "\n";
+  }
+  out += ProcessMetricsText();
   return out;
 }
 

@@ -5,8 +5,11 @@
 //   fabloc_request_duration_seconds{protocol,method,site}       histogram
 //   fabloc_queue_depth{pool}, fabloc_queue_capacity{pool}, fabloc_busy_threads{pool},
 //   fabloc_rejected_total{pool}                                 gauges / counter of the dispatchers
-//   fabloc_sites_loaded, fabloc_site_model_bytes{site,version}, fabloc_site_state{site,state}
+//   fabloc_sites_loaded, fabloc_site_model_bytes{site,version}, fabloc_site_state{site,state},
+//   fabloc_site_error{site}                                     gauges of the sites
 //   fabloc_engine_scratch_sets                                  gauge (core/query_scratch.h)
+//   process_cpu_seconds_total, process_resident_memory_bytes, process_start_time_seconds, ...
+//                                                               the process (process_metrics.h)
 // The `site` label holds only names of sites that exist (other requests count as site="");
 // unknown names a caller makes up cannot grow the series without bound.
 #pragma once
@@ -45,7 +48,8 @@ class Metrics {
   void Record(std::string_view protocol, std::string_view method, std::string_view site,
               StatusCode code, double seconds);
 
-  // The Prometheus text format (version 0.0.4) of everything recorded plus the given gauges.
+  // The Prometheus text format (version 0.0.4) of everything recorded, the given gauges and the
+  // process's own figures.
   std::string Render(const std::vector<PoolGauges>& pools,
                      const std::vector<SiteSnapshot>& sites) const;
 

@@ -13,7 +13,7 @@ build_packages=(
 test_packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev
-  nginx-light wrk openssl curl procps
+  nginx-light wrk openssl curl procps prometheus
   python3 python3-grpcio python3-grpc-tools
   chromium nodejs fonts-dejavu-core
 )
