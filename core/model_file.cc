@@ -554,6 +554,8 @@ Status WriteFileAtomically(const std::string& path, std::string_view bytes) {
   return Status::Ok();
 }
 
+uint32_t ModelFileFormat() { return kFormatVersion; }
+
 Status SaveModelFile(const SiteModel& model, const std::string& path) {
   return WriteFileAtomically(path, model.Serialize());
 }

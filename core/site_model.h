@@ -169,6 +169,10 @@ class SiteModel {
 // directory. A crash at any point leaves either the old file or the complete new one.
 Status WriteFileAtomically(const std::string& path, std::string_view bytes);
 
+// The model file format this build writes, and the newest it reads: a replica of an older build
+// cannot load a model a newer one stored (docs/model-format.md).
+uint32_t ModelFileFormat();
+
 // Convenience: Serialize + WriteFileAtomically, and ReadMaybeGzipFile-free raw read + Deserialize.
 Status SaveModelFile(const SiteModel& model, const std::string& path);
 StatusOr<std::shared_ptr<const SiteModel>> LoadModelFile(const std::string& path);

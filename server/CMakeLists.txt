@@ -30,6 +30,8 @@ target_link_libraries(fabloc_server_lib
          PkgConfig::FABLOC_HTTPLIB nlohmann_json::nlohmann_json OpenSSL::SSL OpenSSL::Crypto
          Threads::Threads
   PRIVATE CLI11::CLI11 absl::synchronization)
+# The release this build is (CMake's project version): `fabloc-server --version`, fabloc_build_info.
+target_compile_definitions(fabloc_server_lib PRIVATE FABLOC_VERSION="${PROJECT_VERSION}")
 
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/server_main.cc)
   add_executable(fabloc-server server_main.cc)

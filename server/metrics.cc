@@ -6,6 +6,7 @@
 #include <cstdlib>
 
 #include "core/query_scratch.h"
+#include "core/site_model.h"
 #include "server/process_metrics.h"
 
 namespace fabloc::server {
@@ -150,6 +151,10 @@ std::string Metrics::Render(const std::vector<PoolGauges>& pools,
   for (const SiteSnapshot& s : sites) {
     out += "fabloc_site_error{site=\"" + Esc(s.name) + "\"} " + (s.error.empty() ? "0" : "1") + "\n";
   }
+  out += "# HELP fabloc_build_info 1, labelled with this server's release and the model file format it writes.\n";
+  out += "# TYPE fabloc_build_info gauge\n";
+  out += std::string("fabloc_build_info{version=\"") + FABLOC_VERSION + "\",model_format=\"" +
+         std::to_string(ModelFileFormat()) + "\"} 1\n";
   out += ProcessMetricsText();
   return out;
 }

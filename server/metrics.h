@@ -8,6 +8,7 @@
 //   fabloc_sites_loaded, fabloc_site_model_bytes{site,version}, fabloc_site_state{site,state},
 //   fabloc_site_error{site}                                     gauges of the sites
 //   fabloc_engine_scratch_sets                                  gauge (core/query_scratch.h)
+//   fabloc_build_info{version,model_format}                     1: the release and model format
 //   process_cpu_seconds_total, process_resident_memory_bytes, process_start_time_seconds, ...
 //                                                               the process (process_metrics.h)
 // The `site` label holds only names of sites that exist (other requests count as site="");

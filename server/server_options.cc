@@ -4,6 +4,9 @@
 #include <CLI/CLI.hpp>
 
 #include <cstdlib>
+#include <string>
+
+#include "core/site_model.h"
 
 namespace fabloc::server {
 
@@ -13,6 +16,8 @@ std::optional<int> ParseServerOptions(int argc, char** argv, const std::string& 
   CLI::App app("fabloc-server: WiFi indoor localization (FAB-MAP) over gRPC and HTTP/JSON");
   // Repeated flags: the last one wins (test harnesses append overrides).
   app.option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  app.set_version_flag("--version", std::string("fabloc-server ") + FABLOC_VERSION + " (model file format " +
+                                        std::to_string(ModelFileFormat()) + ")");
   app.add_option("--grpc-addr", o->grpc_addr, "gRPC listen address host:port (port 0: any free)")
       ->envname("FABLOC_GRPC_ADDR")->capture_default_str();
   app.add_option("--http-addr", o->http_addr, "HTTP/JSON listen address host:port")

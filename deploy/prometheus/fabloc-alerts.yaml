@@ -107,3 +107,12 @@ groups:
         annotations:
           summary: "{{ $labels.instance }} holds {{ $value | humanizePercentage }} of its file descriptors"
           runbook: docs/operations.md#fablocfiledescriptorsrunningout
+
+      - alert: FablocMixedVersions
+        expr: count(count by (version, model_format) (fabloc_build_info{job="fabloc"})) > 1
+        for: 1h
+        labels:
+          severity: warning
+        annotations:
+          summary: "fabloc replicas have run {{ $value }} different builds for over an hour"
+          runbook: docs/operations.md#fablocmixedversions

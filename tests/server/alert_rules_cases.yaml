@@ -228,3 +228,40 @@ tests:
             exp_annotations:
               summary: "a holds 90% of its file descriptors"
               runbook: docs/operations.md#fablocfiledescriptorsrunningout
+
+  - interval: 5m
+    input_series:
+      # A rollout that stalls: a takes the new build at 10 minutes, b never does.
+      - series: 'fabloc_build_info{job="fabloc",instance="a",version="0.1.0",model_format="11"}'
+        values: '1x1 _x30'
+      - series: 'fabloc_build_info{job="fabloc",instance="a",version="0.2.0",model_format="12"}'
+        values: '_x1 1x30'
+      - series: 'fabloc_build_info{job="fabloc",instance="b",version="0.1.0",model_format="11"}'
+        values: '1x31'
+    alert_rule_test:
+      - eval_time: 50m
+        alertname: FablocMixedVersions
+        exp_alerts: []
+      - eval_time: 80m
+        alertname: FablocMixedVersions
+        exp_alerts:
+          - exp_labels: {severity: warning}
+            exp_annotations:
+              summary: "fabloc replicas have run 2 different builds for over an hour"
+              runbook: docs/operations.md#fablocmixedversions
+
+  - interval: 5m
+    input_series:
+      # A rollout that finishes in half an hour: a takes the new build at 10 minutes, b at 30.
+      - series: 'fabloc_build_info{job="fabloc",instance="a",version="0.1.0",model_format="11"}'
+        values: '1x1 _x30'
+      - series: 'fabloc_build_info{job="fabloc",instance="a",version="0.2.0",model_format="12"}'
+        values: '_x1 1x30'
+      - series: 'fabloc_build_info{job="fabloc",instance="b",version="0.1.0",model_format="11"}'
+        values: '1x5 _x26'
+      - series: 'fabloc_build_info{job="fabloc",instance="b",version="0.2.0",model_format="12"}'
+        values: '_x5 1x26'
+    alert_rule_test:
+      - eval_time: 150m
+        alertname: FablocMixedVersions
+        exp_alerts: []

@@ -211,5 +211,23 @@ TEST(AlertRulesTest, AHealthySiteReportsNoErrorAndTheProcessFiguresAreTheServers
   EXPECT_EQ(server->Stop(), 0) << server->Log();
 }
 
+// The build the alerts compare across replicas is the one `fabloc-server --version` names, with the
+// model file format this build writes.
+TEST(AlertRulesTest, BuildInfoNamesTheReleaseAndModelFormatThatVersionPrints) {
+  const CommandResult version = RunCommand({FABLOC_SERVER_BIN, "--version"});
+  ASSERT_EQ(version.exit_code, 0) << version;
+  std::smatch printed;
+  ASSERT_TRUE(std::regex_search(version.out, printed, std::regex(R"(^fabloc-server (\d+\.\d+\.\d+) \(model file format (\d+)\))")))
+      << version;
+  EXPECT_EQ(printed[2].str(), std::to_string(ModelFileFormat()));
+  auto server = ServerProcess::Start({});
+  ASSERT_NE(server, nullptr);
+  const testing::HttpAnswer metrics = HttpCall(server->http_base(), "GET", "/metrics");
+  ASSERT_EQ(metrics.status, 200) << metrics;
+  EXPECT_THAT(metrics.body, HasSubstr("fabloc_build_info{version=\"" + printed[1].str() + "\",model_format=\"" +
+                                      printed[2].str() + "\"} 1\n"));
+  EXPECT_EQ(server->Stop(), 0) << server->Log();
+}
+
 }  // namespace
 }  // namespace fabloc::server
