@@ -193,6 +193,8 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
                    {"folds", fit.folds},
                    {"worst_fold_ratio", fit.worst_fold_ratio},
                    {"held_out_steps", fit.held_out_steps},
+                   {"interleaved_steps", fit.interleaved_steps},
+                   {"interleaved_worst_ratio", fit.interleaved_worst_ratio},
                    {"single_scan_mean_error_m", fit.single_mean_error_m},
                    {"single_scan_score", fit.single_score},
                    {"tracked_mean_error_m", fit.tracked_mean_error_m},

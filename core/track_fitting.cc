@@ -28,6 +28,10 @@ constexpr uint64_t kFoldSeedStep = 0x9e3779b97f4a7c15ULL;
 
 // The tracked answers' accuracy radii take as many spread bins as the single-scan ones (tuning.cc).
 constexpr int kTrackedAccuracyBins = 4;
+// Timestamps from this on (2001-09-09, in seconds) are read as Unix times: scans of different
+// walkers with such clocks were taken at those moments, so their interleaving is real. Earlier
+// ones are clocks that start with each walk (WiFine's at 0), which say nothing of that.
+constexpr int64_t kUnixClockFrom = 1'000'000'000;
 
 // One held-out scan, localized once: its truth, timestamp, single-scan answer and evidence.
 struct Replay {
@@ -45,16 +49,27 @@ struct Score {
 
 // One fold: its model's places (and their headings), its held-out tracks replayed, and how its
 // scans answered alone score.
+//
+// `interleaved` holds the same held-out scans as one sequence in time order, cut at gaps over
+// kTrackGapSeconds, where their clocks are Unix times (else it is empty): the held-out walkers'
+// scans as a log keyed by something several walkers share (a phone id lent around, user ids lost)
+// would mix them. UJIIndoorLoc's withheld test set, grouped by phone, has such tracks. A filter
+// that follows one walker's answers into another's loses there; the fit holds a setting to doing
+// no worse than single scans on this sequence too.
 struct FoldReplays {
   std::vector<Location> locations;
   std::vector<float> place_headings;
   WalkedNetwork network;  // the walks of the fold's kept scans
   int position_places = 1;
   std::vector<std::vector<Replay>> tracks;
-  size_t scans = 0, steps = 0;
+  std::vector<std::vector<const Replay*>> interleaved;  // into `tracks`
+  size_t scans = 0, steps = 0, interleaved_steps = 0;
   bool radii = true;  // every held-out scan's single-scan answer has an accuracy radius
-  Score single;
+  Score single, interleaved_single;
 };
+
+const Replay& Deref(const Replay& r) { return r; }
+const Replay& Deref(const Replay* r) { return *r; }
 
 // A tracked answer that looks its radius up by spread: the spread, its 2D error and the radius the
 // scan's own single-scan answer had.
@@ -62,19 +77,21 @@ struct TrackedRadiusSample {
   double spread_m = 0.0, error_m = 0.0, single_radius_m = 0.0;
 };
 
-// Replays `fold`'s tracks with `params`. `samples` (optional) receives each tracked answer that
-// looks its radius up by spread (AdvanceTrack's tracked_spread_m) and whose truth lies on a floor
-// the fold's model has places on, as the single-scan radii are calibrated (tuning.cc): a floor only
-// the held-out users surveyed is the new-place probability's.
-Score ReplayTracks(const FoldReplays& fold, const TrackParams& params,
-                   std::vector<TrackedRadiusSample>* samples = nullptr) {
+// Replays `tracks` (`fold.tracks`, or `fold.interleaved`) with `params`. `samples` (optional)
+// receives each tracked answer that looks its radius up by spread (AdvanceTrack's tracked_spread_m)
+// and whose truth lies on a floor the fold's model has places on, as the single-scan radii are
+// calibrated (tuning.cc): a floor only the held-out users surveyed is the new-place probability's.
+template <typename Track>
+Score ReplaySequences(const FoldReplays& fold, const std::vector<Track>& tracks, const TrackParams& params,
+                      std::vector<TrackedRadiusSample>* samples = nullptr) {
   MetricsAccumulator metrics;
-  for (const std::vector<Replay>& track : fold.tracks) {
+  for (const Track& track : tracks) {
     TrackState state;
     for (size_t k = 0; k < track.size(); ++k) {
-      const Replay& r = track[k];
+      const Replay& r = Deref(track[k]);
       LocalizeResult answer = r.single;
-      const double elapsed = k == 0 ? 0.0 : static_cast<double>(r.timestamp_s - track[k - 1].timestamp_s);
+      const double elapsed =
+          k == 0 ? 0.0 : static_cast<double>(r.timestamp_s - Deref(track[k - 1]).timestamp_s);
       TrackState next;
       double spread = -1.0;
       AdvanceTrack(fold.locations, r.evidence, state, elapsed, r.timestamp_s * 1000, params, fold.position_places,
@@ -92,6 +109,30 @@ Score ReplayTracks(const FoldReplays& fold, const TrackParams& params,
   return Score{m.mean_error_m, m.score};
 }
 
+Score ReplayTracks(const FoldReplays& fold, const TrackParams& params,
+                   std::vector<TrackedRadiusSample>* samples = nullptr) {
+  return ReplaySequences(fold, fold.tracks, params, samples);
+}
+
+// Fills `fold.interleaved` from `fold.tracks` (see FoldReplays), and its single-scan score.
+void Interleave(FoldReplays* fold) {
+  std::vector<const Replay*> all;
+  for (const std::vector<Replay>& track : fold->tracks) {
+    for (const Replay& r : track) all.push_back(&r);
+  }
+  if (all.empty() || all.front()->timestamp_s < kUnixClockFrom) return;
+  std::stable_sort(all.begin(), all.end(),
+                   [](const Replay* a, const Replay* b) { return a->timestamp_s < b->timestamp_s; });
+  for (size_t k = 0; k < all.size(); ++k) {
+    if (k == 0 || all[k]->timestamp_s - all[k - 1]->timestamp_s > kTrackGapSeconds) fold->interleaved.emplace_back();
+    fold->interleaved.back().push_back(all[k]);
+  }
+  for (const auto& track : fold->interleaved) fold->interleaved_steps += track.size() - 1;
+  TrackParams off;
+  off.enabled = false;
+  fold->interleaved_single = ReplaySequences(*fold, fold->interleaved, off);
+}
+
 // A setting replayed on every fold: the worst fold's tracked mean error as a share of its single-scan
 // one (what the fit minimises: a setting must not lose on any fold's users), whether every fold's
 // score is no lower than its single scans', and the scans' pooled figures.
@@ -99,6 +140,9 @@ struct FoldedScore {
   double worst_ratio = 1.0;
   bool scores_held = true;
   Score pooled;
+  // The same on the folds' interleaved sequences (FoldReplays::interleaved), where they have one.
+  double interleaved_worst_ratio = 0.0;
+  bool interleaved_scores_held = true;
 };
 
 FoldedScore ReplayFolds(const std::vector<FoldReplays>& folds, const TrackParams& params) {
@@ -114,6 +158,11 @@ FoldedScore ReplayFolds(const std::vector<FoldReplays>& folds, const TrackParams
     error_sum += n * s.mean_error_m;
     score_sum += n * s.score;
     scans += fold.scans;
+    if (fold.interleaved.empty()) continue;
+    const Score mixed = ReplaySequences(fold, fold.interleaved, params);
+    out.interleaved_worst_ratio =
+        std::max(out.interleaved_worst_ratio, mixed.mean_error_m / fold.interleaved_single.mean_error_m);
+    if (mixed.score + 1e-12 < fold.interleaved_single.score) out.interleaved_scores_held = false;
   }
   out.pooled = Score{error_sum / static_cast<double>(scans), score_sum / static_cast<double>(scans)};
   return out;
@@ -272,6 +321,8 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
     });
     if (!repeated) folds.push_back(std::move(fold).value());
   }
+  // After the folds stop moving: the interleaved sequences point into their tracks.
+  for (FoldReplays& fold : folds) Interleave(&fold);
   if (folds.empty()) return fit;
 
   TrackParams off;
@@ -288,7 +339,7 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
   FoldedScore best = ReplayFolds(folds, chosen);
   auto consider = [&](const TrackParams& candidate) {
     const FoldedScore s = ReplayFolds(folds, candidate);
-    if (!s.scores_held) return;
+    if (!s.scores_held || !s.interleaved_scores_held || s.interleaved_worst_ratio > 1.0) return;
     if (s.worst_ratio < best.worst_ratio) best = s, chosen = candidate;
   };
   for (const TrackParams& candidate : PlaceGrid()) consider(candidate);
@@ -359,6 +410,8 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
   CalibrateTrackedRadii(samples, &chosen, &fit);
   fit.params = chosen;
   fit.worst_fold_ratio = best.worst_ratio;
+  for (const FoldReplays& fold : folds) fit.interleaved_steps += fold.interleaved_steps;
+  fit.interleaved_worst_ratio = fit.interleaved_steps > 0 ? ReplayFolds(folds, chosen).interleaved_worst_ratio : 1.0;
   fit.tracked_mean_error_m = best.pooled.mean_error_m;
   fit.tracked_score = best.pooled.score;
   return fit;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "core/csv_dataset.h"
@@ -69,8 +70,10 @@ TEST(FitTrackParamsTest, AChosenFilterGainsOnEveryFold) {
 // Walkers on a rectangular corridor loop (80 x 30 m) past 14 access points, one scan every 2 s at
 // 1 m/s from a random start, each walking one way, with 5 dB of noise on every reading: walks whose
 // single-scan errors a filter can smooth. `first_user` numbers the walkers; the same seed gives the
-// same access points, so that walkers drawn with other seeds walk the same site.
-std::vector<LabelledScan> CorridorWalks(int walkers, int first_user, uint64_t seed) {
+// same access points, so that walkers drawn with other seeds walk the same site. Each walker starts
+// `stagger_s` after the one before, on a Unix clock from `clock0_s`.
+std::vector<LabelledScan> CorridorWalks(int walkers, int first_user, uint64_t seed, int64_t stagger_s = 10'000,
+                                        int64_t clock0_s = 1'765'000'000) {
   constexpr double kWidth = 80.0, kHeight = 30.0, kPerimeter = 2.0 * (kWidth + kHeight);
   std::mt19937_64 site(7);
   std::uniform_real_distribution<double> ap_x(0.0, kWidth), ap_y(0.0, kHeight);
@@ -94,7 +97,7 @@ std::vector<LabelledScan> CorridorWalks(int walkers, int first_user, uint64_t se
       LabelledScan scan;
       scan.location = Location{0, 0, x, y};
       scan.user_id = scan.phone_id = first_user + w;
-      scan.timestamp = 1'765'000'000 + 10'000 * w + 2 * k;
+      scan.timestamp = clock0_s + stagger_s * w + 2 * k;
       for (size_t a = 0; a < aps.size(); ++a) {
         const double d = std::hypot(aps[a].first - x, aps[a].second - y) + 1.0;
         const double rssi = -35.0 - 30.0 * std::log10(d) + noise(rng);
@@ -106,11 +109,10 @@ std::vector<LabelledScan> CorridorWalks(int walkers, int first_user, uint64_t se
   return scans;
 }
 
-// The share of `model`'s answers over the walks in `scans` (one track per user) within their
-// accuracy_m, over the answers of tracks going on (not restarted); `answers` receives how many.
-double TrackedCoverage(const SiteModel& model, const std::vector<LabelledScan>& scans, size_t* answers) {
-  size_t covered = 0;
-  *answers = 0;
+// Each scan of `scans`, cut into tracks (one per phone and user), with its tracked answer; false
+// (with a test failure) when a scan could not be answered.
+template <typename Visit>
+bool ForEachTrackedAnswer(const SiteModel& model, const std::vector<LabelledScan>& scans, Visit visit) {
   for (const std::vector<size_t>& track : SplitIntoTracks(scans)) {
     TrackState state;
     for (size_t k = 0; k < track.size(); ++k) {
@@ -118,14 +120,26 @@ double TrackedCoverage(const SiteModel& model, const std::vector<LabelledScan>& 
       const double elapsed = k == 0 ? 0.0 : static_cast<double>(scan.timestamp - scans[track[k - 1]].timestamp);
       auto answer = LocalizeTracked(model, scan.readings, LocalizeOptions(), state, elapsed, scan.timestamp * 1000);
       EXPECT_TRUE(answer.ok()) << answer.status().ToString();
-      if (!answer.ok()) return 0.0;
+      if (!answer.ok()) return false;
       state = answer->state;
-      if (k == 0 || answer->motion_reset) continue;
-      const Location& a = answer->result.location;
-      ++*answers;
-      covered += std::hypot(a.x - scan.location.x, a.y - scan.location.y) <= answer->result.accuracy_m;
+      visit(scan, k, *answer);
     }
   }
+  return true;
+}
+
+// The share of `model`'s answers over the walks in `scans` (one track per user) within their
+// accuracy_m, over the answers of tracks going on (not restarted); `answers` receives how many.
+double TrackedCoverage(const SiteModel& model, const std::vector<LabelledScan>& scans, size_t* answers) {
+  size_t covered = 0;
+  *answers = 0;
+  auto count = [&](const LabelledScan& scan, size_t k, const TrackedAnswer& answer) {
+    if (k == 0 || answer.motion_reset) return;
+    const Location& a = answer.result.location;
+    ++*answers;
+    covered += std::hypot(a.x - scan.location.x, a.y - scan.location.y) <= answer.result.accuracy_m;
+  };
+  if (!ForEachTrackedAnswer(model, scans, count)) return 0.0;
   return *answers > 0 ? static_cast<double>(covered) / static_cast<double>(*answers) : 0.0;
 }
 
@@ -155,6 +169,49 @@ TEST(FitTrackParamsTest, TrackedRadiiCoverTwoThirdsOfUnseenWalks) {
     off_before += std::abs(before - AccuracyCalibration::kCoverage);
   }
   EXPECT_LT(off_new, 0.5 * off_before) << "mean distance from 0.68: " << off_new / 4 << " against " << off_before / 4;
+}
+
+// Mean 2D error of `model` over `scans` as one sequence in time order (every scan's phone and user
+// the same, as in a log keyed by a phone id that several walkers shared), tracked and alone.
+std::pair<double, double> MixedSequenceErrors(const SiteModel& model, std::vector<LabelledScan> scans) {
+  for (LabelledScan& s : scans) s.user_id = s.phone_id = 0;
+  MetricsAccumulator tracked, single;
+  auto add = [&](const LabelledScan& scan, size_t, const TrackedAnswer& answer) {
+    auto alone = model.Localize(scan.readings, LocalizeOptions());
+    EXPECT_TRUE(alone.ok()) << alone.status().ToString();
+    tracked.Add(scan.location, answer.result.location);
+    single.Add(scan.location, alone.ok() ? alone->location : Location());
+  };
+  if (!ForEachTrackedAnswer(model, scans, add)) return {0.0, 0.0};
+  return {tracked.Finish().mean_error_m, single.Finish().mean_error_m};
+}
+
+// Walkers who walk at the same time, on Unix clocks: the fit replays its held-out walkers' scans
+// as one sequence too (a log keyed by a phone id they shared would mix them), and keeps only a
+// filter that does no worse than single scans there. On walkers it never saw, mixed the same way,
+// the tracked answers are then within the 2 % of the single scans'. Relative clocks (each
+// walk's own, from 0) say nothing of which walks overlapped: there is no such sequence.
+TEST(FitTrackParamsTest, AChosenFilterDoesNoWorseWhereWalkersAtTheSameTimeShareOneSequence) {
+  double tracked_sum = 0.0, single_sum = 0.0;
+  for (uint64_t draw = 0; draw < 3; ++draw) {
+    const std::vector<LabelledScan> train = CorridorWalks(12, 0, 2 * draw + 1, /*stagger_s=*/0);
+    auto fit = FitTrackParams(train, FixedDetector(), *FixedDetector().detector, AnswerOptions());
+    ASSERT_TRUE(fit.ok()) << fit.status().ToString();
+    ASSERT_TRUE(fit->fitted);
+    EXPECT_GT(fit->interleaved_steps, fit->held_out_steps / 2) << "draw " << draw;
+    EXPECT_LE(fit->interleaved_worst_ratio, 1.0) << "draw " << draw;
+    auto model = SiteModel::Train(train, FixedDetector());
+    ASSERT_TRUE(model.ok()) << model.status().ToString();
+    const auto [tracked, single] = MixedSequenceErrors(**model, CorridorWalks(6, 100, 2 * draw + 2, 0));
+    EXPECT_LE(tracked, 1.02 * single) << "draw " << draw;
+    tracked_sum += tracked;
+    single_sum += single;
+  }
+  EXPECT_LE(tracked_sum, single_sum) << "over the three draws";
+  auto relative = FitTrackParams(CorridorWalks(12, 0, 1, 0, /*clock0_s=*/0), FixedDetector(), *FixedDetector().detector,
+                                 AnswerOptions());
+  ASSERT_TRUE(relative.ok()) << relative.status().ToString();
+  EXPECT_EQ(relative->interleaved_steps, 0u);
 }
 
 }  // namespace

@@ -132,8 +132,8 @@ TEST(AlertRulesTest, ARealServersMetricsAreValidAndHoldEveryMetricAndLabelTheRul
   const std::string scan = R"({"readings":[)" + readings + "]}";
   EXPECT_EQ(HttpCall(server->http_base(), "POST", "/v1/sites/campus:localize", scan).status, 200);
   EXPECT_EQ(HttpCall(server->http_base(), "POST", "/v1/sites/lonely:localize", scan).status, 503);
-  EXPECT_EQ(HttpCall(server->http_base(), "POST", "/v1/sites/campus:localizeBatch", R"({"scans":[)" + scan + "]}").status,
-            200);
+  const std::string batch = R"({"scans":[)" + scan + "]}";
+  EXPECT_EQ(HttpCall(server->http_base(), "POST", "/v1/sites/campus:localizeBatch", batch).status, 200);
   const testing::HttpAnswer metrics = HttpCall(server->http_base(), "GET", "/metrics");
   ASSERT_EQ(metrics.status, 200) << metrics;
 
@@ -176,8 +176,9 @@ TEST(AlertRulesTest, ARealServersMetricsAreValidAndHoldEveryMetricAndLabelTheRul
   EXPECT_THAT(metrics.body, HasSubstr("fabloc_site_state{site=\"campus\",state=\"SERVING\"} 1\n"));
   EXPECT_THAT(metrics.body, HasSubstr("fabloc_site_error{site=\"lonely\"} 1\n"));
   EXPECT_THAT(metrics.body, HasSubstr("fabloc_site_state{site=\"lonely\",state=\"FAILED\"} 1\n"));
-  EXPECT_THAT(metrics.body,
-              HasSubstr(R"(fabloc_requests_total{protocol="http",method="Localize",site="lonely",code="UNAVAILABLE"} 1)"));
+  // A site without a model has its refusals counted under its own name.
+  EXPECT_THAT(metrics.body, HasSubstr(R"(fabloc_requests_total{protocol="http",method="Localize",site="lonely",)"
+                                      R"(code="UNAVAILABLE"} 1)"));
   EXPECT_EQ(server->Stop(), 0) << server->Log();
 }
 
@@ -204,7 +205,8 @@ TEST(AlertRulesTest, AHealthySiteReportsNoErrorAndTheProcessFiguresAreTheServers
   EXPECT_GT(started, now - 600.0);
   EXPECT_LE(started, now + 5.0);
   // The server's own memory, not this test's: the model file's bytes and more.
-  EXPECT_GT(value("process_resident_memory_bytes"), static_cast<double>(fs::file_size(models.path() + "/campus/000001.fabloc")));
+  const double model_bytes = static_cast<double>(fs::file_size(models.path() + "/campus/000001.fabloc"));
+  EXPECT_GT(value("process_resident_memory_bytes"), model_bytes);
   EXPECT_GT(value("process_open_fds"), 3.0);
   EXPECT_GE(value("process_max_fds"), value("process_open_fds"));
   EXPECT_GE(value("process_cpu_seconds_total"), 0.0);
@@ -217,8 +219,8 @@ TEST(AlertRulesTest, BuildInfoNamesTheReleaseAndModelFormatThatVersionPrints) {
   const CommandResult version = RunCommand({FABLOC_SERVER_BIN, "--version"});
   ASSERT_EQ(version.exit_code, 0) << version;
   std::smatch printed;
-  ASSERT_TRUE(std::regex_search(version.out, printed, std::regex(R"(^fabloc-server (\d+\.\d+\.\d+) \(model file format (\d+)\))")))
-      << version;
+  const std::regex form(R"(^fabloc-server (\d+\.\d+\.\d+) \(model file format (\d+)\))");
+  ASSERT_TRUE(std::regex_search(version.out, printed, form)) << version;
   EXPECT_EQ(printed[2].str(), std::to_string(ModelFileFormat()));
   auto server = ServerProcess::Start({});
   ASSERT_NE(server, nullptr);
