@@ -44,6 +44,9 @@ struct EvalArgs {
   std::string report_dir;  // --report: write DIR/index.html and DIR/predictions.csv
   std::string compare;     // --compare knn: evaluate the kNN baseline too, beside the method
   bool track = false;      // --track: score the test scans as tracks through track tokens
+  // --track-by: what a track is keyed by before time cuts it: "phone-user" (each walker),
+  // "phone" (users merged, as a log without user ids) or "time" (every scan one log).
+  std::string track_by = "phone-user";
   std::string model_path;  // --model: evaluate this stored model instead of training one
   std::string save_path;   // --save-model: write the trained model here
   bool refit_track = false;  // --refit-track: fit the stored model's tracking filter again on --train
@@ -252,7 +255,17 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
     LocalizeOptions lo;
     lo.answer = args.answer == "top1" ? AnswerMode::kTop1 : AnswerMode::kPosterior;
     std::vector<ScanPrediction> tracked_predictions;
-    auto tracked = EvaluateTracks(*model, *test, lo, fallback, keep_predictions ? &tracked_predictions : nullptr);
+    // A coarser key merges walkers into one log: the ids it ignores are cleared in a copy.
+    std::vector<LabelledScan> regrouped;
+    if (args.track_by != "phone-user") {
+      regrouped = *test;
+      for (LabelledScan& s : regrouped) {
+        s.user_id = 0;
+        if (args.track_by == "time") s.phone_id = 0;
+      }
+    }
+    const std::vector<LabelledScan>& as_tracks = regrouped.empty() ? *test : regrouped;
+    auto tracked = EvaluateTracks(*model, as_tracks, lo, fallback, keep_predictions ? &tracked_predictions : nullptr);
     if (!tracked.ok()) return tracked.status();
     if (keep_predictions) {
       // The report shows the tracked answers as the method's, as --json scores them, and the same
@@ -274,6 +287,7 @@ StatusOr<MethodEval> EvaluateMethod(const EvalArgs& args, const std::vector<Labe
     tracked_coverage = tracked->accuracy_coverage;
     tracked_mean_accuracy = tracked->mean_accuracy_m;
     tracking = {{"tracks", tracked->tracks},
+                {"track_by", args.track_by},
                 {"track_resets", tracked->resets},
                 {"max_track_token_chars", tracked->max_token_chars},
                 {"single_scan_mean_error_m", tracked->single.mean_error_m},
@@ -464,6 +478,10 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
       ->check(CLI::IsMember({"knn"}));
   cmd->add_flag("--track", args->track,
                 "Score the test scans as tracks (by phone, user, time; new track after 120 s) through track tokens");
+  CLI::Option* track_by = cmd->add_option("--track-by", args->track_by,
+                  "With --track: key tracks by phone-user (each walker; default), phone (users merged, as a "
+                  "log without user ids), or time (every scan one log, a stress for the filter's restarts)")
+      ->check(CLI::IsMember({"phone-user", "phone", "time"}));
   cmd->add_option("--model", args->model_path,
                   "Evaluate this stored model file instead of training one (--train then only gives the "
                   "answer scored for refused scans and the report's training places)");
@@ -472,7 +490,7 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
   cmd->add_flag("--refit-track", args->refit_track,
                 "With --model: fit its tracking filter again on --train (its own training file), as training "
                 "would, without tuning the rest again");
-  cmd->callback([args, &exit_code] {
+  cmd->callback([args, track_by, &exit_code] {
     if (args->refit_track && args->model_path.empty()) {
       std::fprintf(stderr, "fabloc eval: --refit-track needs --model\n");
       exit_code = 2;
@@ -490,6 +508,11 @@ void RegisterEvalCommand(CLI::App& app, int& exit_code) {
     }
     if ((args->pzge > 0.0) != (args->pzgne > 0.0)) {
       std::fprintf(stderr, "fabloc eval: --pzge and --pzgne go together\n");
+      exit_code = 2;
+      return;
+    }
+    if (track_by->count() > 0 && !args->track) {
+      std::fprintf(stderr, "fabloc eval: --track-by needs --track\n");
       exit_code = 2;
       return;
     }

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "tests/testing/file_contents.h"
 #include "tests/testing/run_command.h"
@@ -68,6 +69,68 @@ TEST_F(EvalCommandTest, BadSourceDateEpochOrKnnModelIsRefusedByName) {
   EXPECT_EQ(knn.exit_code, 2) << knn;
   EXPECT_NE(knn.err.find("--save-model"), std::string::npos) << knn;
   EXPECT_TRUE(testing::FileContents(model).empty()) << "no model file is written on a refusal";
+}
+
+// --track-by keys the tracks more coarsely: "time" takes every test scan as one log (two walkers
+// who walked at the same time then share its tracks, as under a phone id they shared), "phone"
+// merges only the users of one phone. The scans scored are the same, so the single-scan figures do
+// move (but for rounding); only the tracks do.
+TEST_F(EvalCommandTest, TrackByMergesWalkersIntoOneLogOfTheSameScans) {
+  // Two walkers (phones 18 and 3) of the bundled data, the second's clock moved onto the first's.
+  const std::string test = work_.path() + "/test.csv", overlapping = work_.path() + "/overlapping.csv";
+  ASSERT_TRUE(testing::WriteUjiSubset(test, 200, 1500));
+  std::istringstream in(testing::FileContents(test));
+  std::ofstream out(overlapping);
+  std::string line;
+  std::vector<std::string> header;
+  size_t user_column = 0, time_column = 0;
+  int moved = 0;
+  while (std::getline(in, line)) {
+    std::vector<std::string> cells;
+    std::stringstream row(line);
+    for (std::string cell; std::getline(row, cell, ',');) cells.push_back(cell);
+    if (header.empty()) {
+      header = cells;
+      for (size_t i = 0; i < header.size(); ++i) {
+        if (header[i] == "USERID") user_column = i;
+        if (header[i] == "TIMESTAMP") time_column = i;
+      }
+    } else if (cells.size() == header.size() && cells[user_column] == "5") {
+      cells[time_column] = std::to_string(std::stoll(cells[time_column]) + 20'966);
+      ++moved;
+    }
+    for (size_t i = 0; i < cells.size(); ++i) out << (i ? "," : "") << cells[i];
+    out << "\n";
+  }
+  out.close();
+  ASSERT_GT(moved, 20) << "the subset no longer holds user 5's walk";
+  const std::string model = work_.path() + "/m.fabloc";
+  auto run = [&](std::vector<std::string> extra) {
+    std::vector<std::string> argv = {FABLOC_CLI_BIN, "eval", "--train", train_, "--test", overlapping, "--track", "--json"};
+    argv.insert(argv.end(), extra.begin(), extra.end());
+    const testing::CommandResult r = testing::RunCommand(argv);
+    EXPECT_EQ(r.exit_code, 0) << r;
+    return r.exit_code == 0 ? nlohmann::json::parse(r.out) : nlohmann::json::object();
+  };
+  const nlohmann::json walkers = run({"--save-model", model});
+  const nlohmann::json by_phone = run({"--model", model, "--track-by", "phone"});
+  const nlohmann::json one_log = run({"--model", model, "--track-by", "time"});
+  ASSERT_TRUE(walkers.contains("tracks") && by_phone.contains("tracks") && one_log.contains("tracks"));
+  EXPECT_EQ(walkers["track_by"], "phone-user");
+  EXPECT_EQ(one_log["track_by"], "time");
+  EXPECT_EQ(by_phone["tracks"], walkers["tracks"]) << "each phone here had one user";
+  EXPECT_LT(one_log["tracks"].get<int>(), walkers["tracks"].get<int>());
+  EXPECT_GT(one_log["track_resets"].get<int>(), walkers["track_resets"].get<int>())
+      << "the other walker's scans in one log must restart the filter";
+  // Summed in another order (the tracks'): equal but for the last bits.
+  EXPECT_NEAR(one_log["single_scan_mean_error_m"].get<double>(), walkers["single_scan_mean_error_m"].get<double>(),
+              1e-9);
+  EXPECT_EQ(one_log["test_scans"], walkers["test_scans"]);
+
+  const testing::CommandResult untracked =
+      testing::RunCommand({FABLOC_CLI_BIN, "eval", "--train", train_, "--test", test, "--track-by", "time"});
+  EXPECT_EQ(untracked.exit_code, 2) << untracked;
+  EXPECT_NE(untracked.err.find("--track-by"), std::string::npos) << untracked;
 }
 
 }  // namespace
