@@ -50,26 +50,36 @@ struct Score {
 // One fold: its model's places (and their headings), its held-out tracks replayed, and how its
 // scans answered alone score.
 //
-// `interleaved` holds the same held-out scans as one sequence in time order, cut at gaps over
-// kTrackGapSeconds, where their clocks are Unix times (else it is empty): the held-out walkers'
-// scans as a log keyed by something several walkers share (a phone id lent around, user ids lost)
-// would mix them. UJIIndoorLoc's withheld test set, grouped by phone, has such tracks. A filter
-// that follows one walker's answers into another's loses there; the fit holds a setting to doing
-// no worse than single scans on this sequence too.
+// Where the held-out scans' clocks are Unix times, two more ways to replay them, as a log keyed by
+// something several walkers share (a phone id lent around, user ids lost) would mix them:
+// UJIIndoorLoc's withheld test set, grouped by phone, has such tracks. A filter that follows one
+// walker's answers into another's loses there, and the fit holds a setting to doing no worse than
+// single scans on each (FitTrackParams). `interleaved`: every held-out scan as one sequence in time
+// order, cut at gaps over kTrackGapSeconds (walkers who walked at the same time take turns in it;
+// the training files' held-out users seldom did). `paired`: the tracks two by two, the second's
+// clock moved to start with the first's, so that two walkers always take turns. A clock that starts
+// with each walk (WiFine's, from 0) says nothing of which walks overlapped: neither is made.
 struct FoldReplays {
   std::vector<Location> locations;
   std::vector<float> place_headings;
   WalkedNetwork network;  // the walks of the fold's kept scans
   int position_places = 1;
   std::vector<std::vector<Replay>> tracks;
-  std::vector<std::vector<const Replay*>> interleaved;  // into `tracks`
-  size_t scans = 0, steps = 0, interleaved_steps = 0;
+  // A scan of an interleaved sequence: the replay (into `tracks`) and the time it is taken at.
+  struct Step {
+    const Replay* replay;
+    int64_t timestamp_s;
+  };
+  std::vector<std::vector<Step>> interleaved, paired;
+  size_t scans = 0, steps = 0, interleaved_steps = 0, paired_steps = 0;
   bool radii = true;  // every held-out scan's single-scan answer has an accuracy radius
-  Score single, interleaved_single;
+  Score single, interleaved_single, paired_single;
 };
 
 const Replay& Deref(const Replay& r) { return r; }
-const Replay& Deref(const Replay* r) { return *r; }
+const Replay& Deref(const FoldReplays::Step& s) { return *s.replay; }
+int64_t TimeOf(const Replay& r) { return r.timestamp_s; }
+int64_t TimeOf(const FoldReplays::Step& s) { return s.timestamp_s; }
 
 // A tracked answer that looks its radius up by spread: the spread, its 2D error and the radius the
 // scan's own single-scan answer had.
@@ -90,11 +100,11 @@ Score ReplaySequences(const FoldReplays& fold, const std::vector<Track>& tracks,
     for (size_t k = 0; k < track.size(); ++k) {
       const Replay& r = Deref(track[k]);
       LocalizeResult answer = r.single;
-      const double elapsed =
-          k == 0 ? 0.0 : static_cast<double>(r.timestamp_s - Deref(track[k - 1]).timestamp_s);
+      const int64_t now_s = TimeOf(track[k]);
+      const double elapsed = k == 0 ? 0.0 : static_cast<double>(now_s - TimeOf(track[k - 1]));
       TrackState next;
       double spread = -1.0;
-      AdvanceTrack(fold.locations, r.evidence, state, elapsed, r.timestamp_s * 1000, params, fold.position_places,
+      AdvanceTrack(fold.locations, r.evidence, state, elapsed, now_s * 1000, params, fold.position_places,
                    &answer, &next, nullptr, &fold.place_headings, samples != nullptr ? &spread : nullptr,
                    &fold.network);
       state = std::move(next);
@@ -114,23 +124,41 @@ Score ReplayTracks(const FoldReplays& fold, const TrackParams& params,
   return ReplaySequences(fold, fold.tracks, params, samples);
 }
 
-// Fills `fold.interleaved` from `fold.tracks` (see FoldReplays), and its single-scan score.
-void Interleave(FoldReplays* fold) {
-  std::vector<const Replay*> all;
-  for (const std::vector<Replay>& track : fold->tracks) {
-    for (const Replay& r : track) all.push_back(&r);
-  }
-  if (all.empty() || all.front()->timestamp_s < kUnixClockFrom) return;
-  std::stable_sort(all.begin(), all.end(),
-                   [](const Replay* a, const Replay* b) { return a->timestamp_s < b->timestamp_s; });
+// Appends to `out` the steps of `all` (in time order) as sequences cut at kTrackGapSeconds.
+void CutAtGaps(std::vector<FoldReplays::Step> all, std::vector<std::vector<FoldReplays::Step>>* out) {
+  std::stable_sort(all.begin(), all.end(), [](const FoldReplays::Step& a, const FoldReplays::Step& b) {
+    return a.timestamp_s < b.timestamp_s;
+  });
   for (size_t k = 0; k < all.size(); ++k) {
-    if (k == 0 || all[k]->timestamp_s - all[k - 1]->timestamp_s > kTrackGapSeconds) fold->interleaved.emplace_back();
-    fold->interleaved.back().push_back(all[k]);
+    if (k == 0 || all[k].timestamp_s - all[k - 1].timestamp_s > kTrackGapSeconds) out->emplace_back();
+    out->back().push_back(all[k]);
+  }
+}
+
+// Fills `fold.interleaved` and `fold.paired` from `fold.tracks` (see FoldReplays), and their
+// single-scan scores.
+void Interleave(FoldReplays* fold) {
+  if (fold->tracks.empty() || fold->tracks.front().front().timestamp_s < kUnixClockFrom) return;
+  std::vector<FoldReplays::Step> all;
+  for (const std::vector<Replay>& track : fold->tracks) {
+    for (const Replay& r : track) all.push_back({&r, r.timestamp_s});
+  }
+  CutAtGaps(std::move(all), &fold->interleaved);
+  for (size_t t = 0; t + 1 < fold->tracks.size(); t += 2) {
+    const std::vector<Replay>& a = fold->tracks[t];
+    const std::vector<Replay>& b = fold->tracks[t + 1];
+    const int64_t shift = a.front().timestamp_s - b.front().timestamp_s;
+    std::vector<FoldReplays::Step> both;
+    for (const Replay& r : a) both.push_back({&r, r.timestamp_s});
+    for (const Replay& r : b) both.push_back({&r, r.timestamp_s + shift});
+    CutAtGaps(std::move(both), &fold->paired);
   }
   for (const auto& track : fold->interleaved) fold->interleaved_steps += track.size() - 1;
+  for (const auto& track : fold->paired) fold->paired_steps += track.size() - 1;
   TrackParams off;
   off.enabled = false;
   fold->interleaved_single = ReplaySequences(*fold, fold->interleaved, off);
+  if (!fold->paired.empty()) fold->paired_single = ReplaySequences(*fold, fold->paired, off);
 }
 
 // A setting replayed on every fold: the worst fold's tracked mean error as a share of its single-scan
@@ -140,7 +168,7 @@ struct FoldedScore {
   double worst_ratio = 1.0;
   bool scores_held = true;
   Score pooled;
-  // The same on the folds' interleaved sequences (FoldReplays::interleaved), where they have one.
+  // The same on the folds' interleaved and paired sequences (FoldReplays), the worse of the two.
   double interleaved_worst_ratio = 0.0;
   bool interleaved_scores_held = true;
 };
@@ -158,11 +186,14 @@ FoldedScore ReplayFolds(const std::vector<FoldReplays>& folds, const TrackParams
     error_sum += n * s.mean_error_m;
     score_sum += n * s.score;
     scans += fold.scans;
-    if (fold.interleaved.empty()) continue;
-    const Score mixed = ReplaySequences(fold, fold.interleaved, params);
-    out.interleaved_worst_ratio =
-        std::max(out.interleaved_worst_ratio, mixed.mean_error_m / fold.interleaved_single.mean_error_m);
-    if (mixed.score + 1e-12 < fold.interleaved_single.score) out.interleaved_scores_held = false;
+    // Each held to single scans alone: one's gain must not hide the other's loss.
+    for (const auto& [sequences, single] : {std::pair{&fold.interleaved, &fold.interleaved_single},
+                                            std::pair{&fold.paired, &fold.paired_single}}) {
+      if (sequences->empty()) continue;
+      const Score mixed = ReplaySequences(fold, *sequences, params);
+      out.interleaved_worst_ratio = std::max(out.interleaved_worst_ratio, mixed.mean_error_m / single->mean_error_m);
+      if (mixed.score + 1e-12 < single->score) out.interleaved_scores_held = false;
+    }
   }
   out.pooled = Score{error_sum / static_cast<double>(scans), score_sum / static_cast<double>(scans)};
   return out;
@@ -410,7 +441,7 @@ StatusOr<TrackFit> FitTrackParams(const std::vector<LabelledScan>& scans, const 
   CalibrateTrackedRadii(samples, &chosen, &fit);
   fit.params = chosen;
   fit.worst_fold_ratio = best.worst_ratio;
-  for (const FoldReplays& fold : folds) fit.interleaved_steps += fold.interleaved_steps;
+  for (const FoldReplays& fold : folds) fit.interleaved_steps += fold.interleaved_steps + fold.paired_steps;
   fit.interleaved_worst_ratio = fit.interleaved_steps > 0 ? ReplayFolds(folds, chosen).interleaved_worst_ratio : 1.0;
   fit.tracked_mean_error_m = best.pooled.mean_error_m;
   fit.tracked_score = best.pooled.score;

@@ -9,10 +9,10 @@
 // otherwise the filter is switched off, so a site whose sequences are not walks, or whose users
 // disagree on what helps, is answered scan by scan. Training data without sequences (no
 // timestamps, or too few steps within the gap), or whose held-out folds cannot train a model,
-// keeps the defaults. A setting must also do no worse than single scans, on every fold, where the
-// held-out walkers' scans are taken as one sequence in time order (their clocks Unix times): a log
-// keyed by something several walkers share mixes them, and a filter that follows one walker into
-// another's answers would lose there. The chosen filter's tracked answers on those folds then calibrate its own
+// keeps the defaults. Where the training clocks are Unix times, a setting must also do no worse than
+// single scans, on every fold, where the held-out walkers take turns: their scans as one sequence in
+// time order, and their tracks two by two with aligned clocks. A log keyed by something several
+// walkers share mixes them, and a filter that follows one walker into another's answers loses there. The chosen filter's tracked answers on those folds then calibrate its own
 // accuracy radii (TrackParams::accuracy), in metres or as factors of the scan's own radius,
 // whichever covers a fold left out of their fit closer to 68 % at worst.
 #pragma once
@@ -34,8 +34,8 @@ struct TrackFit {
   double worst_fold_ratio = 1.0;  // the chosen setting's worst fold: tracked / single mean error
   double single_mean_error_m = 0.0, tracked_mean_error_m = 0.0;  // over all folds' held-out tracks
   double single_score = 0.0, tracked_score = 0.0;
-  // The folds' held-out walkers as one interleaved sequence (FitTrackParams): its steps (0: no
-  // Unix clocks, not replayed) and the chosen filter's worst fold there, tracked / single mean error.
+  // The folds' held-out walkers taking turns (FitTrackParams): the steps of those sequences (0: no
+  // Unix clocks, none made) and the chosen filter's worst of them, tracked / single mean error.
   size_t interleaved_steps = 0;
   double interleaved_worst_ratio = 1.0;
   // The held-out tracked answers params.accuracy was calibrated on (0: not calibrated), and how far

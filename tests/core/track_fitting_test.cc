@@ -150,8 +150,10 @@ double TrackedCoverage(const SiteModel& model, const std::vector<LabelledScan>& 
 TEST(FitTrackParamsTest, TrackedRadiiCoverTwoThirdsOfUnseenWalks) {
   double off_new = 0.0, off_before = 0.0;
   for (uint64_t draw = 0; draw < 4; ++draw) {
-    const std::vector<LabelledScan> train = CorridorWalks(12, 0, 2 * draw + 1);
-    const std::vector<LabelledScan> test = CorridorWalks(12, 100, 2 * draw + 2);
+    // Clocks from the walks' own start, not Unix times: the fit then holds the filter to no
+    // replay of walkers taking turns (the next test's subject), only to each walker's own walk.
+    const std::vector<LabelledScan> train = CorridorWalks(12, 0, 2 * draw + 1, 10'000, /*clock0_s=*/1'000);
+    const std::vector<LabelledScan> test = CorridorWalks(12, 100, 2 * draw + 2, 10'000, /*clock0_s=*/1'000);
     auto model = SiteModel::Train(train, FixedDetector());
     ASSERT_TRUE(model.ok()) << model.status().ToString();
     const TrackParams& params = (*model)->impl().track;
