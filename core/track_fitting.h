@@ -12,9 +12,10 @@
 // keeps the defaults. Where the training clocks are Unix times, a setting must also do no worse than
 // single scans, on every fold, where the held-out walkers take turns: their scans as one sequence in
 // time order, and their tracks two by two with aligned clocks. A log keyed by something several
-// walkers share mixes them, and a filter that follows one walker into another's answers loses there. The chosen filter's tracked answers on those folds then calibrate its own
-// accuracy radii (TrackParams::accuracy), in metres or as factors of the scan's own radius,
-// whichever covers a fold left out of their fit closer to 68 % at worst.
+// walkers share mixes them, and a filter that follows one walker into another's answers loses
+// there. The chosen filter's tracked answers on those folds then calibrate its own accuracy radii
+// (TrackParams::accuracy), in metres or as factors of the scan's own radius, whichever covers a fold
+// left out of their fit closer to 68 % at worst.
 #pragma once
 
 #include <memory>

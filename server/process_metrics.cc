@@ -47,7 +47,7 @@ double Number(const std::string& text) { return std::strtod(text.c_str(), nullpt
 
 void Add(std::string* out, const char* name, const char* type, const char* help, double value) {
   char number[64];
-  std::snprintf(number, sizeof number, "%.17g", value);
+  std::snprintf(number, sizeof number, "%.15g", value);  // ticks and pages: 15 digits hold them exactly
   *out += std::string("# HELP ") + name + " " + help + "\n# TYPE " + name + " " + type + "\n" + name + " " +
           number + "\n";
 }
