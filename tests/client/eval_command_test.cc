@@ -104,9 +104,13 @@ TEST_F(EvalCommandTest, TrackByMergesWalkersIntoOneLogOfTheSameScans) {
   }
   out.close();
   ASSERT_GT(moved, 20) << "the subset no longer holds user 5's walk";
+  // Walks enough around the test rows that the fit keeps a filter to restart.
+  const std::string tracking_train = work_.path() + "/tracking_train.csv";
+  ASSERT_TRUE(testing::WriteUjiTrackingTrainingSet(tracking_train));
   const std::string model = work_.path() + "/m.fabloc";
   auto run = [&](std::vector<std::string> extra) {
-    std::vector<std::string> argv = {FABLOC_CLI_BIN, "eval", "--train", train_, "--test", overlapping, "--track", "--json"};
+    std::vector<std::string> argv = {FABLOC_CLI_BIN, "eval",  "--train", tracking_train,
+                                     "--test",       overlapping, "--track", "--json"};
     argv.insert(argv.end(), extra.begin(), extra.end());
     const testing::CommandResult r = testing::RunCommand(argv);
     EXPECT_EQ(r.exit_code, 0) << r;

@@ -153,8 +153,10 @@ std::vector<std::string> SummaryRow(const std::string& html, const std::string& 
 }
 
 // With --track the report shows what --json scores: the tracked answers as the method's, and the
-// same scans answered alone beside them.
+// same scans answered alone beside them. Trained on walks enough that the fit keeps a filter.
 TEST_F(EvalReportTest, TrackedRunReportsTheTrackedAnswersBesideTheSingleScanOnes) {
+  train_ = work_.path() + "/tracking_train.csv";
+  ASSERT_TRUE(testing::WriteUjiTrackingTrainingSet(train_));
   const std::string dir = work_.path() + "/tracked";
   const testing::CommandResult run = Eval({"--report", dir, "--track", "--json"});
   ASSERT_EQ(run.exit_code, 0) << run;
