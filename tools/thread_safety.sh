@@ -20,7 +20,7 @@ fi
 flags=(-std=c++20 -fsyntax-only -Wthread-safety -Werror=thread-safety -I. -I"$gen"
        -DCPPHTTPLIB_OPENSSL_SUPPORT -DCPPHTTPLIB_ZLIB_SUPPORT -DCPPHTTPLIB_BROTLI_SUPPORT
        -DSPDLOG_COMPILED_LIB -DSPDLOG_FMT_EXTERNAL -DSPDLOG_SHARED_LIB -DFMT_SHARED
-       -DFABLOC_BUNDLED_DATA='""' -I/usr/include/eigen3)
+       -DFABLOC_BUNDLED_DATA='""' -DFABLOC_VERSION='""' -I/usr/include/eigen3)
 export clang
 printf '%s\n' server/*.cc | xargs -P "${JOBS:-$(nproc)}" -I{} sh -c '"$clang" "$@" {} || exit 255' sh "${flags[@]}"
 echo "thread-safety analysis: $(ls server/*.cc | wc -l) files, no warnings"
